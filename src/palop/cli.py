@@ -1,0 +1,126 @@
+"""palop's command line: one subcommand a stage, no logic of its own."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from .errors import PalopError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="palop: plan and act to learn object properties.")
+
+
+def _fail(e: Exception, code: int = 1) -> None:
+    typer.echo(f"error: {e}", err=True)
+    raise typer.Exit(code)
+
+
+def _pairs(domain, pairs: Optional[str]):
+    from .domains import SHIPPED, pairs_path
+    from .pddl import read_pairs
+
+    if pairs in (None, "all"):
+        if domain.name in SHIPPED:
+            return read_pairs(pairs_path(domain.name))
+        raise PalopError("--pairs FILE is needed for a domain that palop does not ship")
+    return read_pairs(pairs)
+
+
+def _domain_arg(domain: str):
+    from .domains import SHIPPED, domain_path
+    from .pddl import read_domain
+
+    return read_domain(domain_path(domain) if domain in SHIPPED and not Path(domain).exists() else domain)
+
+
+@app.command()
+def domains() -> None:
+    """List the shipped base domains."""
+    from .domains import list_domains
+
+    for name, d, p, doc in list_domains():
+        typer.echo(f"{name:12s} {doc}\n{'':12s} domain: {d}\n{'':12s} pairs:  {p}")
+
+
+@app.command()
+def extend(domain: str = typer.Argument(..., help="base domain file, or a shipped domain's name"),
+           pairs: Optional[str] = typer.Option(None, "--pairs", help="pairs file (TYPE PROPERTY a line), or 'all'"),
+           out: Path = typer.Option(..., "-o", "--out", help="directory to write the learning domain to"),
+           encoding: str = typer.Option("fast", "--encoding", help="fast (planner-friendly) or paper"),
+           explored_for: str = typer.Option("pair", "--explored-for", help="pair (default) or type (the paper's)"),
+           ) -> None:
+    """Compile a base domain into the learning domain and write it to DIR/domain.pddl."""
+    from .pddl import compile_learning_domain, write_domain
+
+    try:
+        base = _domain_arg(domain)
+        c = compile_learning_domain(base, _pairs(base, pairs), encoding=encoding,  # type: ignore[arg-type]
+                                    explored_for=explored_for)  # type: ignore[arg-type]
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "domain.pddl").write_text(write_domain(c.domain))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out / 'domain.pddl'}: {len(c.pairs)} pairs, encoding {encoding}")
+    for k, v in c.added.items():
+        typer.echo(f"  added {k}: {len(v)}" + (f" ({', '.join(v[:6])}{', ...' if len(v) > 6 else ''})" if v else ""))
+
+
+@app.command()
+def plan(domain: Path = typer.Argument(..., exists=True, dir_okay=False, help="domain file"),
+         problem: Path = typer.Argument(..., exists=True, dir_okay=False, help="problem file"),
+         planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
+         timeout: float = typer.Option(60.0, "--timeout", min=0.01, help="time limit in seconds"),
+         ) -> None:
+    """Plan for a PDDL problem and print the validated plan."""
+    from .planning import Plan, Timeout, make_planner, validate_plan
+    from .pddl import read_domain, read_problem
+
+    try:
+        d = read_domain(domain)
+        p = read_problem(problem, d)
+        pl = make_planner(planner)
+        r = pl.plan(d, p, timeout)
+        if isinstance(r, Plan):
+            validate_plan(d, p, r.steps)
+    except PalopError as e:
+        _fail(e)
+    if isinstance(r, Timeout):
+        _fail(PalopError(f"no plan within {timeout:g} s ({planner}); raise --timeout"), 3)
+    if not isinstance(r, Plan):
+        _fail(PalopError(f"unsolvable: {r.reason}"), 2)
+    for line in r.lines():
+        typer.echo(line)
+    typer.echo(f"; {len(r)} steps, valid, {r.seconds * 1000:.1f} ms ({planner})")
+
+
+@app.command()
+def planners() -> None:
+    """List the planner backends."""
+    from .planning import planner_names
+
+    for n, doc in planner_names().items():
+        typer.echo(f"{n:14s} {doc}")
+
+
+@app.command()
+def demo(objects: int = typer.Option(3, "--objects", min=1, help="objects a type in the demo state"),
+         planner: str = typer.Option("palop", "--planner")) -> None:
+    """The symbolic demo: compile the household domain, build a problem, plan, print the plan."""
+    from .demo import symbolic_demo
+
+    try:
+        symbolic_demo(objects, planner, typer.echo)
+    except PalopError as e:
+        _fail(e)
+
+
+def main() -> None:  # pragma: no cover
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(app())

@@ -1,0 +1,422 @@
+"""The learning-domain compiler (the paper's "Extended Planning Domain for Learning").
+
+Two encodings with the same meaning:
+
+* ``paper``: the paper's schemas as written: constants named like the types and properties, a
+  quantified precondition on ``explore_for`` and a disjunctive goal.
+* ``fast``: planner-friendly. Prefixed constants (``t_cup``, ``p_dirty``, ``p_not_dirty``); the
+  quantified precondition replaced by the fact ``(all_viewed ?t ?v)`` that the problem builder
+  computes (exact: within a plan the quantifier can only become true through ``observe``, which
+  also sets ``sufficient_obs`` and so blocks ``explore_for``); the disjunctive goal replaced by one
+  auxiliary action a disjunct that adds ``(done ?t ?v)``; and an "exclusive" effect
+  ``forall ?x when P(?x) not P(?x)`` (go_close_to) replaced by a flag ``free_P`` and a
+  ``release_P`` (move-away) action.
+
+:func:`compile_learning_domain` returns a :class:`CompiledDomain` that says what it added,
+builds problems from a symbolic state, and maps plans back to base and learning actions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Literal as Lit
+
+from ..errors import ConfigError, LearnabilityError, NameClashError, PDDLError
+from .ast import (
+    TRUE, Action, And, AndEffect, Atom, Condition, Domain, Effect, Fact, Forall, ForallEffect,
+    Imply, Literal, Not, Or, Predicate, Problem, TypedName, When, effect_literals, type_set,
+)
+from .pairs import Pair
+
+__all__ = ["CompiledDomain", "PlanStep", "compile_learning_domain", "check_learnability",
+           "ENCODINGS", "EXPLORED_FOR_MODES"]
+
+ENCODINGS = ("fast", "paper")
+EXPLORED_FOR_MODES = ("pair", "type")
+TYPE_META, VALUE_META = "object_type", "property_value"
+LEARNING_ACTIONS = ("observe", "explore_for", "train")
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One action of a plan mapped back: ``kind`` is 'base' or 'learning'.
+
+    Arguments of learning actions use the names of the base domain: the type name for a type
+    constant, ``p`` / ``not_p`` for a property value.
+    """
+
+    name: str
+    args: tuple[str, ...]
+    kind: str
+
+    def __str__(self) -> str:
+        return f"({' '.join((self.name, *self.args))})"
+
+
+@dataclass
+class CompiledDomain:
+    """A learning domain and what it takes to use it."""
+
+    domain: Domain
+    base: Domain
+    pairs: tuple[Pair, ...]
+    encoding: str
+    explored_for: str
+    close_to: str
+    type_const: dict[str, str]
+    value_const: dict[tuple[str, bool], str]
+    exclusive: tuple[str, ...]
+    goal: Condition
+    added: dict[str, list[str]] = field(default_factory=dict)
+
+    # names -------------------------------------------------------------------------------
+    @property
+    def properties(self) -> list[str]:
+        return sorted({p.prop for p in self.pairs})
+
+    def value_names(self) -> dict[str, str]:
+        """Constant -> base name ('p_not_dirty' -> 'not_dirty')."""
+        return {c: (p if pos else f"not_{p}") for (p, pos), c in self.value_const.items()}
+
+    def base_name(self, const: str) -> str:
+        rev = {c: t for t, c in self.type_const.items()}
+        return rev.get(const) or self.value_names().get(const) or const
+
+    def value(self, prop: str, positive: bool) -> str:
+        return self.value_const[(prop, positive)]
+
+    # problems ----------------------------------------------------------------------------
+    def derived_facts(self, facts: Iterable[Fact]) -> set[Fact]:
+        """Facts the fast encoding computes from the state (``all_viewed``, ``free_P``)."""
+        if self.encoding != "fast":
+            return set()
+        facts = set(facts)
+        out: set[Fact] = set()
+        for p in self.exclusive:
+            if not any(f[0] == p for f in facts):
+                out.add((f"free_{p}",))
+        members: dict[str, list[str]] = {}
+        for f in facts:
+            if f[0] == "has_type":
+                members.setdefault(f[2], []).append(f[1])
+        for pair in self.pairs:
+            tc = self.type_const[pair.type]
+            for pos in (True, False):
+                v = self.value(pair.prop, pos)
+                if all(("viewed", o, tc, v) in facts for o in members.get(tc, [])):
+                    out.add(("all_viewed", tc, v))
+        return out
+
+    def problem(self, objects: dict[str, str] | Iterable[TypedName], facts: Iterable[Fact],
+                name: str = "learn") -> Problem:
+        """The learning problem for a symbolic state: objects (name -> type) and true facts."""
+        if isinstance(objects, dict):
+            objs = tuple(TypedName(o, t) for o, t in sorted(objects.items()))
+        else:
+            objs = tuple(objects)
+        facts = frozenset(facts)
+        return Problem(name, self.domain.name, objs, facts | self.derived_facts(facts), self.goal)
+
+    # plans -------------------------------------------------------------------------------
+    def map_plan(self, plan: Iterable[tuple[str, tuple[str, ...]]]) -> list[PlanStep]:
+        """Drop auxiliary actions; name learning-action arguments as in the base domain."""
+        aux = set(self.added.get("auxiliary_actions", []))
+        out = []
+        for name, args in plan:
+            if name in aux:
+                continue
+            if name in LEARNING_ACTIONS:
+                out.append(PlanStep(name, tuple(self.base_name(a) for a in args), "learning"))
+            else:
+                out.append(PlanStep(name, tuple(args), "base"))
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+
+def _param_admits(dom: Domain, param_type: str | tuple[str, ...], t: str) -> bool:
+    return dom.is_subtype(t, param_type)
+
+
+def _literal_types(action: Action, lit: Literal) -> str | tuple[str, ...] | None:
+    """The type of the (single) argument of a unary literal, from the action's variables."""
+    arg = lit.atom.args[0]
+    scopes = list(action.params)
+
+    def walk(e: Effect, bound: list[TypedName]) -> Iterable[tuple[Literal, list[TypedName]]]:
+        if isinstance(e, Literal):
+            yield e, bound
+        elif isinstance(e, AndEffect):
+            for p in e.parts:
+                yield from walk(p, bound)
+        elif isinstance(e, When):
+            yield from walk(e.effect, bound)
+        elif isinstance(e, ForallEffect):
+            yield from walk(e.effect, bound + list(e.params))
+
+    for l, bound in walk(action.effect, scopes):
+        if l is lit:
+            for v in reversed(bound):
+                if v.name == arg:
+                    return v.type
+    return None
+
+
+def check_learnability(dom: Domain, pairs: Iterable[Pair]) -> None:
+    """Each pair needs an operator that makes p true and one that makes it false for type t."""
+    problems: list[tuple[str, str, str]] = []
+    types = dom.all_types()
+    for pair in pairs:
+        t, p = pair.type, pair.prop
+        if t not in types:
+            problems.append((t, p, f"type {t!r} is not declared in domain {dom.name!r}"))
+            continue
+        pd = dom.predicates.get(p)
+        if pd is None or pd.arity != 1:
+            problems.append((t, p, f"property {p!r} is not a unary predicate of domain {dom.name!r}"))
+            continue
+        if not _param_admits(dom, pd.params[0].type, t):
+            problems.append((t, p, f"predicate {p!r} takes {pd.params[0].type}, not {t}"))
+            continue
+        makes = {True: [], False: []}
+        for a in dom.actions.values():
+            for lit in effect_literals(a.effect):
+                if lit.atom.pred != p:
+                    continue
+                lt = _literal_types(a, lit)
+                if lt is not None and _param_admits(dom, lt, t):
+                    makes[lit.positive].append(a.name)
+        missing = [word for word, ok in (("true", makes[True]), ("false", makes[False])) if not ok]
+        if missing:
+            problems.append((t, p, f"no operator makes {p} {' or '.join(missing)} for an object of type {t}"))
+    if problems:
+        raise LearnabilityError(problems)
+
+
+def _add_known(e: Effect, props: set[str], value: dict[tuple[str, bool], str]) -> Effect:
+    if isinstance(e, Literal):
+        if e.atom.pred in props and len(e.atom.args) == 1:
+            x = e.atom.args[0]
+            p = e.atom.pred
+            yes, no = value[(p, e.positive)], value[(p, not e.positive)]
+            return AndEffect((e, Literal(Atom("known", (x, yes)), True),
+                              Literal(Atom("known", (x, no)), False)))
+        return e
+    if isinstance(e, AndEffect):
+        return AndEffect(tuple(_add_known(p, props, value) for p in e.parts))
+    if isinstance(e, When):
+        return When(e.cond, _add_known(e.effect, props, value))
+    if isinstance(e, ForallEffect):
+        return ForallEffect(e.params, _add_known(e.effect, props, value))
+    raise TypeError(e)
+
+
+def _exclusive_pred(e: Effect) -> str | None:
+    """P when ``e`` is ``forall (?x) (when (P ?x) (not (P ?x)))``."""
+    if (isinstance(e, ForallEffect) and len(e.params) == 1 and isinstance(e.effect, When)
+            and isinstance(e.effect.cond, Atom) and isinstance(e.effect.effect, Literal)):
+        v = e.params[0].name
+        c, l = e.effect.cond, e.effect.effect
+        if c.args == (v,) and l.atom.pred == c.pred and l.atom.args == (v,) and not l.positive:
+            return c.pred
+    return None
+
+
+def _flatten(e: Effect) -> list[Effect]:
+    if isinstance(e, AndEffect):
+        return [x for p in e.parts for x in _flatten(p)]
+    return [e]
+
+
+def _conj(*cs: Condition) -> Condition:
+    parts: list[Condition] = []
+    for c in cs:
+        parts.extend(c.parts if isinstance(c, And) else [c])
+    return And(tuple(parts))
+
+
+def _make_exclusive(dom: Domain) -> tuple[dict[str, Action], list[str], list[str]]:
+    """Replace exclusive forall/when effects by a free flag and a release action."""
+    excl: set[str] = set()
+    for a in dom.actions.values():
+        for part in _flatten(a.effect):
+            p = _exclusive_pred(part)
+            if p is not None:
+                excl.add(p)
+    actions: dict[str, Action] = {}
+    for a in dom.actions.values():
+        parts = _flatten(a.effect)
+        kept = [x for x in parts if _exclusive_pred(x) not in excl]
+        pre, extra = a.precondition, []
+        touched = {l.atom.pred: l.positive for l in effect_literals(AndEffect(tuple(kept))) if l.atom.pred in excl}
+        for p in excl:
+            cleared = any(_exclusive_pred(x) == p for x in parts)
+            if touched.get(p) is True:
+                pre = _conj(pre, Atom(f"free_{p}", ()))
+                extra.append(Literal(Atom(f"free_{p}", ()), False))
+            elif cleared:
+                pre = _conj(pre, Atom(f"free_{p}", ()))
+            elif touched.get(p) is False:
+                extra.append(Literal(Atom(f"free_{p}", ()), True))
+        actions[a.name] = Action(a.name, a.params, pre, AndEffect(tuple(kept + extra)), a.loc)
+    release = []
+    for p in sorted(excl):
+        pt = dom.predicates[p].params[0].type
+        name = f"release_{p}"
+        actions[name] = Action(name, (TypedName("?x", pt),), Atom(p, ("?x",)),
+                               AndEffect((Literal(Atom(p, ("?x",)), False), Literal(Atom(f"free_{p}", ()), True))))
+        release.append(name)
+    return actions, sorted(excl), release
+
+
+def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["fast", "paper"] = "fast",
+                            explored_for: Lit["pair", "type"] = "pair",
+                            close_to: str = "close_to") -> CompiledDomain:
+    """Extend ``base`` with the learning predicates, actions and goal for ``pairs``.
+
+    Raises:
+        LearnabilityError: a pair has no operator making its property true, or false.
+        NameClashError: an added name is already used by the base domain.
+        ConfigError: an unknown encoding or explored_for mode.
+    """
+    pairs = tuple(sorted(set(pairs)))
+    if encoding not in ENCODINGS:
+        raise ConfigError(f"unknown encoding {encoding!r}: use one of {', '.join(ENCODINGS)} (--encoding)")
+    if explored_for not in EXPLORED_FOR_MODES:
+        raise ConfigError(f"unknown explored_for mode {explored_for!r}: use 'pair' or 'type' (--explored-for)")
+    if not pairs:
+        raise ConfigError("no (type, property) pairs given (--pairs)")
+    cp = base.predicates.get(close_to)
+    if cp is None or cp.arity != 1:
+        raise PDDLError(f"the base domain needs a unary predicate {close_to!r} for observe's "
+                        f"precondition (or pass close_to=NAME)", base.source)
+    check_learnability(base, pairs)
+
+    fast = encoding == "fast"
+    tpre, ppre = ("t_", "p_") if fast else ("", "")
+    types = sorted({p.type for p in pairs})
+    props = sorted({p.prop for p in pairs})
+    type_const = {t: f"{tpre}{t}" for t in types}
+    value_const = {}
+    for p in props:
+        value_const[(p, True)] = f"{ppre}{p}"
+        value_const[(p, False)] = f"{ppre}not_{p}"
+
+    new_preds = {
+        "has_type": Predicate("has_type", (TypedName("?o", "object"), TypedName("?t", TYPE_META))),
+        "known": Predicate("known", (TypedName("?o", "object"), TypedName("?v", VALUE_META))),
+        "viewed": Predicate("viewed", (TypedName("?o", "object"), TypedName("?t", TYPE_META),
+                                       TypedName("?v", VALUE_META))),
+        "sufficient_obs": Predicate("sufficient_obs", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META))),
+        "learned": Predicate("learned", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META),
+                                         TypedName("?w", VALUE_META))),
+        "explored_for": Predicate("explored_for", (TypedName("?t", TYPE_META),) +
+                                  ((TypedName("?v", VALUE_META),) if explored_for == "pair" else ())),
+    }
+    if fast:
+        new_preds["all_viewed"] = Predicate("all_viewed", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META)))
+        new_preds["done"] = Predicate("done", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META)))
+
+    base_actions = dict(base.actions)
+    exclusive: list[str] = []
+    aux: list[str] = []
+    if fast:
+        base_actions, exclusive, aux = _make_exclusive(base)
+        for p in exclusive:
+            new_preds[f"free_{p}"] = Predicate(f"free_{p}", ())
+
+    new_consts = [TypedName(c, TYPE_META) for c in type_const.values()] + \
+                 [TypedName(c, VALUE_META) for c in value_const.values()]
+
+    # clash check
+    clashes: list[tuple[str, str]] = []
+    for t in (TYPE_META, VALUE_META):
+        if t in base.all_types():
+            clashes.append(("type", t))
+    base_consts = {c.name for c in base.constants}
+    seen_consts: set[str] = set()
+    for c in new_consts:
+        if c.name in base_consts or c.name in seen_consts:
+            clashes.append(("constant", c.name))
+        seen_consts.add(c.name)
+    for p in new_preds:
+        if p in base.predicates:
+            clashes.append(("predicate", p))
+    for a in (*LEARNING_ACTIONS, *aux):
+        if a in base.actions:
+            clashes.append(("action", a))
+    if clashes:
+        raise NameClashError(clashes)
+
+    o, t, v, w = (TypedName("?o", "object"), TypedName("?t", TYPE_META),
+                  TypedName("?v", VALUE_META), TypedName("?w", VALUE_META))
+    actions: dict[str, Action] = {n: Action(a.name, a.params, a.precondition,
+                                            _add_known(a.effect, set(props), value_const), a.loc)
+                                  for n, a in base_actions.items()}
+    actions["observe"] = Action(
+        "observe", (o, t, v),
+        And((Not(Atom("viewed", ("?o", "?t", "?v"))), Atom(close_to, ("?o",)),
+             Atom("known", ("?o", "?v")), Atom("has_type", ("?o", "?t")))),
+        AndEffect((Literal(Atom("viewed", ("?o", "?t", "?v"))), Literal(Atom("sufficient_obs", ("?t", "?v"))))))
+    if fast:
+        explore_pre: Condition = And((Atom("all_viewed", ("?t", "?v")), Not(Atom("sufficient_obs", ("?t", "?v")))))
+    else:
+        x = TypedName("?x", "object")
+        explore_pre = And((Forall((x,), Imply(Atom("has_type", ("?x", "?t")), Atom("viewed", ("?x", "?t", "?v")))),
+                           Not(Atom("sufficient_obs", ("?t", "?v")))))
+    eargs = ("?t", "?v") if explored_for == "pair" else ("?t",)
+    actions["explore_for"] = Action("explore_for", (t, v), explore_pre,
+                                    AndEffect((Literal(Atom("explored_for", eargs)),)))
+    actions["train"] = Action("train", (t, v, w),
+                              And((Atom("sufficient_obs", ("?t", "?v")), Atom("sufficient_obs", ("?t", "?w")))),
+                              AndEffect((Literal(Atom("learned", ("?t", "?v", "?w"))),)))
+
+    # goal
+    goal_parts: list[Condition] = []
+    for pair in pairs:
+        tc, yes, no = type_const[pair.type], value_const[(pair.prop, True)], value_const[(pair.prop, False)]
+        disjuncts: list[Condition] = [Atom("learned", (tc, yes, no))]
+        if explored_for == "pair":
+            disjuncts += [Atom("explored_for", (tc, yes)), Atom("explored_for", (tc, no))]
+        else:
+            disjuncts.append(Atom("explored_for", (tc,)))
+        if fast:
+            for i, d in enumerate(disjuncts):
+                name = f"reach_{pair.type}_{pair.prop}_{i}"
+                if name in base.actions:
+                    raise NameClashError([("action", name)])
+                actions[name] = Action(name, (), d, AndEffect((Literal(Atom("done", (tc, yes))),)))
+                aux.append(name)
+            goal_parts.append(Atom("done", (tc, yes)))
+        else:
+            goal_parts.append(Or(tuple(disjuncts)))
+    goal = And(tuple(goal_parts))
+
+    reqs = set(base.requirements) | {":strips", ":typing", ":negative-preconditions"}
+    if not fast:
+        reqs |= {":universal-preconditions", ":disjunctive-preconditions"}
+    elif not any(isinstance(x, (When, ForallEffect)) for a in actions.values() for x in _flatten(a.effect)):
+        reqs.discard(":conditional-effects")
+    types_map = dict(base.types)
+    types_map[TYPE_META] = "object"
+    types_map[VALUE_META] = "object"
+    dom = Domain(
+        name=f"{base.name}_learning",
+        requirements=tuple(sorted(reqs)),
+        types=types_map,
+        constants=tuple(base.constants) + tuple(new_consts),
+        predicates={**base.predicates, **new_preds},
+        actions=actions,
+        source=base.source,
+    )
+    added = {
+        "types": [TYPE_META, VALUE_META],
+        "constants": [c.name for c in new_consts],
+        "predicates": list(new_preds),
+        "actions": list(LEARNING_ACTIONS),
+        "auxiliary_actions": aux,
+        "known_effects_on": sorted(a.name for a in base.actions.values()
+                                   if any(l.atom.pred in props for l in effect_literals(a.effect))),
+    }
+    return CompiledDomain(dom, base, pairs, encoding, explored_for, close_to, type_const, value_const,
+                          tuple(exclusive), goal, added)

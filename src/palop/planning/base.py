@@ -1,0 +1,88 @@
+"""One planner interface: ``plan(domain, problem, timeout) -> Plan | Unsolvable | Timeout``."""
+
+from __future__ import annotations
+
+import importlib
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Union
+
+from ..errors import UnknownNameError
+from ..pddl.ast import Domain, Problem
+
+__all__ = ["Plan", "Unsolvable", "Timeout", "PlanResult", "Planner", "register", "make_planner",
+           "planner_names", "Step"]
+
+Step = tuple[str, tuple[str, ...]]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan in the domain's own action names (``either`` copies mapped back)."""
+
+    steps: tuple[Step, ...]
+    planner: str
+    seconds: float
+    stats: dict = field(default_factory=dict, compare=False)
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+    def lines(self) -> list[str]:
+        return [f"({' '.join((n, *a))})" for n, a in self.steps]
+
+
+@dataclass(frozen=True)
+class Unsolvable:
+    reason: str
+    planner: str
+    seconds: float
+
+
+@dataclass(frozen=True)
+class Timeout:
+    after_s: float
+    planner: str
+
+
+PlanResult = Union[Plan, Unsolvable, Timeout]
+
+
+class Planner(ABC):
+    """A classical planner backend. Subclasses set ``name``."""
+
+    name = "planner"
+
+    @abstractmethod
+    def plan(self, domain: Domain, problem: Problem, timeout: float = 60.0) -> PlanResult:
+        """Plan for ``problem``; never runs longer than ``timeout`` seconds (plus clean-up)."""
+
+    def close(self) -> None:
+        """Release resources (caches, processes)."""
+
+
+_REGISTRY: dict[str, tuple[str, str]] = {}
+
+
+def register(name: str, entry_point: str, doc: str) -> None:
+    """Register a backend by ``"module:Class"``; imported only when chosen."""
+    _REGISTRY[name] = (entry_point, doc)
+
+
+def planner_names() -> dict[str, str]:
+    return {n: doc for n, (_, doc) in _REGISTRY.items()}
+
+
+def make_planner(name: str, **kwargs) -> Planner:
+    if name not in _REGISTRY:
+        raise UnknownNameError("planner", name, list(_REGISTRY))
+    mod, cls = _REGISTRY[name][0].split(":")
+    return getattr(importlib.import_module(mod), cls)(**kwargs)
+
+
+register("palop", "palop.planning.incremental:IncrementalPlanner",
+         "fast replanning path: cached grounding, relevance pruning, Fast Downward search (default)")
+register("fd", "palop.planning.fast_downward:FastDownwardCLI",
+         "the Fast Downward driver as a subprocess (lama-first)")
+register("fd-translate", "palop.planning.fast_downward:FastDownwardTranslate",
+         "Fast Downward's translator in-process, piped to its search binary")

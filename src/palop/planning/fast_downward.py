@@ -1,0 +1,168 @@
+"""Fast Downward from the ``up-fast-downward`` wheel: the driver, the translator, the search."""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import redirect_stdout
+from pathlib import Path
+
+from ..errors import MissingDependencyError, PlannerError
+from ..pddl.ast import Domain, Problem
+from ..pddl.normalize import base_action_name, expand_either
+from ..pddl.writer import write_domain, write_problem
+from .base import Plan, PlanResult, Planner, Step, Timeout, Unsolvable
+
+__all__ = ["fd_root", "search_binary", "run_search", "parse_plan", "FastDownwardCLI",
+           "FastDownwardTranslate", "FF_LAZY", "LAMA_FIRST"]
+
+FF_LAZY = ["--search", "let(hff, ff(), lazy_greedy([hff], preferred=[hff], reopen_closed=false))"]
+LAMA_FIRST = [
+    "--search",
+    "let(hlm, eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),"
+    "cost_type=one),let(hff, eval_modify_costs(ff(),cost_type=one),"
+    "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"]
+
+_UNSOLVABLE_CODES = {10, 11, 12}  # translate unsolvable, search unsolvable, search unsolved (complete)
+
+
+def fd_root() -> Path:
+    import importlib.util
+
+    # find the wheel without importing it (its __init__ imports unified-planning)
+    spec = importlib.util.find_spec("up_fast_downward")
+    if spec is None or not spec.submodule_search_locations:
+        raise MissingDependencyError("Fast Downward is missing: pip install up-fast-downward")
+    return Path(list(spec.submodule_search_locations)[0]) / "downward"
+
+
+def search_binary() -> Path:
+    b = fd_root() / "builds" / "release" / "bin" / "downward"
+    if not b.exists():
+        raise MissingDependencyError(f"Fast Downward's search binary is missing at {b}: "
+                                     "pip install --force-reinstall up-fast-downward")
+    return b
+
+
+def _run(cmd: list[str], timeout: float, stdin: str | None = None, cwd: str | None = None
+         ) -> tuple[int, str] | None:
+    """Run ``cmd`` in its own process group; kill the whole group on timeout (None)."""
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd,
+                         start_new_session=True)
+    try:
+        out, _ = p.communicate(stdin, timeout=max(timeout, 0.01))
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.communicate()
+        return None
+    return p.returncode, out
+
+
+def parse_plan(text: str) -> list[Step]:
+    steps = []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line.startswith("("):
+            continue
+        words = line.strip("()").split()
+        steps.append((base_action_name(words[0]), tuple(words[1:])))
+    return steps
+
+
+def run_search(sas: str, timeout: float, options: list[str] | None = None) -> tuple[str, list[str] | str]:
+    """Run the search binary on SAS text: ('plan', lines) | ('unsolvable', msg) | ('timeout', '')."""
+    with tempfile.TemporaryDirectory(prefix="palop-fd-") as tmp:
+        plan_file = os.path.join(tmp, "plan")
+        got = _run([str(search_binary()), *(options or FF_LAZY), "--internal-plan-file", plan_file],
+                   timeout, stdin=sas, cwd=tmp)
+        if got is None:
+            return "timeout", ""
+        code, out = got
+        if code == 0 and os.path.exists(plan_file):
+            return "plan", Path(plan_file).read_text().splitlines()
+        if code in _UNSOLVABLE_CODES:
+            return "unsolvable", "search space exhausted"
+        raise PlannerError(f"Fast Downward search failed (exit {code}): {out[-2000:]}")
+
+
+class FastDownwardCLI(Planner):
+    """The Fast Downward driver (translate + search) as a subprocess, files in a temp dir."""
+
+    name = "fd"
+
+    def __init__(self, alias: str = "lama-first") -> None:
+        self.alias = alias
+
+    def plan(self, domain: Domain, problem: Problem, timeout: float = 60.0) -> PlanResult:
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="palop-fd-") as tmp:
+            Path(tmp, "domain.pddl").write_text(write_domain(expand_either(domain)))
+            Path(tmp, "problem.pddl").write_text(write_problem(problem))
+            cmd = [sys.executable, str(fd_root() / "fast-downward.py"), "--alias", self.alias,
+                   "--plan-file", "plan", "domain.pddl", "problem.pddl",
+                   "--translate-options", "--condition-normalization-strategy", "axiomatize_disjunctions"]
+            got = _run(cmd, timeout, cwd=tmp)
+            dt = time.perf_counter() - t0
+            if got is None:
+                return Timeout(dt, self.name)
+            code, out = got
+            plan_file = Path(tmp, "plan")
+            if code == 0 and plan_file.exists():
+                return Plan(tuple(parse_plan(plan_file.read_text())), self.name, dt)
+            if code in _UNSOLVABLE_CODES:
+                return Unsolvable(f"Fast Downward: no plan (exit {code})", self.name, dt)
+            if code in (23, 24) or "time limit" in out.lower():
+                return Timeout(dt, self.name)
+            raise PlannerError(f"Fast Downward failed (exit {code}):\n{out[-3000:]}")
+
+
+def _translate_in_process(domain_file: str, problem_file: str) -> str:
+    """Run FD's translator in this process and return the SAS text."""
+    from fast_downward.translate import main as fdmain  # noqa: F401  (sets up its modules)
+    from fast_downward.translate import normalize, options, pddl_parser
+
+    options.set_options([domain_file, problem_file, "--sas-file", os.devnull,
+                         "--condition-normalization-strategy", "axiomatize_disjunctions"])
+    buf = io.StringIO()
+    with redirect_stdout(io.StringIO()):
+        task = pddl_parser.open(domain_filename=domain_file, problem_filename=problem_file)
+        normalize.normalize(task)
+        sas_task = fdmain.pddl_to_sas(task)
+    sas_task.output(buf)
+    return buf.getvalue()
+
+
+class FastDownwardTranslate(Planner):
+    """FD's translator in-process, its SAS piped to the search binary (no driver, no files for SAS)."""
+
+    name = "fd-translate"
+
+    def __init__(self, search: list[str] | None = None) -> None:
+        self.search = search or LAMA_FIRST
+
+    def plan(self, domain: Domain, problem: Problem, timeout: float = 60.0) -> PlanResult:
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="palop-fdt-") as tmp:
+            df, pf = os.path.join(tmp, "domain.pddl"), os.path.join(tmp, "problem.pddl")
+            Path(df).write_text(write_domain(expand_either(domain)))
+            Path(pf).write_text(write_problem(problem))
+            sas = _translate_in_process(df, pf)
+        left = timeout - (time.perf_counter() - t0)
+        if left <= 0:
+            return Timeout(time.perf_counter() - t0, self.name)
+        kind, got = run_search(sas, left, self.search)
+        dt = time.perf_counter() - t0
+        if kind == "timeout":
+            return Timeout(dt, self.name)
+        if kind == "unsolvable":
+            return Unsolvable(str(got), self.name, dt)
+        return Plan(tuple(parse_plan("\n".join(got))), self.name, dt)

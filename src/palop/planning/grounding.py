@@ -1,0 +1,168 @@
+"""Grounding of STRIPS tasks (typed, negative preconditions, equality) for the fast path.
+
+A :class:`GroundTask` holds the ground actions of a domain over a set of objects and static facts,
+pruned by static preconditions and by backward relevance to the goal. It does not depend on the
+fluent part of the initial state, so one grounding serves every replanning call that only
+changes the state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import UnsupportedFeatureError
+from ..pddl.ast import (
+    Action, And, AndEffect, Atom, Condition, Domain, Effect, Fact, Literal, Not, Problem, TypedName,
+)
+from ..pddl.semantics import Universe
+
+__all__ = ["GroundAction", "GroundTask", "ground", "static_predicates", "strips_goal"]
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    name: str
+    args: tuple[str, ...]
+    pre_pos: tuple[Fact, ...]
+    pre_neg: tuple[Fact, ...]
+    add: tuple[Fact, ...]
+    delete: tuple[Fact, ...]
+
+
+def _literals(c: Condition, where: str) -> list[tuple[Atom, bool]]:
+    if isinstance(c, Atom):
+        return [(c, True)]
+    if isinstance(c, Not) and isinstance(c.cond, Atom):
+        return [(c.cond, False)]
+    if isinstance(c, And):
+        return [x for p in c.parts for x in _literals(p, where)]
+    raise UnsupportedFeatureError(f"{where}: the fast path takes conjunctions of literals, "
+                                  f"not {type(c).__name__}")
+
+
+def _effects(e: Effect, where: str) -> list[Literal]:
+    if isinstance(e, Literal):
+        return [e]
+    if isinstance(e, AndEffect):
+        return [x for p in e.parts for x in _effects(p, where)]
+    raise UnsupportedFeatureError(f"{where}: the fast path takes unconditional effects, "
+                                  f"not {type(e).__name__}")
+
+
+def static_predicates(d: Domain) -> set[str]:
+    changed = {l.atom.pred for a in d.actions.values() for l in _effects(a.effect, a.name)}
+    return set(d.predicates) - changed
+
+
+def strips_goal(goal: Condition) -> list[Fact]:
+    lits = _literals(goal, "goal")
+    if any(not pos for _, pos in lits) or any(a.pred == "=" for a, _ in lits):
+        raise UnsupportedFeatureError("goal: the fast path takes a conjunction of positive atoms")
+    return [a.ground({}) for a, _ in lits]
+
+
+class GroundTask:
+    """Ground actions relevant to ``goal`` over ``universe`` given ``static`` facts."""
+
+    def __init__(self, domain: Domain, universe: Universe, static: frozenset[Fact], goal: list[Fact]) -> None:
+        self.static_preds = static_predicates(domain)
+        self.goal = goal
+        acts: list[GroundAction] = []
+        for a in domain.actions.values():
+            acts.extend(_ground_action(a, universe, static, self.static_preds))
+        self.actions = _relevant(acts, goal)
+        self.non_addable_pre = sorted({f for a in self.actions for f in a.pre_pos}
+                                      - {f for a in self.actions for f in a.add})
+
+    def possible_actions(self, init: frozenset[Fact]) -> list[GroundAction]:
+        """Actions whose positive preconditions can ever hold from ``init`` (one-step check)."""
+        missing = {f for f in self.non_addable_pre if f not in init}
+        if not missing:
+            return self.actions
+        return [a for a in self.actions if not any(f in missing for f in a.pre_pos)]
+
+
+def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds: set[str]) -> list[GroundAction]:
+    pre = _literals(a.precondition, f"action {a.name}")
+    eff = _effects(a.effect, f"action {a.name}")
+    params = list(a.params)
+    names = [p.name for p in params]
+    # check each literal as soon as its variables are bound
+    checks: list[list[tuple[Atom, bool]]] = [[] for _ in params]
+    always: list[tuple[Atom, bool]] = []
+    for at, pos in pre:
+        idx = [names.index(x) for x in at.args if x.startswith("?")]
+        if at.pred == "=" or at.pred in static_preds:
+            (checks[max(idx)] if idx else always).append((at, pos))
+    b: dict[str, str] = {}
+    for at, pos in always:
+        if _check(at, pos, b, static) is False:
+            return []
+    out: list[GroundAction] = []
+    pools = [u.of_type(p.type) for p in params]
+
+    def rec(i: int) -> None:
+        if i == len(params):
+            pp, pn = [], []
+            for at, pos in pre:
+                if at.pred == "=" or at.pred in static_preds:
+                    continue
+                (pp if pos else pn).append(at.ground(b))
+            add = [l.atom.ground(b) for l in eff if l.positive]
+            dl = [l.atom.ground(b) for l in eff if not l.positive]
+            adds = set(add)
+            out.append(GroundAction(a.name, tuple(b[n] for n in names), tuple(pp), tuple(pn),
+                                    tuple(dict.fromkeys(add)), tuple(f for f in dict.fromkeys(dl) if f not in adds)))
+            return
+        for o in pools[i]:
+            b[names[i]] = o
+            if all(_check(at, pos, b, static) for at, pos in checks[i]):
+                rec(i + 1)
+        b.pop(names[i], None)
+
+    rec(0)
+    return out
+
+
+def _check(at: Atom, pos: bool, b: dict[str, str], static: frozenset[Fact]) -> bool:
+    if at.pred == "=":
+        x, y = (b.get(t, t) for t in at.args)
+        return (x == y) == pos
+    return (at.ground(b) in static) == pos
+
+
+def _relevant(acts: list[GroundAction], goal: list[Fact]) -> list[GroundAction]:
+    """Backward relevance: keep actions that add a needed atom or delete a must-be-false one."""
+    need_true, need_false = set(goal), set()
+    by_add: dict[Fact, list[int]] = {}
+    by_del: dict[Fact, list[int]] = {}
+    for i, a in enumerate(acts):
+        for f in a.add:
+            by_add.setdefault(f, []).append(i)
+        for f in a.delete:
+            by_del.setdefault(f, []).append(i)
+    keep: set[int] = set()
+    frontier = [(f, True) for f in goal]
+    while frontier:
+        f, pos = frontier.pop()
+        for i in (by_add if pos else by_del).get(f, ()):
+            if i in keep:
+                continue
+            keep.add(i)
+            a = acts[i]
+            for g in a.pre_pos:
+                if g not in need_true:
+                    need_true.add(g)
+                    frontier.append((g, True))
+            for g in a.pre_neg:
+                if g not in need_false:
+                    need_false.add(g)
+                    frontier.append((g, False))
+    return [acts[i] for i in sorted(keep)]
+
+
+def ground(domain: Domain, problem: Problem) -> GroundTask:
+    u = Universe(domain, problem.objects)
+    sp = static_predicates(domain)
+    static = frozenset(f for f in problem.init if f[0] in sp)
+    return GroundTask(domain, u, static, strips_goal(problem.goal))

@@ -1,0 +1,61 @@
+"""Shared small fixtures: the household domain, compiled domains and generated states."""
+
+from __future__ import annotations
+
+import random
+
+from palop.domains import domain_path, pairs_path
+from palop.pddl import Pair, compile_learning_domain, read_domain, read_pairs
+
+BASE = read_domain(domain_path("household"))
+PAIRS = read_pairs(pairs_path("household"))
+
+
+def compiled(encoding="fast", pairs=None, explored_for="pair"):
+    return compile_learning_domain(BASE, pairs or PAIRS, encoding=encoding, explored_for=explored_for)
+
+
+def tv_state(c, viewed=(), extra=()):
+    objs = {"tv0": "television"}
+    tc = c.type_const["television"]
+    facts = {("has_type", "tv0", tc)}
+    for v in viewed:
+        facts.add(("viewed", "tv0", tc, c.value("toggled", v)))
+        facts.add(("sufficient_obs", tc, c.value("toggled", v)) if False else ("viewed", "tv0", tc, c.value("toggled", v)))
+    facts |= set(extra)
+    return objs, facts
+
+
+def random_state(c, n_objects: int, seed: int):
+    """Objects of the pairs' types with random facts a learning agent could believe."""
+    rng = random.Random(seed)
+    types = sorted({p.type for p in c.pairs})
+    objs, facts = {}, set()
+    for i in range(n_objects):
+        t = rng.choice(types)
+        o = f"{t}{i}"
+        objs[o] = t
+        facts.add(("has_type", o, c.type_const[t]))
+    names = list(objs)
+    if names and rng.random() < 0.5:
+        facts.add(("close_to", rng.choice(names)))
+    for p in c.pairs:
+        tc = c.type_const[p.type]
+        for pos in (True, False):
+            v = c.value(p.prop, pos)
+            r = rng.random()
+            if r < 0.2:
+                facts.add(("sufficient_obs", tc, v))
+            for o, t in objs.items():
+                if t == p.type and rng.random() < 0.3:
+                    facts.add(("viewed", o, tc, v))
+        if rng.random() < 0.05:
+            facts.add(("learned", tc, c.value(p.prop, True), c.value(p.prop, False)))
+    for o, t in objs.items():
+        for p in c.pairs:
+            if p.type == t and rng.random() < 0.5:
+                val = rng.random() < 0.5
+                facts.add(("known", o, c.value(p.prop, val)))
+                if val:
+                    facts.add((p.prop, o))
+    return objs, facts
