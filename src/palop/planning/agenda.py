@@ -81,7 +81,8 @@ class _SubTask:
                     fire(i)
         return inf
 
-    def search(self, s0: frozenset[Fact], max_expansions: int = 20000) -> list[int] | None:
+    def search(self, s0: frozenset[Fact], max_expansions: int = 20000,
+               deadline: float = float("inf")) -> list[int] | None:
         """Greedy best-first search with h_add; None when the sub-goal is unreachable."""
         h0 = self.h_add(s0)
         if h0 == float("inf"):
@@ -100,6 +101,8 @@ class _SubTask:
                     s = prev
                 return path[::-1]
             expansions += 1
+            if expansions % 128 == 0 and time.perf_counter() > deadline:
+                return None
             for i in self.applicable(s):
                 a = self.actions[i]
                 t = (s - set(a.delete)) | set(a.add)
@@ -119,13 +122,17 @@ def _forward_relevant(st: _SubTask, s: frozenset[Fact]) -> _SubTask:
     atom itself. This drops cycles such as going to some object only to move away from it.
     """
     inf = float("inf")
+    deletable = {f for a in st.actions for f in a.delete}
+    # an action needing an atom false that is true and never deleted can never apply
+    dead = [any(f in s and f not in deletable for f in a.pre_neg) for a in st.actions]
     hmax: dict[Fact, float] = {f: 0.0 for f in s}
-    missing = [len(a.pre_pos) for a in st.actions]
+    missing = [len(a.pre_pos) if not dead[i] else -1 for i, a in enumerate(st.actions)]
     layer = [f for f in s]
     cost_a = [inf] * len(st.actions)
     for i in st.no_pre:
-        cost_a[i] = 0.0
-    frontier = list(st.no_pre)
+        if not dead[i]:
+            cost_a[i] = 0.0
+    frontier = [i for i in st.no_pre if not dead[i]]
     level = 0.0
     seen_layer = set(layer)
     while layer or frontier:
@@ -191,7 +198,8 @@ class AgendaPlanner:
         self.memo_size = memo_size
         self.stats = {"searches": 0, "memo_hits": 0, "search_s": 0.0}
 
-    def plan(self, init: frozenset[Fact]) -> list[GroundAction] | None:
+    def plan(self, init: frozenset[Fact], deadline: float = float("inf")) -> list[GroundAction] | None:
+        """A plan from ``init``, or None (serialisation failed or the deadline passed)."""
         s = frozenset(init)
         out: list[GroundAction] = []
         for g in self.goal:
@@ -204,11 +212,11 @@ class AgendaPlanner:
             if sub is None:
                 t0 = time.perf_counter()
                 cut = _forward_relevant(st, proj)
-                idx = cut.search(proj)
+                idx = cut.search(proj, deadline=deadline)
                 if idx is not None:
                     idx = [st.index[id(cut.actions[i])] for i in idx]
-                else:
-                    idx = st.search(proj)
+                elif time.perf_counter() < deadline:
+                    idx = st.search(proj, deadline=deadline)
                 self.stats["searches"] += 1
                 self.stats["search_s"] += time.perf_counter() - t0
                 if idx is None:

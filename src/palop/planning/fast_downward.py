@@ -125,8 +125,35 @@ class FastDownwardCLI(Planner):
             raise PlannerError(f"Fast Downward failed (exit {code}):\n{out[-3000:]}")
 
 
-def _translate_in_process(domain_file: str, problem_file: str) -> str:
-    """Run FD's translator in this process and return the SAS text."""
+class _TranslateTimeout(Exception):
+    pass
+
+
+def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -> str | None:
+    """Run FD's translator in this process and return the SAS text (None on timeout).
+
+    The time limit is enforced with SIGALRM, which only the main thread can receive; in
+    another thread the translation runs unbounded.
+    """
+    import threading
+
+    main = threading.current_thread() is threading.main_thread()
+    if main:
+        def _alarm(signum, frame):
+            raise _TranslateTimeout()
+        old = signal.signal(signal.SIGALRM, _alarm)
+        signal.setitimer(signal.ITIMER_REAL, max(timeout, 0.001))
+    try:
+        return _translate(domain_file, problem_file)
+    except _TranslateTimeout:
+        return None
+    finally:
+        if main:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+
+
+def _translate(domain_file: str, problem_file: str) -> str:
     from fast_downward.translate import main as fdmain  # noqa: F401  (sets up its modules)
     from fast_downward.translate import normalize, options, pddl_parser
 
@@ -155,7 +182,9 @@ class FastDownwardTranslate(Planner):
             df, pf = os.path.join(tmp, "domain.pddl"), os.path.join(tmp, "problem.pddl")
             Path(df).write_text(write_domain(expand_either(domain)))
             Path(pf).write_text(write_problem(problem))
-            sas = _translate_in_process(df, pf)
+            sas = _translate_in_process(df, pf, timeout)
+        if sas is None:
+            return Timeout(time.perf_counter() - t0, self.name)
         left = timeout - (time.perf_counter() - t0)
         if left <= 0:
             return Timeout(time.perf_counter() - t0, self.name)

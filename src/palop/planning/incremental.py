@@ -33,6 +33,7 @@ class IncrementalPlanner(Planner):
                  use_agenda: bool = True) -> None:
         self.search = search or FF_LAZY
         self.use_agenda = use_agenda
+        self.agenda_share = 0.5
         self.cache_size = cache_size
         self._schemas: OrderedDict[tuple, list[GroundAction]] = OrderedDict()
         self._tasks: OrderedDict[tuple, SasTask] = OrderedDict()
@@ -112,13 +113,16 @@ class IncrementalPlanner(Planner):
             if ag is None or ag.actions is not task.actions:
                 ag = AgendaPlanner(task.actions, goal)
                 self._put(self._agendas, id(task), ag)
-            got_plan = ag.plan(init)
+            # the agenda gets a share of the time; the full search keeps the rest
+            got_plan = ag.plan(init, deadline=t0 + timeout * self.agenda_share)
             if got_plan is not None:
                 return Plan(tuple((a.name, a.args) for a in got_plan), self.name, time.perf_counter() - t0,
                             {"method": "agenda", "operators": len(task.actions), **ag.stats})
             self.stats["agenda_fallbacks"] += 1
         sas = task.text(init)
         t_build = time.perf_counter() - t0
+        if t_build >= timeout:
+            return Timeout(t_build, self.name)
         kind, got = run_search(sas, timeout - t_build, self.search)
         dt = time.perf_counter() - t0
         if kind == "timeout":

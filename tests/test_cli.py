@@ -1,0 +1,53 @@
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from palop.cli import app
+from palop.pddl import Pair, write_problem
+
+from helpers import compiled
+
+runner = CliRunner()
+
+
+def test_domains_and_planners():
+    r = runner.invoke(app, ["domains"])
+    assert r.exit_code == 0 and "household" in r.output
+    r = runner.invoke(app, ["planners"])
+    assert r.exit_code == 0 and "fd-translate" in r.output
+
+
+def test_extend_then_plan(tmp_path: Path):
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text("television toggled\n")
+    r = runner.invoke(app, ["extend", "household", "--pairs", str(pairs), "-o", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    dom = tmp_path / "out" / "domain.pddl"
+    assert dom.exists() and "(:action observe" in dom.read_text()
+    c = compiled("fast", [Pair("television", "toggled")])
+    prob = tmp_path / "p.pddl"
+    prob.write_text(write_problem(c.problem({"tv0": "television"}, {("has_type", "tv0", "t_television")})))
+    for planner in ("palop", "fd"):
+        r = runner.invoke(app, ["plan", str(dom), str(prob), "--planner", planner, "--timeout", "30"])
+        assert r.exit_code == 0, r.output
+        assert "(go_close_to tv0)" in r.output and "valid" in r.output
+
+
+def test_errors_are_one_line_without_traceback(tmp_path: Path):
+    bad = tmp_path / "bad.pddl"
+    bad.write_text("(define (domain d)\n  (:predicates (p ?x))\n  (:action a :parameters (?x) :effect (q ?x)))\n")
+    r = runner.invoke(app, ["extend", str(bad), "--pairs", str(bad), "-o", str(tmp_path / "o")])
+    assert r.exit_code == 1
+    assert "bad.pddl:3:" in r.output and "Traceback" not in r.output
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text("spaceship dirty\n")
+    r = runner.invoke(app, ["extend", "household", "--pairs", str(pairs), "-o", str(tmp_path / "o")])
+    assert r.exit_code == 1 and "spaceship" in r.output
+    r = runner.invoke(app, ["plan", str(bad), str(bad), "--planner", "nope"])
+    assert r.exit_code != 0 and "Traceback" not in r.output
+
+
+def test_symbolic_demo():
+    r = runner.invoke(app, ["demo"])
+    assert r.exit_code == 0, r.output
+    assert "(train television toggled not_toggled)" in r.output

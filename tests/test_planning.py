@@ -1,0 +1,141 @@
+import shutil
+import subprocess
+import time
+
+import pytest
+
+from palop.pddl import Pair, parse_domain, parse_problem
+from palop.planning import Plan, Timeout, Unsolvable, make_planner, validate_plan
+from palop.errors import UnknownNameError
+
+from helpers import compiled, random_state
+
+TV = [Pair("television", "toggled")]
+BACKENDS = [("palop", "fast"), ("fd", "fast"), ("fd", "paper"), ("fd-translate", "paper")]
+
+
+def _tv(c, viewed=(), sufficient=(), tvs=1):
+    tc = c.type_const["television"]
+    objs = {f"tv{i}": "television" for i in range(tvs)}
+    facts = {("has_type", o, tc) for o in objs}
+    for pos in viewed:
+        facts |= {("viewed", o, tc, c.value("toggled", pos)) for o in objs}
+    for pos in sufficient:
+        facts.add(("sufficient_obs", tc, c.value("toggled", pos)))
+    return c.problem(objs, facts)
+
+
+def _solve(backend, c, p):
+    r = make_planner(backend).plan(c.domain, p, 60)
+    assert isinstance(r, Plan), r
+    validate_plan(c.domain, p, r.steps)
+    return c.map_plan(r.steps)
+
+
+@pytest.mark.parametrize("backend,encoding", BACKENDS)
+def test_paper_tv_example(backend, encoding):
+    c = compiled(encoding, TV)
+    steps = _solve(backend, c, _tv(c))
+    names = [s.name for s in steps]
+    assert "explore_for" not in names
+    assert len(steps) == 6, steps
+    assert names[0] == "go_close_to" and names[-1] == "train"
+    assert sorted(names[1:5]) == ["observe", "observe", "toggle_off", "toggle_on"]
+    assert steps[-1].args == ("television", "toggled", "not_toggled")
+
+
+@pytest.mark.parametrize("backend,encoding", BACKENDS)
+def test_explore_when_every_tv_viewed_or_none_known(backend, encoding):
+    c = compiled(encoding, TV)
+    steps = _solve(backend, c, _tv(c, viewed=(True,)))
+    assert [s.name for s in steps] == ["explore_for"]
+    steps = _solve(backend, c, _tv(c, tvs=0))
+    assert [s.name for s in steps] == ["explore_for"]
+
+
+@pytest.mark.parametrize("backend,encoding", BACKENDS)
+def test_never_explore_while_an_unviewed_tv_is_known(backend, encoding):
+    c = compiled(encoding, TV)
+    for tvs in (1, 3):
+        steps = _solve(backend, c, _tv(c, tvs=tvs))
+        assert "explore_for" not in [s.name for s in steps]
+    # viewed for one value, the other value still observable: no exploring either
+    c2 = compiled(encoding, TV)
+    tc = c2.type_const["television"]
+    p = c2.problem({"tv0": "television", "tv1": "television"},
+                   {("has_type", "tv0", tc), ("has_type", "tv1", tc), ("viewed", "tv0", tc, c2.value("toggled", True))})
+    assert "explore_for" not in [s.name for s in _solve(backend, c2, p)]
+
+
+def test_all_pairs_many_objects_every_backend_agrees_on_validity():
+    c = compiled("fast")
+    objs, facts = random_state(c, 30, 7)
+    p = c.problem(objs, facts)
+    for b in ("palop", "fd"):
+        r = make_planner(b).plan(c.domain, p, 60)
+        assert isinstance(r, Plan)
+        validate_plan(c.domain, p, r.steps)
+
+
+def test_incremental_cache_is_reused_and_state_only_changes_are_cheap():
+    c = compiled("fast")
+    objs, facts = random_state(c, 40, 3)
+    pl = make_planner("palop")
+    r1 = pl.plan(c.domain, c.problem(objs, facts), 60)
+    g = pl.stats["schema_groundings"]
+    # apply the first step and replan: no new grounding
+    from palop.planning.validate import simulate
+    p1 = c.problem(objs, facts)
+    s1 = simulate(c.domain, p1, r1.steps[:1])
+    p2 = type(p1)(p1.name, p1.domain_name, p1.objects, s1, p1.goal)
+    r2 = pl.plan(c.domain, p2, 60)
+    validate_plan(c.domain, p2, r2.steps)
+    assert pl.stats["schema_groundings"] == g
+    assert len(r2) == len(r1) - 1
+
+
+UNSOLVABLE_D = """(define (domain u) (:requirements :strips)
+  (:predicates (a) (b)) (:action x :parameters () :precondition (a) :effect (b)))"""
+UNSOLVABLE_P = "(define (problem q) (:domain u) (:init) (:goal (b)))"
+
+
+@pytest.mark.parametrize("backend", ["palop", "fd", "fd-translate"])
+def test_unsolvable(backend):
+    d = parse_domain(UNSOLVABLE_D)
+    r = make_planner(backend).plan(d, parse_problem(UNSOLVABLE_P, domain=d), 20)
+    assert isinstance(r, Unsolvable)
+
+
+def _hard():
+    # a binary counter: the only plan to set every bit has 2^n - 1 steps
+    n = 22
+    preds = " ".join(f"(b{i})" for i in range(n))
+    acts = []
+    for i in range(n):
+        pre = " ".join(f"(b{j})" for j in range(i))
+        dl = " ".join(f"(not (b{j}))" for j in range(i))
+        acts.append(f"(:action inc{i} :parameters () :precondition (and (not (b{i})) {pre}) :effect (and (b{i}) {dl}))")
+    d = parse_domain(f"(define (domain h) (:requirements :strips :negative-preconditions) (:predicates {preds}) {' '.join(acts)})")
+    p = parse_problem(f"(define (problem h) (:domain h) (:init) (:goal (and {' '.join(f'(b{i})' for i in range(n))})))",
+                      domain=d)
+    return d, p
+
+
+@pytest.mark.parametrize("backend", ["fd", "fd-translate", "palop"])
+def test_timeout_kills_the_process_group(backend):
+    d, p = _hard()
+    t0 = time.perf_counter()
+    r = make_planner(backend).plan(d, p, 0.5)
+    assert time.perf_counter() - t0 < 10
+    assert isinstance(r, Timeout), r
+    if shutil.which("pgrep"):
+        time.sleep(0.2)
+        left = subprocess.run(["pgrep", "-f", "builds/release/bin/downward"], capture_output=True,
+                              text=True).stdout.strip()
+        assert left == "", f"Fast Downward processes left running: {left}"
+
+
+def test_unknown_planner_suggests():
+    with pytest.raises(UnknownNameError) as e:
+        make_planner("fd-translat")
+    assert "did you mean 'fd-translate'" in str(e.value)
