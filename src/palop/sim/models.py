@@ -36,7 +36,7 @@ class JointSwitch:
 
 @dataclass
 class ObjectModel:
-    xml: str
+    xml: str  # the body's contents; the scene wraps them in a placed <body>
     half_extent: tuple[float, float, float]  # of the closed object, in its frame
     visuals: list[Visual] = field(default_factory=list)
     joints: list[JointSwitch] = field(default_factory=list)
@@ -103,9 +103,8 @@ class _B:
                           f'attenuation="1 0.3 0.6" castshadow="false" active="false"/>')
         self.model.lights.append((ln, prop))
 
-    def done(self, pos, yaw_deg: float, half_extent) -> ObjectModel:
-        self.model.xml = (f'<body name="{self.name}" pos="{_f(pos)}" euler="0 0 {yaw_deg:.4g}">'
-                          + "".join(self.parts) + "</body>")
+    def done(self, half_extent) -> ObjectModel:
+        self.model.xml = "".join(self.parts)
         self.model.half_extent = tuple(float(x) for x in half_extent)  # type: ignore[assignment]
         return self.model
 
@@ -485,7 +484,7 @@ BUILDERS: dict[str, Callable[[_B], tuple]] = {f.__name__: f for f in [
     showercurtain, showerdoor, showerhead, television, toaster, toilet]}
 
 
-def build_object(name: str, type_: str, pos, yaw_deg: float, rng: np.random.Generator) -> ObjectModel:
+def build_object(name: str, type_: str, rng: np.random.Generator) -> ObjectModel:
     b = _B(name, rng)
     half, _ = BUILDERS[type_](b)
-    return b.done(pos, yaw_deg, half)
+    return b.done(half)

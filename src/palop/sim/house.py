@@ -1,0 +1,381 @@
+"""The embedded household simulator: a scene in MuJoCo, an agent like AI2-THOR's, offscreen rendering.
+
+Settings take AI2-THOR's Controller names where one exists (``visibilityDistance``, ``gridSize``,
+``rotateStepDegrees``, ``width``, ``height``, ``fieldOfView``, ``renderDepthImage``,
+``renderInstanceSegmentation``), and so do the actions. MuJoCo is used for its renderer and its
+kinematics (joints move doors and lids); no dynamics are stepped, so everything is deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConfigError, MissingDependencyError
+from .catalog import ACTIONS, TYPE_PROPERTIES
+from .scene import WALL_H, WALL_T, SceneSpec, generate_scene
+
+__all__ = ["SimConfig", "HouseSim", "Frame", "OBJECT_ACTIONS", "NAV_ACTIONS"]
+
+OBJECT_ACTIONS = {a: (prop, i == 0) for prop, pair in ACTIONS.items() for i, a in enumerate(pair)}
+NAV_ACTIONS = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp",
+               "LookDown", "Teleport", "Pass")
+ALREADY = {("is_open", True): "already open", ("is_open", False): "already closed",
+           ("toggled", True): "already on", ("toggled", False): "already off",
+           ("dirty", True): "already dirty", ("dirty", False): "already clean",
+           ("filled", True): "already filled", ("filled", False): "already empty"}
+
+
+@dataclass
+class SimConfig:
+    """Simulator settings (AI2-THOR's names)."""
+
+    width: int = 224
+    height: int = 224
+    fieldOfView: float = 90.0
+    visibilityDistance: float = 1.5
+    gridSize: float = 0.25
+    rotateStepDegrees: float = 30.0
+    horizonStepDegrees: float = 30.0
+    cameraHeight: float = 1.5
+    agentRadius: float = 0.2
+    renderDepthImage: bool = True
+    renderInstanceSegmentation: bool = True
+    minVisiblePixels: int = 20
+
+    def validate(self) -> None:
+        if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
+            raise ConfigError(f"width/height must be 16..4096 pixels, got {self.width}x{self.height} (--width/--height)")
+        if not 10 <= self.fieldOfView <= 170:
+            raise ConfigError(f"fieldOfView must be 10..170 degrees, got {self.fieldOfView} (--fov)")
+        if self.gridSize <= 0 or self.rotateStepDegrees <= 0 or self.visibilityDistance <= 0:
+            raise ConfigError("gridSize, rotateStepDegrees and visibilityDistance must be positive")
+
+
+@dataclass
+class Frame:
+    rgb: np.ndarray
+    depth: np.ndarray | None
+    instance: np.ndarray | None  # object index a pixel, -1 for none
+    K: np.ndarray
+    cam_to_world: np.ndarray
+
+
+@dataclass
+class _Obj:
+    id: str
+    type: str
+    props: dict[str, bool]
+    center: np.ndarray
+    half: np.ndarray
+    yaw: float
+    geoms: list[int] = field(default_factory=list)
+    visuals: list[tuple[int, str, np.ndarray, np.ndarray]] = field(default_factory=list)
+    joints: list[tuple[int, str, float, float]] = field(default_factory=list)
+    lights: list[tuple[int, str]] = field(default_factory=list)
+
+
+def _f(v) -> str:
+    return " ".join(f"{x:.4g}" for x in v)
+
+
+def scene_xml(spec: SceneSpec, cfg: SimConfig) -> str:
+    w, d = spec.size
+    wr, fr = _f(spec.wall_rgba), _f(spec.floor_rgba)
+    L = spec.light
+    parts = [
+        '<mujoco model="palop-house">',
+        f'<visual><global offwidth="{max(cfg.width, 640)}" offheight="{max(cfg.height, 480)}" fovy="{cfg.fieldOfView}"/>'
+        '<quality shadowsize="0" offsamples="0"/><headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0 0 0"/>'
+        '<map znear="0.02" zfar="30"/></visual>',
+        '<worldbody>',
+        f'<light name="ceiling" pos="{L[0]:.3g} {L[1]:.3g} {WALL_H - 0.05}" dir="0 0 -1" diffuse="{L[2]:.3g} {L[2]:.3g} {L[2] * 0.95:.3g}" castshadow="false" directional="false" attenuation="1 0 0"/>',
+        f'<geom name="floor" type="plane" size="{w / 2:.3g} {d / 2:.3g} 0.1" rgba="{fr}"/>',
+        f'<geom name="ceilinggeom" type="box" size="{w / 2:.3g} {d / 2:.3g} 0.02" pos="0 0 {WALL_H + 0.02}" rgba="0.95 0.95 0.95 1"/>',
+        f'<geom name="wall_n" type="box" size="{w / 2 + WALL_T:.3g} {WALL_T:.3g} {WALL_H / 2}" pos="0 {d / 2 + WALL_T:.4g} {WALL_H / 2}" rgba="{wr}"/>',
+        f'<geom name="wall_s" type="box" size="{w / 2 + WALL_T:.3g} {WALL_T:.3g} {WALL_H / 2}" pos="0 {-d / 2 - WALL_T:.4g} {WALL_H / 2}" rgba="{wr}"/>',
+        f'<geom name="wall_e" type="box" size="{WALL_T:.3g} {d / 2:.3g} {WALL_H / 2}" pos="{w / 2 + WALL_T:.4g} 0 {WALL_H / 2}" rgba="{wr}"/>',
+        f'<geom name="wall_w" type="box" size="{WALL_T:.3g} {d / 2:.3g} {WALL_H / 2}" pos="{-w / 2 - WALL_T:.4g} 0 {WALL_H / 2}" rgba="{wr}"/>',
+    ]
+    dx, dy, _ = spec.door
+    sgn = 1 if dy > 0 else -1
+    parts.append(f'<geom name="door" type="box" size="0.45 0.03 1.0" pos="{dx:.4g} {dy - sgn * 0.03:.4g} 1.0" rgba="0.45 0.3 0.18 1"/>')
+    parts.append(f'<geom name="door_knob" type="sphere" size="0.03" pos="{dx + 0.35:.4g} {dy - sgn * 0.08:.4g} 1.0" rgba="0.8 0.7 0.3 1"/>')
+    for f in spec.furniture:
+        parts.append(f'<geom name="furn_{f.name}" type="box" size="{_f(f.half)}" pos="{_f(f.center)}" rgba="{_f(f.rgba)}"/>')
+    for o in spec.objects:
+        parts.append(f'<body name="{o.id}" pos="{_f(o.pos)}" euler="0 0 {o.yaw:.4g}">{o.model.xml}</body>')
+    parts.append("</worldbody></mujoco>")
+    return "\n".join(parts)
+
+
+class HouseSim:
+    """One scene, one agent. ``step`` never raises for a failed action; it reports it."""
+
+    def __init__(self, scene: str | SceneSpec, config: SimConfig | None = None) -> None:
+        try:
+            import mujoco
+        except ImportError as e:  # pragma: no cover
+            raise MissingDependencyError("MuJoCo is missing: pip install mujoco") from e
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        self.mj = mujoco
+        self.cfg = config or SimConfig()
+        self.cfg.validate()
+        self.spec = generate_scene(scene) if isinstance(scene, str) else scene
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(self.spec, self.cfg))
+        self.data = mujoco.MjData(self.model)
+        self._index_objects()
+        self._occupancy()
+        self.renderer = mujoco.Renderer(self.model, self.cfg.height, self.cfg.width)
+        self.cam = mujoco.MjvCamera()
+        self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.opt = mujoco.MjvOption()
+        self.geom_obj = np.full(self.model.ngeom + 1, -1, dtype=np.int32)
+        for i, o in enumerate(self.objects):
+            self.geom_obj[o.geoms] = i
+        self.pose = np.zeros(4)  # x, y, yaw (deg), horizon (deg, down positive)
+        self.initial_props = [dict(o.props) for o in self.objects]
+        self._apply_all()
+
+    # --- set-up ------------------------------------------------------------------------------
+    def _index_objects(self) -> None:
+        m, mj = self.model, self.mj
+        self.objects: list[_Obj] = []
+        for o in self.spec.objects:
+            half = np.array(o.model.half_extent)
+            ob = _Obj(o.id, o.type, dict(o.props), np.array(o.pos) + np.array([0, 0, half[2]]), half, o.yaw)
+            prefix = o.id + "_"
+            for g in range(m.ngeom):
+                name = mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) or ""
+                if name.startswith(prefix):
+                    ob.geoms.append(g)
+            for v in o.model.visuals:
+                g = mj.mj_name2id(m, mj.mjtObj.mjOBJ_GEOM, v.geom)
+                ob.visuals.append((g, v.prop, np.array(v.when_true), np.array(v.when_false)))
+            for j in o.model.joints:
+                jid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, j.joint)
+                ob.joints.append((int(m.jnt_qposadr[jid]), j.prop, j.when_true, j.when_false))
+            for ln, prop in o.model.lights:
+                ob.lights.append((mj.mj_name2id(m, mj.mjtObj.mjOBJ_LIGHT, ln), prop))
+            self.objects.append(ob)
+        self.by_id = {o.id: i for i, o in enumerate(self.objects)}
+
+    def _occupancy(self, res: float = 0.05) -> None:
+        w, d = self.spec.size
+        self.res = res
+        nx, ny = int(math.ceil(w / res)), int(math.ceil(d / res))
+        occ = np.zeros((nx, ny), dtype=bool)
+
+        def mark(x0, y0, x1, y1):
+            i0, j0 = max(int((x0 + w / 2) / res), 0), max(int((y0 + d / 2) / res), 0)
+            i1, j1 = min(int(math.ceil((x1 + w / 2) / res)), nx), min(int(math.ceil((y1 + d / 2) / res)), ny)
+            occ[i0:i1, j0:j1] = True
+
+        for f in self.spec.furniture:
+            mark(f.center[0] - f.half[0], f.center[1] - f.half[1], f.center[0] + f.half[0], f.center[1] + f.half[1])
+        for o in self.objects:
+            if o.center[2] - o.half[2] < 0.05:  # stands on the floor
+                r = float(max(o.half[0], o.half[1]))
+                mark(o.center[0] - r, o.center[1] - r, o.center[0] + r, o.center[1] + r)
+        dx, dy, _ = self.spec.door
+        self.occ = occ
+
+    def free(self, x: float, y: float) -> bool:
+        """Whether the agent (a disc) fits at (x, y)."""
+        w, d = self.spec.size
+        r = self.cfg.agentRadius
+        if abs(x) > w / 2 - r or abs(y) > d / 2 - r:
+            return False
+        i0, i1 = int((x - r + w / 2) / self.res), int((x + r + w / 2) / self.res) + 1
+        j0, j1 = int((y - r + d / 2) / self.res), int((y + r + d / 2) / self.res) + 1
+        return not self.occ[max(i0, 0):i1, max(j0, 0):j1].any()
+
+    # --- state --------------------------------------------------------------------------------
+    def _apply(self, o: _Obj) -> None:
+        m, dq = self.model, self.data.qpos
+        for g, prop, yes, no in o.visuals:
+            m.geom_rgba[g] = yes if o.props.get(prop) else no
+        for adr, prop, yes, no in o.joints:
+            dq[adr] = yes if o.props.get(prop) else no
+        for lid, prop in o.lights:
+            m.light_active[lid] = 1 if o.props.get(prop) else 0
+
+    def _apply_all(self) -> None:
+        for o in self.objects:
+            self._apply(o)
+        self.mj.mj_forward(self.model, self.data)
+
+    def reset(self, seed: int = 0) -> None:
+        """Initial property values of the scene, the agent on a free cell drawn from ``seed``."""
+        for o, p in zip(self.objects, self.initial_props):
+            o.props = dict(p)
+        self._apply_all()
+        rng = np.random.default_rng(seed)
+        w, d = self.spec.size
+        g = self.cfg.gridSize
+        cells = [(x, y) for x in np.arange(-w / 2 + g, w / 2 - g / 2, g) for y in np.arange(-d / 2 + g, d / 2 - g / 2, g)
+                 if self.free(x, y)]
+        x, y = cells[int(rng.integers(len(cells)))]
+        self.pose[:] = (x, y, float(rng.integers(12)) * 30.0, 0.0)
+
+    # --- camera -------------------------------------------------------------------------------
+    def _camera(self) -> tuple[np.ndarray, np.ndarray]:
+        x, y, yaw, hor = self.pose
+        eye = np.array([x, y, self.cfg.cameraHeight])
+        yr, pr = math.radians(yaw), math.radians(-hor)
+        fwd = np.array([math.cos(pr) * math.cos(yr), math.cos(pr) * math.sin(yr), math.sin(pr)])
+        return eye, fwd
+
+    def render(self) -> Frame:
+        eye, fwd = self._camera()
+        dist = 1.0
+        self.cam.lookat[:] = eye + fwd * dist
+        self.cam.distance = dist
+        self.cam.azimuth = self.pose[2]
+        self.cam.elevation = -self.pose[3]
+        r = self.renderer
+        r.update_scene(self.data, self.cam, self.opt)
+        rgb = r.render().copy()
+        depth = inst = None
+        if self.cfg.renderDepthImage:
+            r.enable_depth_rendering()
+            r.update_scene(self.data, self.cam, self.opt)
+            depth = r.render().copy()
+            r.disable_depth_rendering()
+        if self.cfg.renderInstanceSegmentation:
+            r.enable_segmentation_rendering()
+            r.update_scene(self.data, self.cam, self.opt)
+            seg = r.render()
+            r.disable_segmentation_rendering()
+            ids, kinds = seg[..., 0], seg[..., 1]
+            inst = np.where(kinds == int(self.mj.mjtObj.mjOBJ_GEOM), self.geom_obj[np.clip(ids, 0, None)], -1).astype(np.int32)
+        return Frame(rgb, depth, inst, self.intrinsics(), self.cam_to_world())
+
+    def intrinsics(self) -> np.ndarray:
+        h, w = self.cfg.height, self.cfg.width
+        f = (h / 2) / math.tan(math.radians(self.cfg.fieldOfView) / 2)
+        return np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])
+
+    def cam_to_world(self) -> np.ndarray:
+        """OpenCV convention: x right, y down, z forward."""
+        eye, fwd = self._camera()
+        right = np.cross(fwd, [0, 0, 1.0])
+        right /= np.linalg.norm(right)
+        down = np.cross(fwd, right)
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, down, fwd, eye
+        return T
+
+    # --- actions ------------------------------------------------------------------------------
+    def visible_objects(self, frame: Frame) -> dict[int, int]:
+        """Object index -> pixel count, for objects in view within visibilityDistance."""
+        assert frame.instance is not None
+        idx, counts = np.unique(frame.instance[frame.instance >= 0], return_counts=True)
+        out = {}
+        for i, c in zip(idx.tolist(), counts.tolist()):
+            if c >= self.cfg.minVisiblePixels and self.distance(i) <= self.cfg.visibilityDistance:
+                out[i] = c
+        return out
+
+    def distance(self, i: int) -> float:
+        """Horizontal distance from the agent to the nearest point of object i's box."""
+        o = self.objects[i]
+        r = float(min(o.half[0], o.half[1]))
+        return max(0.0, float(np.hypot(o.center[0] - self.pose[0], o.center[1] - self.pose[1])) - r)
+
+    def in_view(self, i: int, frame: Frame) -> bool:
+        assert frame.instance is not None
+        return int((frame.instance == i).sum()) >= self.cfg.minVisiblePixels
+
+    def act(self, action: str, frame: Frame | None, **kw) -> tuple[bool, str]:
+        """Execute one action; returns (success, error message)."""
+        g, cfg = self.cfg.gridSize, self.cfg
+        x, y, yaw, hor = self.pose
+        if action in ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight"):
+            ang = yaw + {"MoveAhead": 0, "MoveBack": 180, "MoveLeft": 90, "MoveRight": -90}[action]
+            nx, ny = x + g * math.cos(math.radians(ang)), y + g * math.sin(math.radians(ang))
+            if not self.free(nx, ny):
+                return False, "blocked: something is in the way"
+            self.pose[:2] = nx, ny
+            return True, ""
+        if action in ("RotateLeft", "RotateRight"):
+            step = float(kw.get("degrees", cfg.rotateStepDegrees))
+            self.pose[2] = (yaw + (step if action == "RotateLeft" else -step)) % 360
+            return True, ""
+        if action in ("LookUp", "LookDown"):
+            step = float(kw.get("degrees", cfg.horizonStepDegrees))
+            nh = hor + (step if action == "LookDown" else -step)
+            if not -30 <= nh <= 60:
+                return False, "cannot look further " + ("up" if action == "LookUp" else "down")
+            self.pose[3] = nh
+            return True, ""
+        if action == "Teleport":
+            pos = kw.get("position", {})
+            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))
+            if not self.free(nx, ny):
+                return False, "cannot teleport there: not free"
+            self.pose[:] = nx, ny, float(kw.get("rotation", yaw)) % 360, float(kw.get("horizon", hor))
+            return True, ""
+        if action == "Pass":
+            return True, ""
+        prop, value = OBJECT_ACTIONS[action]
+        oid = kw["objectId"]
+        i = self.by_id.get(oid)
+        if i is None:
+            return False, f"no object {oid!r} in this scene"
+        o = self.objects[i]
+        if prop not in TYPE_PROPERTIES[o.type]:
+            return False, f"{oid} cannot do that ({o.type} has no {prop})"
+        if frame is None or not self.in_view(i, frame):
+            return False, f"{oid} is not visible"
+        if self.distance(i) > cfg.visibilityDistance:
+            return False, f"{oid} is too far ({self.distance(i):.2f} m > {cfg.visibilityDistance} m)"
+        if o.props[prop] == value:
+            return False, f"{oid} is {ALREADY[(prop, value)]}"
+        o.props[prop] = value
+        self._apply(o)
+        self.mj.mj_forward(self.model, self.data)
+        return True, ""
+
+    def metadata(self, frame: Frame | None = None) -> list[dict]:
+        vis = self.visible_objects(frame) if frame is not None and frame.instance is not None else {}
+        return [{"objectId": o.id, "objectType": o.type, "position": o.center.tolist(), "yaw": o.yaw,
+                 "halfExtent": o.half.tolist(), "properties": dict(o.props), "visible": i in vis,
+                 "distance": self.distance(i)} for i, o in enumerate(self.objects)]
+
+    def close(self) -> None:
+        r = getattr(self, "renderer", None)
+        if r is not None:
+            r.close()
+            self.renderer = None  # type: ignore[assignment]
+
+
+def view_pose(sim: HouseSim, i: int, distances=(0.7, 0.9, 1.1, 1.3)) -> tuple[float, float, float, float] | None:
+    """A free pose that sees object ``i`` well (ground-truth collection, the gallery, tests)."""
+    o = sim.objects[i]
+    front = o.yaw
+    best = None
+    for dist in distances:
+        for dang in (0, 20, -20, 40, -40, 60, -60):
+            a = math.radians(front + dang)
+            reach = dist + float(min(o.half[0], o.half[1]))
+            x, y = o.center[0] + reach * math.cos(a), o.center[1] + reach * math.sin(a)
+            if not sim.free(x, y):
+                continue
+            yaw = math.degrees(math.atan2(o.center[1] - y, o.center[0] - x)) % 360
+            drop = sim.cfg.cameraHeight - o.center[2]
+            hor = math.degrees(math.atan2(drop, reach))
+            old = sim.pose.copy()
+            sim.pose[:] = (x, y, yaw, hor)
+            f = sim.render()
+            n = int((f.instance == i).sum()) if f.instance is not None else 0
+            sim.pose[:] = old
+            if n >= sim.cfg.minVisiblePixels and sim.distance(i) <= sim.cfg.visibilityDistance + 2:
+                if best is None or n > best[0]:
+                    best = (n, (x, y, yaw, hor))
+        if best is not None:
+            return best[1]
+    return None
