@@ -15,17 +15,6 @@ def compiled(encoding="fast", pairs=None, explored_for="pair"):
     return compile_learning_domain(BASE, pairs or PAIRS, encoding=encoding, explored_for=explored_for)
 
 
-def tv_state(c, viewed=(), extra=()):
-    objs = {"tv0": "television"}
-    tc = c.type_const["television"]
-    facts = {("has_type", "tv0", tc)}
-    for v in viewed:
-        facts.add(("viewed", "tv0", tc, c.value("toggled", v)))
-        facts.add(("sufficient_obs", tc, c.value("toggled", v)) if False else ("viewed", "tv0", tc, c.value("toggled", v)))
-    facts |= set(extra)
-    return objs, facts
-
-
 def random_state(c, n_objects: int, seed: int):
     """Objects of the pairs' types with random facts a learning agent could believe."""
     rng = random.Random(seed)

@@ -62,14 +62,11 @@ def _to_paper(cf, cp, steps):
     out = []
     for s in cf.map_plan(steps):
         if s.kind == "learning":
-            out.append((s.name, tuple(_paper_const(cp, s.name, i, a) for i, a in enumerate(s.args))))
+            # map_plan names learning arguments as the base domain does: the paper's constants
+            out.append((s.name, s.args))
         else:
             out.append((s.name, s.args))
     return out
-
-
-def _paper_const(cp, action, i, a):
-    return a  # base names of learning arguments are the paper's constants
 
 
 def _paper_state(cf, cp, facts):

@@ -118,7 +118,6 @@ def test_interaction_rules():
     ok, err = sim.act("ToggleObjectOn", f, objectId=o.id)
     assert not ok and "cannot" in err
     # far away: step back until beyond the visibility distance
-    sim.pose[:2] = sim.pose[:2] + 0  # stay
     far = None
     for x in np.linspace(-2, 2, 17):
         for y in np.linspace(-2, 2, 17):

@@ -180,7 +180,6 @@ class HouseSim:
             if o.center[2] - o.half[2] < 0.05:  # stands on the floor
                 r = float(max(o.half[0], o.half[1]))
                 mark(o.center[0] - r, o.center[1] - r, o.center[0] + r, o.center[1] + r)
-        dx, dy, _ = self.spec.door
         self.occ = occ
 
     def free(self, x: float, y: float) -> bool:
