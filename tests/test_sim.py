@@ -7,6 +7,9 @@ from palop.envs import check_env, make, registered
 from palop.errors import UnknownNameError
 from palop.sim import ROOM_KINDS, TYPE_PROPERTIES, generate_scene, scene_names, scene_split
 
+from palop.sim.gl import choose_backend  # noqa: E402
+
+choose_backend()
 pytest.importorskip("mujoco")
 
 
@@ -65,7 +68,7 @@ def test_every_pair_changes_pixels_when_set_and_unset():
 
     scenes, missing = _scenes_covering_all_types()
     assert not missing - {"cloth"}, missing
-    checked, unseen = set(), set()
+    checked = set()
     for scene in scenes:
         sim = _sim(scene, width=128, height=128)
         sim.reset(0)
@@ -92,18 +95,15 @@ def test_every_pair_changes_pixels_when_set_and_unset():
                 changed = np.abs(f0.rgb.astype(int) - f1.rgb.astype(int)).sum(axis=2) > 30
                 if (o.type, prop) == ("kettle", "filled"):
                     assert changed.sum() == 0, "a kettle's water must not show"
-                elif changed.sum() < 3:
-                    unseen.add((o.type, prop))
-                    continue
+                else:
+                    assert changed.sum() >= 3, (scene, o.id, prop, "the change must show")
                 assert np.array_equal(f0.rgb, f2.rgb), (o.type, prop, "unset must restore the pixels")
                 checked.add((o.type, prop))
         sim.close()
     pairs = {(t, p) for t, ps in TYPE_PROPERTIES.items() for p in ps}
     assert len(pairs) == 38
-    # the viewpoint search does not yet find a good view of every pair in these scenes;
-    # every pair it does see must change (checked above), and most pairs must be seen
-    print("pairs whose change was not seen from the chosen view:", sorted(unseen - checked))
-    assert len(checked) >= 30, sorted(pairs - checked)
+    expected = {(t, p) for t, p in pairs if t not in missing}
+    assert checked == expected, ("change not seen from the chosen view", sorted(expected - checked))
 
 
 def test_interaction_rules():

@@ -16,6 +16,8 @@ import numpy as np
 
 from ..errors import ConfigError, MissingDependencyError
 from .catalog import ACTIONS, TYPE_PROPERTIES
+from .gl import import_mujoco
+from .render import Offscreen
 from .scene import WALL_H, WALL_T, SceneSpec, generate_scene
 
 __all__ = ["SimConfig", "HouseSim", "Frame", "OBJECT_ACTIONS", "NAV_ACTIONS"]
@@ -45,6 +47,7 @@ class SimConfig:
     renderDepthImage: bool = True
     renderInstanceSegmentation: bool = True
     minVisiblePixels: int = 20
+    shadows: bool = False  # shadow maps cost about 4x on a CPU renderer; off unless asked for
 
     def validate(self) -> None:
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
@@ -89,10 +92,10 @@ def scene_xml(spec: SceneSpec, cfg: SimConfig) -> str:
     parts = [
         '<mujoco model="palop-house">',
         f'<visual><global offwidth="{max(cfg.width, 640)}" offheight="{max(cfg.height, 480)}" fovy="{cfg.fieldOfView}"/>'
-        '<quality shadowsize="0" offsamples="0"/><headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0 0 0"/>'
+        f'<quality shadowsize="{2048 if cfg.shadows else 0}" offsamples="0"/><headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0 0 0"/>'
         '<map znear="0.02" zfar="30"/></visual>',
         '<worldbody>',
-        f'<light name="ceiling" pos="{L[0]:.3g} {L[1]:.3g} {WALL_H - 0.05}" dir="0 0 -1" diffuse="{L[2]:.3g} {L[2]:.3g} {L[2] * 0.95:.3g}" castshadow="false" directional="false" attenuation="1 0 0"/>',
+        f'<light name="ceiling" pos="{L[0]:.3g} {L[1]:.3g} {WALL_H - 0.05}" dir="0 0 -1" diffuse="{L[2]:.3g} {L[2]:.3g} {L[2] * 0.95:.3g}" castshadow="{str(cfg.shadows).lower()}" directional="false" attenuation="1 0 0"/>',
         f'<geom name="floor" type="plane" size="{w / 2:.3g} {d / 2:.3g} 0.1" rgba="{fr}"/>',
         f'<geom name="ceilinggeom" type="box" size="{w / 2:.3g} {d / 2:.3g} 0.02" pos="0 0 {WALL_H + 0.02}" rgba="0.95 0.95 0.95 1"/>',
         f'<geom name="wall_n" type="box" size="{w / 2 + WALL_T:.3g} {WALL_T:.3g} {WALL_H / 2}" pos="0 {d / 2 + WALL_T:.4g} {WALL_H / 2}" rgba="{wr}"/>',
@@ -116,11 +119,7 @@ class HouseSim:
     """One scene, one agent. ``step`` never raises for a failed action; it reports it."""
 
     def __init__(self, scene: str | SceneSpec, config: SimConfig | None = None) -> None:
-        try:
-            import mujoco
-        except ImportError as e:  # pragma: no cover
-            raise MissingDependencyError("MuJoCo is missing: pip install mujoco") from e
-        os.environ.setdefault("MUJOCO_GL", "egl")
+        mujoco = import_mujoco()
         self.mj = mujoco
         self.cfg = config or SimConfig()
         self.cfg.validate()
@@ -129,10 +128,14 @@ class HouseSim:
         self.data = mujoco.MjData(self.model)
         self._index_objects()
         self._occupancy()
-        self.renderer = mujoco.Renderer(self.model, self.cfg.height, self.cfg.width)
+        try:
+            self.renderer = Offscreen(mujoco, self.model, self.cfg.width, self.cfg.height)
+        except Exception as e:  # noqa: BLE001 - MuJoCo raises FatalError or RuntimeError
+            raise MissingDependencyError(
+                f"offscreen rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: {e}; "
+                "try MUJOCO_GL=osmesa (apt install libosmesa6) or run scripts/setup-system.sh") from e
         self.cam = mujoco.MjvCamera()
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.opt = mujoco.MjvOption()
         self.geom_obj = np.full(self.model.ngeom + 1, -1, dtype=np.int32)
         for i, o in enumerate(self.objects):
             self.geom_obj[o.geoms] = i
@@ -235,22 +238,9 @@ class HouseSim:
         self.cam.distance = dist
         self.cam.azimuth = self.pose[2]
         self.cam.elevation = -self.pose[3]
-        r = self.renderer
-        r.update_scene(self.data, self.cam, self.opt)
-        rgb = r.render().copy()
-        depth = inst = None
-        if self.cfg.renderDepthImage:
-            r.enable_depth_rendering()
-            r.update_scene(self.data, self.cam, self.opt)
-            depth = r.render().copy()
-            r.disable_depth_rendering()
-        if self.cfg.renderInstanceSegmentation:
-            r.enable_segmentation_rendering()
-            r.update_scene(self.data, self.cam, self.opt)
-            seg = r.render()
-            r.disable_segmentation_rendering()
-            ids, kinds = seg[..., 0], seg[..., 1]
-            inst = np.where(kinds == int(self.mj.mjtObj.mjOBJ_GEOM), self.geom_obj[np.clip(ids, 0, None)], -1).astype(np.int32)
+        rgb, depth, geom = self.renderer.render(self.data, self.cam, self.cfg.renderDepthImage,
+                                                self.cfg.renderInstanceSegmentation)
+        inst = None if geom is None else self.geom_obj[geom]  # geom -1 indexes the trailing -1
         return Frame(rgb, depth, inst, self.intrinsics(), self.cam_to_world())
 
     def intrinsics(self) -> np.ndarray:
@@ -352,29 +342,34 @@ class HouseSim:
             self.renderer = None  # type: ignore[assignment]
 
 
-def view_pose(sim: HouseSim, i: int, distances=(0.7, 0.9, 1.1, 1.3)) -> tuple[float, float, float, float] | None:
-    """A free pose that sees object ``i`` well (ground-truth collection, the gallery, tests)."""
+def view_pose(sim: HouseSim, i: int, distances=(0.45, 0.6, 0.8, 1.0, 1.2)) -> tuple[float, float, float, float] | None:
+    """A free pose that sees object ``i`` well from its front (ground-truth collection, the gallery, tests).
+
+    Candidates at the given distances from the object's box and at up to 60 degrees off its front are
+    scored by visible pixels, discounted by how far off the front they are (a side view of a microwave
+    hides its window); the pose stays within the visibility distance.
+    """
     o = sim.objects[i]
-    front = o.yaw
     best = None
-    for dist in distances:
-        for dang in (0, 20, -20, 40, -40, 60, -60):
-            a = math.radians(front + dang)
-            reach = dist + float(min(o.half[0], o.half[1]))
-            x, y = o.center[0] + reach * math.cos(a), o.center[1] + reach * math.sin(a)
-            if not sim.free(x, y):
-                continue
-            yaw = math.degrees(math.atan2(o.center[1] - y, o.center[0] - x)) % 360
-            drop = sim.cfg.cameraHeight - o.center[2]
-            hor = math.degrees(math.atan2(drop, reach))
-            old = sim.pose.copy()
-            sim.pose[:] = (x, y, yaw, hor)
-            f = sim.render()
-            n = int((f.instance == i).sum()) if f.instance is not None else 0
-            sim.pose[:] = old
-            if n >= sim.cfg.minVisiblePixels and sim.distance(i) <= sim.cfg.visibilityDistance + 2:
-                if best is None or n > best[0]:
-                    best = (n, (x, y, yaw, hor))
-        if best is not None:
-            return best[1]
-    return None
+    old = sim.pose.copy()
+    try:
+        for dist in distances:
+            for dang in (0, 20, -20, 40, -40, 60, -60):
+                a = math.radians(o.yaw + dang)
+                reach = dist + float(min(o.half[0], o.half[1]))
+                x, y = o.center[0] + reach * math.cos(a), o.center[1] + reach * math.sin(a)
+                if not sim.free(x, y):
+                    continue
+                yaw = math.degrees(math.atan2(o.center[1] - y, o.center[0] - x)) % 360
+                hor = math.degrees(math.atan2(sim.cfg.cameraHeight - o.center[2], reach))
+                sim.pose[:] = (x, y, yaw, hor)
+                if sim.distance(i) > sim.cfg.visibilityDistance:
+                    continue
+                f = sim.render()
+                n = int((f.instance == i).sum()) if f.instance is not None else 0
+                score = n * math.cos(math.radians(dang)) ** 2
+                if n >= sim.cfg.minVisiblePixels and (best is None or score > best[0]):
+                    best = (score, (x, y, yaw, hor))
+    finally:
+        sim.pose[:] = old
+    return None if best is None else best[1]

@@ -155,7 +155,9 @@ def microwave(b: _B):
     w, d, h = 0.24, 0.18, 0.14
     col = b.color((0.25, 0.25, 0.27), 0.06)
     _carcass(b, w, d, h, col)
-    b.visual("box", (d * 0.8, w * 0.8, 0.004), (0, 0, 0.03), "toggled", (1.0, 0.9, 0.45, 1), (0.2, 0.2, 0.2, 1))
+    b.visual("box", (d * 0.8, w * 0.8, 0.004), (0, 0, 0.045), "toggled", (1.0, 0.9, 0.45, 1), (0.2, 0.2, 0.2, 1))
+    b.visual("box", (0.03, w * 0.35, 0.004), (d - 0.035, w * 0.5, 2 * h + 0.003), "toggled", (0.3, 1.0, 0.4, 1),
+             (0.08, 0.08, 0.08, 1))  # the display on top
     window = []
     b.visual("box", (0.004, w * 0.6, h * 0.6), (0.03, -w * 0.8, 0), "toggled", (1.0, 0.85, 0.4, 1),
              (0.05, 0.05, 0.06, 1), out=window)
@@ -365,25 +367,25 @@ def _vessel(b: _B, r: float, h: float, color: RGBA, liquid: RGBA | None, handle:
                euler=(0, 0, float(np.degrees(a))))
     if handle:
         b.geom("box", (0.012, 0.006, h * 0.6), (0, -r - 0.015, h), color)
-    if liquid is not None:
-        b.visual("cylinder", (r * 0.92, h * 0.7), (0, 0, h * 0.75), "filled", liquid, HIDDEN)
+    if liquid is not None:  # the surface stands just below the rim, so it shows from a person's height
+        b.visual("cylinder", (r * 0.92, h * 0.85), (0, 0, h * 0.95), "filled", liquid, HIDDEN)
     if stains:
         b.stains("dirty", (0, 0), (r * 0.5, r * 0.5), 0.0095, n=4, r=(r * 0.15, r * 0.3))
-        for k in range(3):  # smudges on the outside
-            a = b.rng.uniform(0, 2 * np.pi)
-            b.visual("box", (0.002, r * 0.25, h * 0.2), ((r + wall + 0.001) * np.cos(a), (r + wall + 0.001) * np.sin(a),
-                     h * b.rng.uniform(0.6, 1.4)), "dirty", (0.35, 0.22, 0.08, 1), HIDDEN,
+        for k in range(6):  # smudges on the outside, all around, so that some face any viewer
+            a = 2 * np.pi * (k + b.rng.uniform(-0.2, 0.2)) / 6
+            b.visual("box", (0.002, r * 0.4, h * 0.3), ((r + wall + 0.001) * np.cos(a), (r + wall + 0.001) * np.sin(a),
+                     h * b.rng.uniform(0.7, 1.3)), "dirty", (0.25, 0.15, 0.05, 1), HIDDEN,
                      euler=(0, 0, float(np.degrees(a))))
 
 
 def cup(b: _B):
-    r, h = 0.035, 0.05
-    _vessel(b, r, h, (0.85, 0.92, 0.95, 0.55), (0.9, 0.5, 0.1, 1))
+    r, h = 0.04, 0.055
+    _vessel(b, r, h, (0.85, 0.92, 0.95, 0.5), (0.9, 0.5, 0.1, 1))
     return (r, r, h), 0.0
 
 
 def mug(b: _B):
-    r, h = 0.04, 0.045
+    r, h = 0.045, 0.05
     _vessel(b, r, h, b.color(tuple(b.rng.uniform(0.2, 0.9, 3)), 0.0), (0.3, 0.18, 0.08, 1), handle=True)
     return (r, r, h), 0.0
 

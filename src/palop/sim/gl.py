@@ -1,0 +1,54 @@
+"""Choose MuJoCo's offscreen OpenGL backend before MuJoCo is imported.
+
+MuJoCo reads ``MUJOCO_GL`` once, at import. palop uses EGL (Mesa's software EGL on a CPU, the GPU's
+driver where one is) and falls back to OSMesa when no EGL library can be loaded. A user's own
+``MUJOCO_GL`` always wins.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+
+from ..errors import MissingDependencyError
+
+__all__ = ["choose_backend", "import_mujoco"]
+
+_LIBS = {"egl": ("libEGL.so.1", "libEGL.so"), "osmesa": ("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")}
+
+
+def _loadable(names: tuple[str, ...]) -> bool:
+    for n in names:
+        try:
+            ctypes.CDLL(n)
+            return True
+        except OSError:
+            continue
+    return False
+
+
+def choose_backend() -> str:
+    """The backend MuJoCo will use: ``MUJOCO_GL`` if set, else egl, else osmesa."""
+    if os.environ.get("MUJOCO_GL"):
+        return os.environ["MUJOCO_GL"]
+    if sys.platform.startswith("linux"):
+        for name, libs in _LIBS.items():
+            if _loadable(libs):
+                os.environ["MUJOCO_GL"] = name
+                os.environ.setdefault("PYOPENGL_PLATFORM", name)
+                return name
+        raise MissingDependencyError(
+            "no offscreen OpenGL library found (EGL or OSMesa); run scripts/setup-system.sh as root or "
+            "install libegl1 libegl-mesa0 libgl1-mesa-dri (or libosmesa6)")
+    return os.environ.get("MUJOCO_GL", "glfw")
+
+
+def import_mujoco():
+    if "mujoco" not in sys.modules:
+        choose_backend()
+    try:
+        import mujoco
+    except ImportError as e:  # pragma: no cover - mujoco is a dependency
+        raise MissingDependencyError("MuJoCo is missing: pip install mujoco") from e
+    return mujoco
