@@ -1,5 +1,8 @@
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from typer.testing import CliRunner
 
 from palop.cli import app
@@ -51,3 +54,25 @@ def test_symbolic_demo():
     r = runner.invoke(app, ["demo"])
     assert r.exit_code == 0, r.output
     assert "(train television toggled not_toggled)" in r.output
+
+
+def test_sim_cli_scenes_and_render(tmp_path):
+    from palop.sim.gl import choose_backend
+
+    choose_backend()
+    pytest.importorskip("mujoco")
+    r = runner.invoke(app, ["sim", "scenes", "--split", "test"])
+    assert r.exit_code == 0, r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 20 and all(" test " in ln for ln in lines)
+    r = runner.invoke(app, ["sim", "scenes", "--split", "nope"])
+    assert r.exit_code == 1 and "--split" in r.output
+    out = tmp_path / "k.png"
+    r = runner.invoke(app, ["sim", "render", "kitchen_25", "-o", str(out), "--width", "96", "--height", "64"])
+    assert r.exit_code == 0, r.output
+    from PIL import Image
+
+    im = Image.open(out)
+    assert im.size == (96, 64) and len(np.unique(np.asarray(im).reshape(-1, 3), axis=0)) > 20  # a real picture, not a blank
+    r = runner.invoke(app, ["sim", "render", "kitchen_99", "-o", str(out)])
+    assert r.exit_code == 1 and "kitchen_99" in r.output and "did you mean" in r.output, r.output

@@ -118,6 +118,54 @@ def demo(objects: int = typer.Option(3, "--objects", min=1, help="objects a type
         _fail(e)
 
 
+sim_app = typer.Typer(no_args_is_help=True, help="The embedded simulator: scenes, renders, the gallery.")
+app.add_typer(sim_app, name="sim")
+
+
+@sim_app.command("scenes")
+def sim_scenes(split: Optional[str] = typer.Option(None, "--split", help="train, val or test")) -> None:
+    """List the 120 scenes with their split, size and object count."""
+    from .sim import generate_scene, scene_names, scene_split
+
+    if split not in (None, "train", "val", "test"):
+        _fail(PalopError(f"--split must be train, val or test, not {split!r}"))
+    for n in scene_names():
+        sp = scene_split(n)
+        if split and sp != split:
+            continue
+        s = generate_scene(n)
+        typer.echo(f"{n:16s} {sp:5s} {s.size[0]:.2f} x {s.size[1]:.2f} m  {len(s.objects):3d} objects")
+
+
+@sim_app.command("render")
+def sim_render(scene: str = typer.Argument(..., help="scene name, e.g. kitchen_25 (see `palop sim scenes`)"),
+               out: Path = typer.Option(Path("scene.png"), "-o", "--out"),
+               width: int = typer.Option(640, "--width"), height: int = typer.Option(480, "--height"),
+               fov: float = typer.Option(90.0, "--fov"), seed: int = typer.Option(0, "--seed")) -> None:
+    """Render one view of a scene to a PNG."""
+    from .sim.gallery import render_scene
+
+    try:
+        render_scene(scene, out, width, height, seed, fov)
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out}")
+
+
+@sim_app.command("gallery")
+def sim_gallery(out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-o", "--out"),
+                tile: int = typer.Option(112, "--tile", min=32)) -> None:
+    """One image: a test scene of each room kind and every (type, property) pair, false | true."""
+    from .sim.gallery import gallery
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        gallery(out, tile, progress=lambda t, p: typer.echo(f"  {t} {p}", err=True))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out}")
+
+
 def main() -> None:  # pragma: no cover
     app()
 
