@@ -28,6 +28,9 @@ class Observation:
     error: str = ""
     step: int = 0
     instance_ids: list[str] = field(default_factory=list)  # instance index -> object id
+    # instance index -> object type: the segmentation's class labels, which only the ground-truth
+    # detector (the paper's GTD variant) reads
+    instance_types: list[str] = field(default_factory=list)
 
 
 class Environment(ABC):

@@ -34,7 +34,8 @@ class HouseholdEnv(Environment):
         f = self.sim.render()
         self._frame = f
         return Observation(f.rgb, f.depth, f.instance, f.K, f.cam_to_world, tuple(float(x) for x in self.sim.pose),
-                           action, ok, err, self._step, [o.id for o in self.sim.objects])
+                           action, ok, err, self._step, [o.id for o in self.sim.objects],
+                           [o.type for o in self.sim.objects])
 
     def step(self, action: Action | str) -> Observation:
         if self.sim is None:
@@ -43,8 +44,8 @@ class HouseholdEnv(Environment):
         name = a.pop("action", None)
         if name not in self.actions:
             raise ConfigError(f"unknown action {name!r}; actions: {', '.join(self.actions)}")
-        if name in OBJECT_ACTIONS and "objectId" not in a:
-            raise ConfigError(f"{name} needs an objectId")
+        if name in OBJECT_ACTIONS and "objectId" not in a and not ("x" in a and "y" in a):
+            raise ConfigError(f"{name} needs an objectId or screen coordinates x and y")
         ok, err = self.sim.act(name, self._frame, **a)
         self._step += 1
         return self._observe(name, ok, err)

@@ -311,10 +311,16 @@ class HouseSim:
         if action == "Pass":
             return True, ""
         prop, value = OBJECT_ACTIONS[action]
-        oid = kw["objectId"]
-        i = self.by_id.get(oid)
-        if i is None:
-            return False, f"no object {oid!r} in this scene"
+        if "objectId" in kw:
+            oid = kw["objectId"]
+            i = self.by_id.get(oid)
+            if i is None:
+                return False, f"no object {oid!r} in this scene"
+        else:  # AI2-THOR's screen coordinates: the object under (x, y), each in [0, 1] from the top left
+            i = self.object_at(frame, float(kw["x"]), float(kw["y"]))
+            if i is None:
+                return False, f"no object at x={float(kw['x']):.2f}, y={float(kw['y']):.2f}"
+            oid = self.objects[i].id
         o = self.objects[i]
         if prop not in TYPE_PROPERTIES[o.type]:
             return False, f"{oid} cannot do that ({o.type} has no {prop})"
@@ -328,6 +334,18 @@ class HouseSim:
         self._apply(o)
         self.mj.mj_forward(self.model, self.data)
         return True, ""
+
+    def object_at(self, frame: Frame | None, x: float, y: float, radius: int = 3) -> int | None:
+        """The object under the screen point (x, y) in [0, 1], or the most frequent within a few pixels."""
+        if frame is None or frame.instance is None or not (0 <= x <= 1 and 0 <= y <= 1):
+            return None
+        h, w = frame.instance.shape
+        c, r = min(int(x * w), w - 1), min(int(y * h), h - 1)
+        if frame.instance[r, c] >= 0:
+            return int(frame.instance[r, c])
+        patch = frame.instance[max(r - radius, 0):r + radius + 1, max(c - radius, 0):c + radius + 1]
+        ids, n = np.unique(patch[patch >= 0], return_counts=True)
+        return int(ids[n.argmax()]) if len(ids) else None
 
     def metadata(self, frame: Frame | None = None) -> list[dict]:
         vis = self.visible_objects(frame) if frame is not None and frame.instance is not None else {}

@@ -1,0 +1,208 @@
+"""Mapping and navigation: an occupancy grid built online from depth, A* on the agent's lattice, frontiers.
+
+The agent moves like AI2-THOR's: 0.25 m steps ahead, back, left and right relative to its heading.
+While its heading is at the lattice angle (the start heading, modulo 90 degrees) every move lands on
+the lattice, so navigation plans over lattice nodes and each edge is one MoveX operation. Unknown
+cells are optimistically free for paths (a move that fails marks the edge blocked); goals must be
+cells seen free.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..perception.geometry import backproject
+
+__all__ = ["OccupancyMap", "Lattice", "UNKNOWN", "FREE", "OCCUPIED"]
+
+UNKNOWN, FREE, OCCUPIED = 0, 1, 2
+
+
+class OccupancyMap:
+    """A 2D grid around the start position: unknown, free (floor seen) or occupied (something 6 cm-1.9 m high)."""
+
+    def __init__(self, origin: tuple[float, float], size: float = 24.0, res: float = 0.05,
+                 floor: float = 0.06, top: float = 1.9, agent_radius: float = 0.2, stride: int = 3) -> None:
+        self.res, self.n = res, int(size / res)
+        self.x0, self.y0 = origin[0] - size / 2, origin[1] - size / 2
+        self.grid = np.zeros((self.n, self.n), np.uint8)
+        self.hits = np.zeros((self.n, self.n), np.int16)
+        self.floor, self.top, self.stride = floor, top, stride
+        self.radius = agent_radius
+        self._blocked: np.ndarray | None = None
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        return int((x - self.x0) / self.res), int((y - self.y0) / self.res)
+
+    def inside(self, i: int, j: int) -> bool:
+        return 0 <= i < self.n and 0 <= j < self.n
+
+    def update(self, obs) -> None:
+        if obs.depth is None:
+            return
+        pts = backproject(obs.depth, obs.K, obs.cam_to_world, None, stride=self.stride)
+        ij = ((pts[:, :2] - (self.x0, self.y0)) / self.res).astype(np.int64)
+        ok = (ij >= 0).all(axis=1) & (ij < self.n).all(axis=1)
+        ij, z = ij[ok], pts[ok, 2]
+        fl = z < self.floor
+        obst = (z >= self.floor) & (z <= self.top)
+        fi = ij[fl]
+        free_now = np.zeros_like(self.grid, bool)
+        free_now[fi[:, 0], fi[:, 1]] = True
+        oi = ij[obst]
+        occ_now = np.zeros_like(self.grid, bool)
+        occ_now[oi[:, 0], oi[:, 1]] = True
+        # evidence: an obstacle seen twice stays; floor seen where an obstacle was seen once clears it
+        self.hits[occ_now] = np.minimum(self.hits[occ_now] + 1, 50)
+        clear = free_now & ~occ_now
+        self.hits[clear] = np.maximum(self.hits[clear] - 1, 0)
+        self.grid[clear & (self.hits == 0)] = FREE
+        self.grid[occ_now] = OCCUPIED
+        self._blocked = None
+
+    def mark_free(self, x: float, y: float, r: float) -> None:
+        self._disc(x, y, r, FREE)
+
+    def mark_occupied(self, x: float, y: float, r: float = 0.05) -> None:
+        self._disc(x, y, r, OCCUPIED)
+        i, j = self.cell(x, y)
+        if self.inside(i, j):
+            self.hits[i, j] = 50
+
+    def _disc(self, x, y, r, value) -> None:
+        i, j = self.cell(x, y)
+        k = int(math.ceil(r / self.res))
+        for di in range(-k, k + 1):
+            for dj in range(-k, k + 1):
+                if di * di + dj * dj <= k * k and self.inside(i + di, j + dj):
+                    self.grid[i + di, j + dj] = value
+        self._blocked = None
+
+    def blocked(self) -> np.ndarray:
+        """Cells where the agent's centre cannot be: occupied cells grown by the agent's radius."""
+        if self._blocked is None:
+            occ = self.grid == OCCUPIED
+            k = int(math.ceil(self.radius / self.res))
+            out = np.zeros_like(occ)
+            n = self.n
+            for di in range(-k, k + 1):
+                for dj in range(-k, k + 1):
+                    if di * di + dj * dj > k * k:
+                        continue
+                    src = occ[max(di, 0):n + min(di, 0), max(dj, 0):n + min(dj, 0)]
+                    out[max(-di, 0):n + min(-di, 0), max(-dj, 0):n + min(-dj, 0)] |= src
+            self._blocked = out
+        return self._blocked
+
+    def frontier(self) -> np.ndarray:
+        """Free cells next to an unknown cell."""
+        g = self.grid
+        unk = g == UNKNOWN
+        near = np.zeros_like(unk)
+        near[1:, :] |= unk[:-1, :]
+        near[:-1, :] |= unk[1:, :]
+        near[:, 1:] |= unk[:, :-1]
+        near[:, :-1] |= unk[:, 1:]
+        return (g == FREE) & near
+
+    def known_fraction(self) -> float:
+        return float((self.grid != UNKNOWN).mean())
+
+
+@dataclass
+class Lattice:
+    """Nodes origin + i*g*u + j*g*v, u along the lattice angle, v 90 degrees to its left."""
+
+    origin: tuple[float, float]
+    angle: float  # degrees
+    step: float = 0.25
+    blocked_edges: set = field(default_factory=set)
+
+    def world(self, node: tuple[int, int]) -> tuple[float, float]:
+        a = math.radians(self.angle)
+        i, j = node
+        return (self.origin[0] + self.step * (i * math.cos(a) - j * math.sin(a)),
+                self.origin[1] + self.step * (i * math.sin(a) + j * math.cos(a)))
+
+    def node(self, x: float, y: float) -> tuple[int, int]:
+        a = math.radians(self.angle)
+        dx, dy = x - self.origin[0], y - self.origin[1]
+        return (round((dx * math.cos(a) + dy * math.sin(a)) / self.step),
+                round((-dx * math.sin(a) + dy * math.cos(a)) / self.step))
+
+    def aligned(self, yaw: float) -> bool:
+        return abs(((yaw - self.angle) % 90 + 45) % 90 - 45) < 1e-6
+
+    def move_action(self, yaw: float, a: tuple[int, int], b: tuple[int, int]) -> str:
+        """The MoveX operation that takes the agent (heading ``yaw``, aligned) from node a to its neighbour b."""
+        di, dj = b[0] - a[0], b[1] - a[1]
+        phi = self.angle + math.degrees(math.atan2(dj, di))
+        rel = round(((phi - yaw) % 360) / 90) % 4
+        return ("MoveAhead", "MoveLeft", "MoveBack", "MoveRight")[rel]
+
+    def passable(self, m: OccupancyMap, node: tuple[int, int]) -> bool:
+        i, j = m.cell(*self.world(node))
+        return m.inside(i, j) and not m.blocked()[i, j]
+
+    def astar(self, m: OccupancyMap, start: tuple[int, int], goals: set[tuple[int, int]],
+              max_expansions: int = 20000) -> list[tuple[int, int]] | None:
+        """Shortest 4-connected path from start to any goal; unknown cells cost a little more."""
+        if not goals:
+            return None
+        if start in goals:
+            return [start]
+        gl = list(goals)
+        garr = np.array(gl)
+
+        def h(n):
+            return float(np.min(np.abs(garr[:, 0] - n[0]) + np.abs(garr[:, 1] - n[1])))
+
+        grid = m.grid
+        openq = [(h(start), 0.0, start)]
+        came: dict = {start: None}
+        cost = {start: 0.0}
+        exp = 0
+        while openq and exp < max_expansions:
+            _, g, n = heapq.heappop(openq)
+            if g > cost.get(n, math.inf):
+                continue
+            exp += 1
+            if n in goals:
+                path = [n]
+                while came[path[-1]] is not None:
+                    path.append(came[path[-1]])
+                return path[::-1]
+            for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                nb = (n[0] + d[0], n[1] + d[1])
+                if (n, nb) in self.blocked_edges or not self.passable(m, nb):
+                    continue
+                ci, cj = m.cell(*self.world(nb))
+                step = 1.0 if grid[ci, cj] == FREE else 1.5
+                ng = g + step
+                if ng < cost.get(nb, math.inf):
+                    cost[nb], came[nb] = ng, n
+                    heapq.heappush(openq, (ng + h(nb), ng, nb))
+        return None
+
+    def nodes_near(self, m: OccupancyMap, x: float, y: float, rmin: float, rmax: float,
+                   known_free: bool = True) -> list[tuple[int, int]]:
+        c = self.node(x, y)
+        k = int(math.ceil(rmax / self.step)) + 1
+        out = []
+        blocked = m.blocked()
+        for di in range(-k, k + 1):
+            for dj in range(-k, k + 1):
+                n = (c[0] + di, c[1] + dj)
+                wx, wy = self.world(n)
+                d = math.hypot(wx - x, wy - y)
+                if not rmin <= d <= rmax:
+                    continue
+                i, j = m.cell(wx, wy)
+                if not m.inside(i, j) or blocked[i, j] or (known_free and m.grid[i, j] != FREE):
+                    continue
+                out.append(n)
+        return out

@@ -1,0 +1,186 @@
+"""Datasets on disk: each crop a PNG, each sample a row in a SQLite index.
+
+Crash safety: a crop is written to a temporary file, flushed to disk and renamed into place before
+its row is committed (SQLite in WAL mode, ``synchronous=FULL``). A sample is *saved* once
+:meth:`Dataset.add` returns; a process killed at any moment loses no saved sample, and leaves at
+most a PNG without a row, which :meth:`Dataset.open` removes. A run resumes by opening its dataset
+again; the sample key (run, segment, step, constant, property) is unique, so nothing is stored twice.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sqlite3
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["Dataset", "Sample", "SCHEMA"]
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS samples (
+    id INTEGER PRIMARY KEY,
+    run TEXT NOT NULL, scene TEXT NOT NULL, segment INTEGER NOT NULL, step INTEGER NOT NULL,
+    const TEXT NOT NULL, type TEXT NOT NULL, prop TEXT NOT NULL, value TEXT NOT NULL, positive INTEGER NOT NULL,
+    x0 INTEGER, y0 INTEGER, x1 INTEGER, y1 INTEGER,
+    pose_x REAL, pose_y REAL, pose_yaw REAL, pose_horizon REAL,
+    detector TEXT NOT NULL, source TEXT NOT NULL, file TEXT NOT NULL,
+    truth INTEGER,            -- audit only: the simulator's value at that moment (NULL when unknown)
+    created REAL NOT NULL,
+    UNIQUE (run, segment, step, const, prop)
+);
+CREATE INDEX IF NOT EXISTS samples_pair ON samples (type, prop, positive);
+"""
+
+
+@dataclass
+class Sample:
+    id: int
+    run: str
+    scene: str
+    segment: int
+    step: int
+    const: str
+    type: str
+    prop: str
+    value: str
+    positive: bool
+    box: tuple[int, int, int, int]
+    pose: tuple[float, float, float, float]
+    detector: str
+    source: str
+    file: str
+    truth: bool | None
+
+
+def _write_png(path: Path, rgb: np.ndarray) -> None:
+    from PIL import Image
+
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        Image.fromarray(rgb).save(fh, format="PNG")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class Dataset:
+    """``T[t,p]`` of one run directory: ``DIR/dataset.sqlite`` and ``DIR/images/TYPE/*.png``."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.images = self.root / "images"
+        self.images.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(self.root / "dataset.sqlite", isolation_level=None)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        self.db.executescript(SCHEMA)
+        self._counts: dict[tuple[str, str, bool], int] = {}
+        for t, p, pos, n in self.db.execute("SELECT type, prop, positive, COUNT(*) FROM samples GROUP BY 1, 2, 3"):
+            self._counts[(t, p, bool(pos))] = n
+
+    @classmethod
+    def open(cls, root: Path) -> "Dataset":
+        """Open (or create) a dataset and remove what a killed process left half-written."""
+        ds = cls(root)
+        ds.repair()
+        return ds
+
+    def repair(self) -> int:
+        """Delete temporary files and PNGs that no row refers to; returns how many."""
+        known = {r[0] for r in self.db.execute("SELECT DISTINCT file FROM samples")}
+        removed = 0
+        for p in self.images.rglob("*"):
+            if p.is_file():
+                rel = p.relative_to(self.root).as_posix()
+                if p.name.endswith(".tmp") or rel not in known:
+                    p.unlink()
+                    removed += 1
+        return removed
+
+    def close(self) -> None:
+        if self.db is not None:
+            self.db.close()
+            self.db = None  # type: ignore[assignment]
+
+    # --- writing ----------------------------------------------------------------------------
+    def add(self, *, run: str, scene: str, segment: int, step: int, const: str, type: str, prop: str,
+            positive: bool, crop: np.ndarray, box, pose, detector: str, source: str,
+            truth: bool | None = None) -> int | None:
+        """Save one sample; returns its id, or None when that key is already saved."""
+        value = prop if positive else f"not_{prop}"
+        rel = f"images/{type}/{run}-{segment}-{step:06d}-{const}.png"
+        path = self.root / rel
+        if self.db.execute("SELECT 1 FROM samples WHERE run=? AND segment=? AND step=? AND const=? AND prop=?",
+                           (run, segment, step, const, prop)).fetchone():
+            return None
+        if not path.exists():  # one crop can carry several properties of its object
+            path.parent.mkdir(parents=True, exist_ok=True)
+            _write_png(path, crop)
+        cur = self.db.execute(
+            "INSERT INTO samples (run, scene, segment, step, const, type, prop, value, positive, x0, y0, x1, y1,"
+            " pose_x, pose_y, pose_yaw, pose_horizon, detector, source, file, truth, created)"
+            " VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+            (run, scene, segment, step, const, type, prop, value, int(positive), *map(int, box),
+             *map(float, pose), detector, source, rel, None if truth is None else int(truth), time.time()))
+        key = (type, prop, bool(positive))
+        self._counts[key] = self._counts.get(key, 0) + 1
+        return int(cur.lastrowid)
+
+    # --- reading ----------------------------------------------------------------------------
+    def count(self, type: str, prop: str, positive: bool) -> int:
+        return self._counts.get((type, prop, bool(positive)), 0)
+
+    def counts(self) -> dict[tuple[str, str, bool], int]:
+        return dict(self._counts)
+
+    def __len__(self) -> int:
+        return sum(self._counts.values())
+
+    def samples(self, type: str | None = None, prop: str | None = None) -> list[Sample]:
+        q, args = "SELECT * FROM samples", []
+        cond = []
+        if type is not None:
+            cond.append("type=?"), args.append(type)
+        if prop is not None:
+            cond.append("prop=?"), args.append(prop)
+        if cond:
+            q += " WHERE " + " AND ".join(cond)
+        out = []
+        for r in self.db.execute(q + " ORDER BY id", args):
+            out.append(Sample(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], bool(r[9]),
+                              (r[10], r[11], r[12], r[13]), (r[14], r[15], r[16], r[17]), r[18], r[19], r[20],
+                              None if r[21] is None else bool(r[21])))
+        return out
+
+    def last_step(self, run: str) -> tuple[int, int]:
+        r = self.db.execute("SELECT MAX(segment), MAX(step) FROM samples WHERE run=?", (run,)).fetchone()
+        return (r[0] if r[0] is not None else -1), (r[1] if r[1] is not None else -1)
+
+    def label_accuracy(self) -> tuple[int, int]:
+        """(samples whose label matches the simulator's value, samples audited)."""
+        r = self.db.execute("SELECT SUM(positive = truth), COUNT(truth) FROM samples WHERE truth IS NOT NULL").fetchone()
+        return int(r[0] or 0), int(r[1] or 0)
+
+    def export_imagefolder(self, out: Path, link: bool = False) -> int:
+        """``OUT/TYPE-PROP/VALUE/*.png`` (torchvision's ImageFolder layout, one folder a pair)."""
+        out = Path(out)
+        if out.exists() and any(out.iterdir()):
+            raise ConfigError(f"{out} exists and is not empty; choose another --imagefolder directory")
+        n = 0
+        for s in self.samples():
+            d = out / f"{s.type}-{s.prop}" / s.value
+            d.mkdir(parents=True, exist_ok=True)
+            src = self.root / s.file
+            dst = d / f"{s.id:07d}.png"
+            if link:
+                os.link(src, dst)
+            else:
+                shutil.copyfile(src, dst)
+            n += 1
+        return n

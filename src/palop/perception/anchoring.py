@@ -1,0 +1,110 @@
+"""Anchoring: detections to symbolic constants.
+
+A detection matches the nearest anchor of its type in 3D within a size-dependent threshold, and
+updates that anchor's running position estimate; otherwise it makes a new anchor. An anchor becomes
+a constant of the planning problem after ``min_sightings`` sightings (3, as in the paper's code), so
+a single false detection does not create an object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .detector import Detection
+from .geometry import backproject
+
+__all__ = ["Anchor", "Anchorer", "Sighting"]
+
+
+@dataclass
+class Anchor:
+    name: str
+    type: str
+    position: np.ndarray
+    extent: float  # a radius, metres
+    sightings: int = 1
+    last_seen: int = 0
+    confirmed: bool = False
+    box: np.ndarray = field(default_factory=lambda: np.zeros(4))  # x0, y0, x1, y1 of the points seen last
+    truths: dict[int, int] = field(default_factory=dict)  # audit only: instance index -> count
+
+
+@dataclass
+class Sighting:
+    detection: Detection
+    anchor: Anchor
+    position: np.ndarray
+    distance: float  # from the camera, metres
+
+
+class Anchorer:
+    def __init__(self, min_sightings: int = 3, base_threshold: float = 0.25, max_threshold: float = 1.0) -> None:
+        self.min_sightings = min_sightings
+        self.base, self.max = base_threshold, max_threshold
+        self.anchors: list[Anchor] = []
+        self._count: dict[str, int] = {}
+
+    def threshold(self, a: Anchor, extent: float) -> float:
+        return float(min(self.max, max(self.base, 0.1 + 1.0 * max(a.extent, extent))))
+
+    def confirmed(self) -> list[Anchor]:
+        return [a for a in self.anchors if a.confirmed]
+
+    def by_name(self, name: str) -> Anchor:
+        return next(a for a in self.anchors if a.name == name)
+
+    def update(self, detections: list[Detection], obs, step: int) -> tuple[list[Sighting], list[Anchor]]:
+        """Match this frame's detections; returns the sightings and the anchors confirmed just now."""
+        cam = obs.cam_to_world[:3, 3]
+        located = []
+        for d in detections:
+            pts = backproject(obs.depth, obs.K, obs.cam_to_world, d.mask, stride=max(1, int(d.mask.sum()) // 400))
+            if len(pts) < 3:
+                continue
+            c = np.median(pts, axis=0)
+            ext = float(np.percentile(np.linalg.norm(pts[:, :2] - c[:2], axis=1), 90)) + 0.02
+            lo, hi = np.percentile(pts[:, :2], 5, axis=0), np.percentile(pts[:, :2], 95, axis=0)
+            located.append((d, c, ext, np.concatenate([lo, hi])))
+        pairs = []
+        for k, (d, c, ext, box) in enumerate(located):
+            for j, a in enumerate(self.anchors):
+                if a.type == d.type:
+                    dist = float(np.linalg.norm(a.position - c))
+                    # near enough for its size, or one inside the other's footprint (a large object seen
+                    # from close by shows only a part of itself, whose centre moves with the view)
+                    if dist <= self.threshold(a, ext) or _inside(a.position, box, 0.05) or _inside(c, a.box, 0.05):
+                        pairs.append((dist, k, j))
+        pairs.sort()
+        used_d, used_a, match = set(), set(), {}
+        for dist, k, j in pairs:
+            if k not in used_d and j not in used_a:
+                used_d.add(k), used_a.add(j)
+                match[k] = j
+        sightings, new = [], []
+        for k, (d, c, ext, box) in enumerate(located):
+            if k in match:
+                a = self.anchors[match[k]]
+                w = 1.0 / (a.sightings + 1)
+                a.position = (1 - w) * a.position + w * c
+                a.extent = max(a.extent * 0.9 + ext * 0.1, ext * 0.5)
+                a.sightings += 1
+                a.last_seen = step
+                a.box = box
+            else:
+                n = self._count.get(d.type, 0)
+                self._count[d.type] = n + 1
+                a = Anchor(f"{d.type}_{n}", d.type, c.copy(), ext, 1, step, box=box)
+                self.anchors.append(a)
+            if d.truth is not None:
+                a.truths[d.truth] = a.truths.get(d.truth, 0) + 1
+            if not a.confirmed and a.sightings >= self.min_sightings:
+                a.confirmed = True
+                new.append(a)
+            sightings.append(Sighting(d, a, c, float(np.linalg.norm(c - cam))))
+        return sightings, new
+
+
+def _inside(p: np.ndarray, box: np.ndarray, margin: float) -> bool:
+    return bool(box[0] - margin <= p[0] <= box[2] + margin and box[1] - margin <= p[1] <= box[3] + margin)
