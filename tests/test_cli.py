@@ -76,3 +76,27 @@ def test_sim_cli_scenes_and_render(tmp_path):
     assert im.size == (96, 64) and len(np.unique(np.asarray(im).reshape(-1, 3), axis=0)) > 20  # a real picture, not a blank
     r = runner.invoke(app, ["sim", "render", "kitchen_99", "-o", str(out)])
     assert r.exit_code == 1 and "kitchen_99" in r.output and "did you mean" in r.output, r.output
+
+
+def test_run_trace_dataset_cli(tmp_path):
+    from palop.sim.gl import choose_backend
+
+    choose_backend()
+    pytest.importorskip("mujoco")
+    out = tmp_path / "run"
+    args = ["run", "--scene", "bathroom_25", "--pairs", "faucet:toggled", "--iterations", "200", "--out", str(out)]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "samples saved" in r.output and "(faucet, toggled)" in r.output
+    r = runner.invoke(app, args)
+    assert r.exit_code == 1 and "--resume" in r.output
+    r = runner.invoke(app, ["trace", str(out)])
+    assert r.exit_code == 0 and "go_close_to" in r.output, r.output
+    r = runner.invoke(app, ["dataset", "stats", str(out)])
+    assert r.exit_code == 0 and "faucet" in r.output
+    r = runner.invoke(app, ["dataset", "export", str(out), "--imagefolder", str(tmp_path / "ex")])
+    assert r.exit_code == 0 and list((tmp_path / "ex" / "faucet-toggled").glob("*/*.png"))
+    r = runner.invoke(app, ["run", "--pairs", "faucet:flying", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 1 and "faucet:flying" in r.output
+    r = runner.invoke(app, ["trace", str(tmp_path / "nowhere")])
+    assert r.exit_code == 1 and "no trace" in r.output

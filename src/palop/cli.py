@@ -166,6 +166,116 @@ def sim_gallery(out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-
     typer.echo(f"wrote {out}")
 
 
+@app.command()
+def run(scene: str = typer.Option("kitchen_25", "--scene", help="scene name (see `palop sim scenes`)"),
+        pairs: str = typer.Option("all", "--pairs", help="pairs file (TYPE PROPERTY a line), TYPE:PROP,..., or 'all'"),
+        iterations: int = typer.Option(2000, "--iterations", min=1, help="low-level operations the run may spend"),
+        detector: str = typer.Option("gt", "--detector", help="gt (ground-truth detections)"),
+        out: Optional[Path] = typer.Option(None, "--out", help="run directory (default runs/SCENE-DETECTOR)"),
+        resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
+        seed: int = typer.Option(0, "--seed"),
+        sufficient: int = typer.Option(50, "--sufficient", min=1, help="samples of (t, v) that suffice"),
+        planner: str = typer.Option("palop", "--planner")) -> None:
+    """Run the agent (Algorithm 1) on a scene: plan, act, collect labelled crops."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .agent import AgentConfig, run_agent
+    from .agent.run import load_pairs
+
+    out = out or Path("runs") / f"{scene}-{detector}"
+    try:
+        cfg = AgentConfig(scene=scene, seed=seed, iterations=iterations, detector=detector,
+                          sufficient=sufficient, planner=planner)
+        ps = load_pairs(pairs)
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      TextColumn("{task.fields[info]}"), transient=False) as bar:
+            task = bar.add_task("iterations", total=iterations, info="")
+
+            def progress(p: dict) -> None:
+                bar.update(task, completed=p["iteration"], total=p["budget"],
+                           info=f"{p['action'][:34]:34s} {p['outcome'][:22]:22s} samples {p['samples']:5d} "
+                                f"objects {p['objects']:3d} pairs done {p['done']}/{p['pairs']}")
+
+            summary = run_agent(cfg, out, ps, progress=progress, resume=resume)
+    except PalopError as e:
+        _fail(e)
+    _print_summary(summary, out)
+
+
+def _print_summary(s: dict, out: Path) -> None:
+    typer.echo(f"run {out}: stopped on {s['stop']} after {s['iterations']} iterations, {s['seconds']:.1f} s "
+               f"({s['plans']} plans, {s['plan_seconds']:.2f} s planning)")
+    acc = s.get("label_accuracy")
+    typer.echo(f"  objects anchored: {len(s['objects'])}; samples saved: {s['samples']}"
+               + (f"; label accuracy (audit) {acc * 100:.2f}% of {s['labels_audited']}" if acc is not None else ""))
+    typer.echo(f"  pairs done {s['pairs_done']}, learned {len(s['learned'])}")
+    for pair, c in sorted(s["pairs"].items()):
+        typer.echo(f"    {pair:28s} +{c['positive']:5d}  -{c['negative']:5d}")
+
+
+@app.command()
+def trace(run_dir: Path = typer.Argument(..., help="run directory")) -> None:
+    """Summarise a run's trace: actions and their outcomes, samples over iterations."""
+    from .agent import trace_summary
+
+    try:
+        t = trace_summary(run_dir)
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"{run_dir}: {t['segments']} segment(s)")
+    for name, outcomes in sorted(t["actions"].items()):
+        typer.echo(f"  {name:12s} " + ", ".join(f"{k} x{v}" for k, v in sorted(outcomes.items(), key=lambda kv: -kv[1])))
+    so = t["samples_over_iterations"]
+    if so:
+        marks = [so[int(i * (len(so) - 1) / 4)] for i in range(5)]
+        typer.echo("  samples by iteration: " + ", ".join(f"{it}: {n}" for it, n in marks))
+    if t["end"]:
+        e = t["end"]
+        typer.echo(f"  end: {e['stop']} at iteration {e['iterations']}, {e['samples']} samples, "
+                   f"{len(e['learned'])} pairs learned")
+
+
+dataset_app = typer.Typer(no_args_is_help=True, help="A run's dataset T[t,p]: counts, export.")
+app.add_typer(dataset_app, name="dataset")
+
+
+@dataset_app.command("export")
+def dataset_export(run_dir: Path = typer.Argument(..., help="run directory"),
+                   imagefolder: Path = typer.Option(..., "--imagefolder", help="output directory (ImageFolder layout)"),
+                   link: bool = typer.Option(False, "--link", help="hard-link instead of copying")) -> None:
+    """Export a run's crops as DIR/TYPE-PROP/VALUE/*.png."""
+    from .learn import Dataset
+
+    if not (run_dir / "dataset.sqlite").exists():
+        _fail(PalopError(f"no dataset in {run_dir} (expected {run_dir / 'dataset.sqlite'})"))
+    ds = Dataset(run_dir)
+    try:
+        n = ds.export_imagefolder(imagefolder, link=link)
+    except PalopError as e:
+        _fail(e)
+    finally:
+        ds.close()
+    typer.echo(f"exported {n} samples to {imagefolder}")
+
+
+@dataset_app.command("stats")
+def dataset_stats(run_dir: Path = typer.Argument(..., help="run directory")) -> None:
+    """Samples per pair and value, and the label audit."""
+    from .learn import Dataset
+
+    if not (run_dir / "dataset.sqlite").exists():
+        _fail(PalopError(f"no dataset in {run_dir} (expected {run_dir / 'dataset.sqlite'})"))
+    ds = Dataset(run_dir)
+    try:
+        c = ds.counts()
+        for t, p in sorted({(t, p) for t, p, _ in c}):
+            typer.echo(f"{t:14s} {p:8s} +{c.get((t, p, True), 0):5d} -{c.get((t, p, False), 0):5d}")
+        ok, n = ds.label_accuracy()
+        typer.echo(f"total {len(ds)}; labels matching the simulator: {ok}/{n}" + (f" ({ok / n * 100:.2f}%)" if n else ""))
+    finally:
+        ds.close()
+
+
 def main() -> None:  # pragma: no cover
     app()
 

@@ -58,7 +58,8 @@ class AgentConfig:
     min_sightings: int = 3        # sightings before an anchor enters the problem
     close_distance: float = 1.3   # close_to(o): o's estimated centre within this of the agent, metres
     observe_views: int = 8        # viewpoints an observe(o, t, v) visits
-    observe_budget: int = 90      # low-level operations an observe may spend
+    observe_frames: int = 3       # frames at each viewpoint: centred, turned 30 degrees left and right
+    observe_budget: int = 120     # low-level operations an observe may spend
     explore_budget: int = 250     # low-level operations an explore_for may spend
     nav_budget: int = 80          # low-level operations one navigation may spend
     passive_labels: bool = True   # label every frame in which an object of known value is seen
@@ -129,6 +130,7 @@ class Agent:
         self.last_label_pose: dict[tuple[str, str], tuple] = {}
         self.map_explored = False
         self.visited: set = set()
+        self.tentative: str | None = None
         self.trained: dict[str, dict] = {}
         self.obs = None
         self.sightings: list = []
@@ -256,7 +258,7 @@ class Agent:
     def _label(self, s, source: str, props: list[str] | None = None) -> int:
         """Save crops of a sighted object for each property whose value the agent knows."""
         a = s.anchor
-        if a.name not in self.objects or a.name in self.ignored:
+        if a.name not in self.objects or a.name in self.ignored or a.name == self.tentative:
             return 0
         pose = tuple(round(float(v), 3) for v in self.obs.pose)
         added = 0
@@ -422,6 +424,15 @@ class Agent:
         return self._fail(const, "unreachable")
 
     def _exec_object_action(self, name: str, const: str) -> str:
+        # the schema's effects are already in the state (Algorithm 1 applies them before executing);
+        # until the environment confirms them, frames of this object are not labelled
+        self.tentative = const
+        try:
+            return self._object_action(name, const)
+        finally:
+            self.tentative = None
+
+    def _object_action(self, name: str, const: str) -> str:
         prop, value = SETS[name]
         s = self._sensed(const) if self._face(const) else None
         if s is None and self._approach(const):
@@ -470,9 +481,15 @@ class Agent:
             if not self._navigate({node}, min(self.cfg.nav_budget, end - self.n.iteration)):
                 continue
             if self._face(const):
-                s = self._sensed(const)
-                self._label(s, "observe", [prop])  # saved already if passive labelling saw this frame
-                got += 1
+                for k in range(self.cfg.observe_frames):  # the object centred, then turned to either side
+                    if k:
+                        self._op("RotateLeft" if k % 2 else "RotateRight")
+                        if k % 2 == 0:  # back past the centre to the other side
+                            self._op("RotateRight")
+                    s = self._sensed(const)
+                    if s is not None:
+                        self._label(s, "observe", [prop])  # saved already if passive labelling saw this frame
+                        got += 1
             if self.ds.count(type_name, prop, not value.startswith("not_")) >= self.cfg.sufficient:
                 break
         self.state = {f for f in self.state if f[0] != "close_to"}

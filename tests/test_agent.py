@@ -1,0 +1,85 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from palop.agent import AgentConfig, run_agent
+from palop.agent.run import RunExistsError, load_pairs
+from palop.learn import Dataset
+from palop.sim.gl import choose_backend
+
+choose_backend()
+pytest.importorskip("mujoco")
+
+PAIRS = "faucet:toggled,toilet:is_open"
+
+
+def test_agent_learns_pairs_with_correct_labels(tmp_path):
+    out = tmp_path / "run"
+    s = run_agent(AgentConfig(scene="bathroom_25", iterations=500), out, load_pairs(PAIRS))
+    assert s["iterations"] <= 500
+    assert set(s["objects"].values()) >= {"faucet", "toilet"}
+    for pair in ("(faucet, toggled)", "(toilet, is_open)"):
+        c = s["pairs"][pair]
+        assert c["positive"] > 0 and c["negative"] > 0, (pair, c)
+    assert s["labels_audited"] == s["samples"] > 100
+    assert s["label_accuracy"] >= 0.99
+    assert "(faucet, toggled)" in s["learned"]
+    lines = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines()]
+    assert lines[0]["event"] == "start" and lines[-1]["event"] == "end"
+    acts = [x for x in lines if x["event"] == "action"]
+    assert {a["action"].strip("()").split()[0] for a in acts} >= {"go_close_to", "observe", "train"}
+    assert all(a["ops"] >= 0 and "outcome" in a for a in acts)
+    with pytest.raises(RunExistsError):  # a run directory is never overwritten
+        run_agent(AgentConfig(scene="bathroom_25", iterations=10), out, load_pairs(PAIRS))
+
+
+RUNNER = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from palop.agent import AgentConfig, run_agent
+    from palop.agent.run import load_pairs
+    def progress(p):
+        print(p["samples"], flush=True)   # reported after the samples were committed
+    run_agent(AgentConfig(scene="bathroom_25", iterations=600), Path(sys.argv[1]), load_pairs(sys.argv[2]),
+              progress=progress)
+""")
+
+
+def test_kill_minus_nine_then_resume(tmp_path):
+    out = tmp_path / "run"
+    script = tmp_path / "runner.py"
+    script.write_text(RUNNER)
+    p = subprocess.Popen([sys.executable, str(script), str(out), PAIRS], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, text=True)
+    reported = 0
+    t0 = time.time()
+    while reported < 60 and time.time() - t0 < 120:
+        line = p.stdout.readline()
+        if not line:
+            break
+        reported = int(line)
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    assert reported >= 60, "the run did not get far enough to test a kill"
+    ds = Dataset.open(out)
+    before = {(s.segment, s.step, s.const, s.prop) for s in ds.samples()}
+    ds.close()
+    assert len(before) >= reported
+    s = run_agent(AgentConfig(), out, [], resume=True)
+    ds = Dataset.open(out)
+    rows = ds.samples()
+    keys = [(r.segment, r.step, r.const, r.prop) for r in rows]
+    assert len(keys) == len(set(keys))                 # none duplicated
+    assert before <= set(keys)                          # none lost
+    assert {r.segment for r in rows} == {0, 1} and len(rows) > len(before)
+    assert all((out / r.file).exists() for r in rows)
+    ds.close()
+    assert s["iterations"] <= 600 and s["config"]["iterations"] == 600
+    starts = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines() if '"start"' in x]
+    assert len(starts) == 2 and starts[1]["iteration"] > 0

@@ -1,0 +1,94 @@
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from palop.errors import ConfigError
+from palop.learn import Dataset
+
+
+def _add(ds, step, const="cup_0", prop="dirty", positive=True, run="r"):
+    crop = np.full((12, 10, 3), step % 255, np.uint8)
+    return ds.add(run=run, scene="kitchen_25", segment=0, step=step, const=const, type="cup", prop=prop,
+                  positive=positive, crop=crop, box=(1, 2, 11, 14), pose=(0, 0, 0, 30), detector="gt",
+                  source="observe", truth=positive)
+
+
+def test_add_count_unique_export(tmp_path):
+    ds = Dataset.open(tmp_path / "run")
+    assert _add(ds, 1) is not None
+    assert _add(ds, 1) is None  # the same key is not stored twice
+    _add(ds, 1, prop="filled", positive=False)  # the same crop, another property
+    _add(ds, 2, positive=False)
+    assert ds.count("cup", "dirty", True) == 1 and ds.count("cup", "dirty", False) == 1
+    assert ds.count("cup", "filled", False) == 1 and len(ds) == 3
+    assert ds.label_accuracy() == (3, 3)
+    s = ds.samples("cup", "dirty")
+    assert [x.step for x in s] == [1, 2] and s[0].box == (1, 2, 11, 14)
+    assert Image.open(ds.root / s[0].file).size == (10, 12)
+    n = ds.export_imagefolder(tmp_path / "export")
+    assert n == 3
+    assert len(list((tmp_path / "export" / "cup-dirty" / "dirty").glob("*.png"))) == 1
+    assert len(list((tmp_path / "export" / "cup-dirty" / "not_dirty").glob("*.png"))) == 1
+    with pytest.raises(ConfigError):
+        ds.export_imagefolder(tmp_path / "export")
+    ds.close()
+    again = Dataset.open(tmp_path / "run")
+    assert len(again) == 3 and again.count("cup", "dirty", False) == 1
+    again.close()
+
+
+def test_repair_removes_half_written_files(tmp_path):
+    ds = Dataset.open(tmp_path)
+    _add(ds, 1)
+    (ds.images / "cup").mkdir(exist_ok=True)
+    (ds.images / "cup" / "x.png.tmp").write_bytes(b"partial")
+    (ds.images / "cup" / "orphan.png").write_bytes(b"no row")
+    assert ds.repair() == 2
+    assert len(list(ds.images.rglob("*.png"))) == 1
+    ds.close()
+
+
+WRITER = textwrap.dedent("""
+    import sys, numpy as np
+    from palop.learn import Dataset
+    ds = Dataset.open(sys.argv[1])
+    for step in range(100000):
+        crop = np.random.default_rng(step).integers(0, 255, (40, 40, 3), dtype=np.uint8)
+        sid = ds.add(run="r", scene="s", segment=0, step=step, const="cup_0", type="cup", prop="dirty",
+                     positive=bool(step % 2), crop=crop, box=(0, 0, 40, 40), pose=(0, 0, 0, 0),
+                     detector="gt", source="observe")
+        print(step, flush=True)   # reported saved
+""")
+
+
+def test_kill_minus_nine_loses_no_reported_sample(tmp_path):
+    script = tmp_path / "writer.py"
+    script.write_text(WRITER)
+    root = tmp_path / "ds"
+    p = subprocess.Popen([sys.executable, str(script), str(root)], stdout=subprocess.PIPE, text=True)
+    reported = []
+    t0 = time.time()
+    while len(reported) < 60 and time.time() - t0 < 60:
+        line = p.stdout.readline()
+        if line:
+            reported.append(int(line))
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    rest = p.stdout.read().split()
+    reported += [int(x) for x in rest]
+    ds = Dataset.open(root)
+    steps = [s.step for s in ds.samples()]
+    assert len(steps) == len(set(steps))
+    assert set(reported) <= set(steps)            # nothing reported saved is lost
+    assert len(steps) <= len(reported) + 1       # at most the one in flight got in unreported
+    for s in ds.samples():                        # and every row's crop is a whole PNG
+        assert Image.open(ds.root / s.file).size == (40, 40)
+    assert not list(ds.images.rglob("*.tmp"))
+    ds.close()

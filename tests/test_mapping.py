@@ -1,0 +1,60 @@
+import math
+
+import numpy as np
+import pytest
+
+from palop.agent.mapping import FREE, OCCUPIED, Lattice, OccupancyMap
+from palop.sim.gl import choose_backend
+
+choose_backend()
+
+
+def test_lattice_roundtrip_and_moves():
+    lat = Lattice((0.3, -0.2), 30.0, 0.25)
+    for n in [(0, 0), (3, -2), (-5, 7)]:
+        assert lat.node(*lat.world(n)) == n
+    # heading along the lattice angle: +i is ahead, +j is to the left
+    assert lat.move_action(30.0, (0, 0), (1, 0)) == "MoveAhead"
+    assert lat.move_action(30.0, (0, 0), (0, 1)) == "MoveLeft"
+    assert lat.move_action(30.0, (0, 0), (-1, 0)) == "MoveBack"
+    assert lat.move_action(120.0, (0, 0), (1, 0)) == "MoveRight"
+    assert lat.aligned(300.0) and not lat.aligned(0.0)
+
+
+def test_astar_goes_around_a_wall():
+    m = OccupancyMap((0.0, 0.0), size=6.0)
+    m.grid[:] = FREE
+    for y in np.arange(-1.5, 1.0, 0.05):  # a wall at x = 0.5 with a gap above y = 1.0
+        m.mark_occupied(0.5, y)
+    lat = Lattice((0.0, 0.0), 0.0)
+    path = lat.astar(m, (0, 0), {(4, 0)})
+    assert path is not None and path[0] == (0, 0) and path[-1] == (4, 0)
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(path, path[1:]))
+    assert all(lat.passable(m, n) for n in path)
+    assert max(n[1] for n in path) * 0.25 >= 1.0  # through the gap
+    lat.blocked_edges.add(((0, 0), (0, 1)))  # a move that failed is not tried again
+    p2 = lat.astar(m, (0, 0), {(0, 2)})
+    assert p2 is not None and p2[1] != (0, 1) and len(p2) > 3
+
+
+def test_map_from_a_simulated_scan():
+    pytest.importorskip("mujoco")
+    from palop.envs import make
+
+    env = make("household", scene="bathroom_25", width=128, height=128)
+    obs = env.reset(seed=0)
+    m = OccupancyMap(obs.pose[:2])
+    for _ in range(4):
+        m.update(obs)
+        obs = env.step({"action": "RotateLeft", "degrees": 90})
+    sim = env.sim
+    free = np.argwhere(m.grid == FREE)
+    occ = np.argwhere(m.grid == OCCUPIED)
+    assert len(free) > 200 and len(occ) > 50 and m.frontier().any()
+    # cells seen free are free in the simulator (up to a cell at the edges of furniture)
+    xs = m.x0 + (free[:, 0] + 0.5) * m.res
+    ys = m.y0 + (free[:, 1] + 0.5) * m.res
+    w, d = sim.spec.size
+    inside = (np.abs(xs) < w / 2 + 0.05) & (np.abs(ys) < d / 2 + 0.05)
+    assert inside.mean() > 0.99
+    env.close()
