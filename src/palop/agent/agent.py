@@ -62,6 +62,7 @@ class AgentConfig:
     observe_budget: int = 120     # low-level operations an observe may spend
     explore_budget: int = 250     # low-level operations an explore_for may spend
     nav_budget: int = 80          # low-level operations one navigation may spend
+    map_radius: float = 0.15      # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
     passive_labels: bool = True   # label every frame in which an object of known value is seen
     max_failures: int = 3         # failed actions on an object before the agent gives it up
     plan_timeout: float = 20.0
@@ -131,6 +132,7 @@ class Agent:
         self.map_explored = False
         self.visited: set = set()
         self.tentative: str | None = None
+        self._last_lattice = None
         self.trained: dict[str, dict] = {}
         self.obs = None
         self.sightings: list = []
@@ -152,13 +154,13 @@ class Agent:
         t0 = time.perf_counter()
         self.obs = self.env.reset(seed=self.cfg.seed + 1000 * self.segment, scene=self.cfg.scene)
         self.origin = self.obs.pose[:2]
-        self.map = OccupancyMap(self.origin, agent_radius=0.22)
+        self.map = OccupancyMap(self.origin, agent_radius=self.cfg.map_radius)
         self.lattice = Lattice(self.origin, self.obs.pose[2] % 90, step=0.25)
         self._sense(self.obs)
         stop = "budget"
         try:
             self._scan()
-            self.visited.add(self.lattice.node(*self.obs.pose[:2]))
+            self.visited.add((float(self.obs.pose[0]), float(self.obs.pose[1])))
             while True:
                 if all(self.pair_done(p) for p in self.pairs):
                     stop = "goal"
@@ -357,6 +359,7 @@ class Agent:
     def _navigate(self, goals: set, budget: int, stop: Callable[[], bool] | None = None) -> bool:
         """Follow A* paths to any goal node, replanning after each step; False when unreachable."""
         end = self.n.iteration + budget
+        escapes = 0
         self._align()
         while self.n.iteration < end:
             here = self.lattice.node(self.obs.pose[0], self.obs.pose[1])
@@ -364,7 +367,19 @@ class Agent:
                 return True
             goals = {g for g in goals if self.lattice.passable(self.map, g)}
             path = self.lattice.astar(self.map, here, goals)
-            if path is None or len(path) < 2:
+            if path is None:
+                # no way on this lattice (the start heading's lattice can be boxed in by furniture):
+                # try the lattices turned by 30 and 60 degrees through where the agent stands
+                new = self._relattice(goals)
+                if new is None:
+                    if escapes >= 2 or not self._escape():
+                        return False
+                    escapes += 1
+                    new = {self.lattice.node(*old.world(g)) for g in goals} if (old := self._last_lattice) else goals
+                goals = new
+                self._align()
+                continue
+            if len(path) < 2:
                 return here in goals
             nxt = path[1]
             act = self.lattice.move_action(self.obs.pose[2], here, nxt)
@@ -375,6 +390,33 @@ class Agent:
             if stop is not None and stop():
                 return True
         return False
+
+    def _escape(self) -> bool:
+        """Boxed in on the map: try the four moves (and the same after a 30-degree turn) for real."""
+        self._last_lattice = self.lattice
+        for turn in (None, "RotateLeft"):
+            if turn:
+                self._op(turn)
+            for act in ("MoveAhead", "MoveLeft", "MoveRight", "MoveBack"):
+                if self._op(act).success:
+                    x, y, yaw = self.obs.pose[0], self.obs.pose[1], self.obs.pose[2]
+                    self.map.mark_free(x, y, 0.1)
+                    self.lattice = Lattice((x, y), yaw % 90, self.lattice.step)
+                    self.n.failures["escape"] = self.n.failures.get("escape", 0) + 1
+                    return True
+        return False
+
+    def _relattice(self, goals: set) -> set | None:
+        x, y = self.obs.pose[0], self.obs.pose[1]
+        for k in (1, 2):
+            lat = Lattice((x, y), (self.lattice.angle + 30 * k) % 90, self.lattice.step)
+            new = {lat.node(*self.lattice.world(g)) for g in goals}
+            new = {g for g in new if lat.passable(self.map, g)}
+            if new and lat.astar(self.map, (0, 0), new) is not None:
+                self.lattice = lat
+                self.n.failures["relattice"] = self.n.failures.get("relattice", 0) + 1
+                return new
+        return None
 
     def _face(self, const: str) -> bool:
         """Turn and tilt towards an anchored object; True when it is sighted in the frame."""
@@ -520,7 +562,7 @@ class Agent:
                     self.lattice.blocked_edges.update({((g[0] + d[0], g[1] + d[1]), g)
                                                        for d in ((1, 0), (-1, 0), (0, 1), (0, -1))})
                 continue
-            self.visited.add(self.lattice.node(self.obs.pose[0], self.obs.pose[1]))
+            self.visited.add((float(self.obs.pose[0]), float(self.obs.pose[1])))
             if not found():
                 self._scan()
         if found():
@@ -545,7 +587,7 @@ class Agent:
         vis = np.array(sorted(self.visited)) if self.visited else np.zeros((0, 2))
         ok = {n for n in nodes if self.lattice.passable(self.map, n) and n != here
               and ((n[0] + 1, n[1]), n) not in self.lattice.blocked_edges
-              and (len(vis) == 0 or np.abs(vis - n).max(axis=1).min() > 2)}
+              and (len(vis) == 0 or np.hypot(*(vis - self.lattice.world(n)).T).min() > 0.55)}
         if not ok:
             return set()
         # the nearest dozen by straight distance keeps A* short

@@ -347,6 +347,16 @@ class HouseSim:
         ids, n = np.unique(patch[patch >= 0], return_counts=True)
         return int(ids[n.argmax()]) if len(ids) else None
 
+    def set_properties(self, i: int, props: dict[str, bool]) -> None:
+        """Set an object's property values directly (ground-truth collection and tests, not the agent)."""
+        o = self.objects[i]
+        for k, v in props.items():
+            if k not in TYPE_PROPERTIES[o.type]:
+                raise ConfigError(f"{o.id} ({o.type}) has no property {k!r}")
+            o.props[k] = bool(v)
+        self._apply(o)
+        self.mj.mj_forward(self.model, self.data)
+
     def metadata(self, frame: Frame | None = None) -> list[dict]:
         vis = self.visible_objects(frame) if frame is not None and frame.instance is not None else {}
         return [{"objectId": o.id, "objectType": o.type, "position": o.center.tolist(), "yaw": o.yaw,

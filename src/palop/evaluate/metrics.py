@@ -1,0 +1,56 @@
+"""Precision, recall, F1 and support per pair; weighted averages by |G| (the paper's "Weighted avg")."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+
+__all__ = ["pair_metrics", "weighted_average", "aggregate_scenes"]
+
+
+def pair_metrics(y_true: Iterable[bool], y_prob: Iterable[float], threshold: float = 0.5) -> dict:
+    """Counts and scores of one classifier on one G; precision is 0 when nothing is predicted positive."""
+    t = np.asarray(list(y_true), bool)
+    p = np.asarray(list(y_prob), float) > threshold
+    tp, fp = int((t & p).sum()), int((~t & p).sum())
+    fn, tn = int((t & ~p).sum()), int((~t & ~p).sum())
+    prec = tp / (tp + fp) if tp + fp else 0.0
+    rec = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    return {"tp": tp, "fp": fp, "fn": fn, "tn": tn, "precision": prec, "recall": rec, "f1": f1,
+            "support": int(t.size), "accuracy": (tp + tn) / t.size if t.size else 0.0}
+
+
+def weighted_average(rows: dict[str, dict], keys=("precision", "recall", "f1")) -> dict:
+    """Average of each key over pairs with a score, weighted by ``G`` (pairs without one are left out)."""
+    scored = [r for r in rows.values() if r.get("precision") is not None and r.get("G")]
+    tot = sum(r["G"] for r in scored)
+    if not tot:
+        return {k: None for k in keys} | {"G": 0, "pairs": 0}
+    return {k: sum(r[k] * r["G"] for r in scored) / tot for k in keys} | {"G": tot, "pairs": len(scored)}
+
+
+def aggregate_scenes(results: list[dict]) -> dict:
+    """Several scenes' results of one variant: |G| and |T| summed, scores averaged over the scenes
+    where the pair was learned (as the paper's Table 2), with the spread across scenes."""
+    pairs: dict[str, list[dict]] = {}
+    for r in results:
+        for k, v in r["pairs"].items():
+            pairs.setdefault(k, []).append(v)
+    out = {}
+    for k, vs in sorted(pairs.items()):
+        scored = [v for v in vs if v.get("precision") is not None]
+        row = {"G": sum(v["G"] for v in scored), "T": sum(v.get("T", 0) for v in vs), "scenes": len(scored),
+               "G_all": sum(v["G"] for v in vs)}
+        for m in ("precision", "recall", "f1"):
+            xs = [v[m] for v in scored]
+            row[m] = float(np.mean(xs)) if xs else None
+            if len(xs) > 1:
+                row[m + "_ci95"] = float(1.96 * np.std(xs, ddof=1) / np.sqrt(len(xs)))
+        out[k] = row
+    by_prop: dict[str, dict] = {}
+    for k, row in out.items():
+        by_prop.setdefault(k.split(":")[1], {})[k] = row
+    return {"pairs": out, "weighted": {p: weighted_average(rows) for p, rows in sorted(by_prop.items())}
+            | {"all": weighted_average(out)}, "scenes": len(results)}

@@ -1,0 +1,113 @@
+"""The paper's Table 2 from palop's results: Markdown, LaTeX or CSV, optionally beside the paper's numbers."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+from ..errors import ConfigError
+from .metrics import aggregate_scenes
+
+__all__ = ["load_results", "build_table", "render_table", "paper_table"]
+
+PROPS = ("dirty", "filled", "is_open", "toggled")
+TITLE = {"dirty": "Dirty", "filled": "Filled", "is_open": "Is_Open", "toggled": "Toggled"}
+
+
+def paper_table() -> dict:
+    return json.loads(resources.files("palop.evaluate").joinpath("paper_table2.json").read_text())
+
+
+def load_results(paths: list[Path]) -> dict[str, list[dict]]:
+    """Evaluation JSON files grouped by variant (``nd`` / ``gtd`` / ``offline``)."""
+    out: dict[str, list[dict]] = {}
+    for p in paths:
+        p = Path(p)
+        files = sorted(p.rglob("evaluation.json")) if p.is_dir() else [p]
+        if not files:
+            raise ConfigError(f"no evaluation.json under {p}")
+        for f in files:
+            try:
+                r = json.loads(f.read_text())
+            except json.JSONDecodeError as e:
+                raise ConfigError(f"{f}:{e.lineno}:{e.colno}: not JSON: {e.msg}") from e
+            if "pairs" not in r or "variant" not in r:
+                raise ConfigError(f"{f}: not a palop evaluation result (no 'pairs' / 'variant')")
+            out.setdefault(r["variant"], []).append(r)
+    return out
+
+
+def build_table(results: dict[str, list[dict]]) -> dict:
+    """Rows per property and type: G, T, precision, recall for each variant present."""
+    variants = [v for v in ("nd", "gtd", "offline") if v in results] + sorted(set(results) - {"nd", "gtd", "offline"})
+    agg = {v: aggregate_scenes(results[v]) for v in variants}
+    pairs = sorted({k for a in agg.values() for k in a["pairs"]}, key=lambda k: (k.split(":")[1], k.split(":")[0]))
+    return {"variants": variants, "aggregated": agg, "pairs": pairs}
+
+
+def _f(x, nd=2) -> str:
+    return "-" if x is None else (f"{x:.{nd}f}" if isinstance(x, float) else str(x))
+
+
+def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
+    if fmt not in ("md", "latex", "csv"):
+        raise ConfigError(f"--format must be md, latex or csv, not {fmt!r}")
+    vs, agg = tab["variants"], tab["aggregated"]
+    paper = paper_table() if with_paper else None
+    head = ["property", "type"]
+    for col in ("G", "T", "precision", "recall"):
+        head += [f"{col} {v.upper()}" for v in vs]
+        if paper and col in ("precision", "recall"):
+            head += [f"{col} paper ND", f"{col} paper GTD"]
+    rows = []
+    for prop in PROPS:
+        for k in [k for k in tab["pairs"] if k.split(":")[1] == prop]:
+            t = k.split(":")[0]
+            r = [TITLE[prop], t]
+            for col in ("G", "T", "precision", "recall"):
+                for v in vs:
+                    row = agg[v]["pairs"].get(k)
+                    val = None if row is None else row[col]
+                    if col == "G" and row is not None and row["precision"] is None:
+                        val = None  # the paper leaves G out for pairs missing from T
+                    r.append(_f(val))
+                if paper and col in ("precision", "recall"):
+                    pp = paper["pairs"].get(k, {})
+                    r += [_f(pp.get(f"{col}_nd")), _f(pp.get(f"{col}_gtd"))]
+            rows.append(r)
+        r = [TITLE[prop], "Weighted avg"] + ["-"] * (2 * len(vs))
+        for col in ("precision", "recall"):
+            r += [_f(agg[v]["weighted"].get(prop, {}).get(col)) for v in vs]
+            if paper:
+                w = paper["weighted"].get(prop, {})
+                r += [_f(w.get(f"{col}_nd")), _f(w.get(f"{col}_gtd"))]
+        rows.append(r)
+    r = ["all", "Weighted avg"] + ["-"] * (2 * len(vs))
+    for col in ("precision", "recall"):
+        r += [_f(agg[v]["weighted"]["all"].get(col)) for v in vs]
+        if paper:
+            r += ["-", "-"]
+    rows.append(r)
+    if fmt == "csv":
+        import csv
+        import io
+
+        buf = io.StringIO()
+        csv.writer(buf).writerows([head, *rows])
+        return buf.getvalue()
+    if fmt == "md":
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * (len(head) - 2)) + "|"]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines) + "\n"
+    esc = lambda s: s.replace("_", r"\_")  # noqa: E731
+    lines = [r"\begin{tabular}{ll" + "r" * (len(head) - 2) + "}", r"\toprule",
+             " & ".join(esc(h) for h in head) + r" \\", r"\midrule"]
+    prev = None
+    for r in rows:
+        if prev is not None and r[0] != prev:
+            lines.append(r"\midrule")
+        prev = r[0]
+        lines.append(" & ".join(esc(c) for c in r) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines) + "\n"
