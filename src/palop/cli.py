@@ -175,7 +175,9 @@ def run(scene: str = typer.Option("kitchen_25", "--scene", help="scene name (see
         resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
         seed: int = typer.Option(0, "--seed"),
         sufficient: int = typer.Option(50, "--sufficient", min=1, help="samples of (t, v) that suffice"),
-        planner: str = typer.Option("palop", "--planner")) -> None:
+        planner: str = typer.Option("palop", "--planner"),
+        classifier: str = typer.Option("efficientnet-lite0-linear", "--classifier",
+                                       help="what the Train action trains (see `palop classifiers`), or none")) -> None:
     """Run the agent (Algorithm 1) on a scene: plan, act, collect labelled crops."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -196,7 +198,11 @@ def run(scene: str = typer.Option("kitchen_25", "--scene", help="scene name (see
                            info=f"{p['action'][:34]:34s} {p['outcome'][:22]:22s} samples {p['samples']:5d} "
                                 f"objects {p['objects']:3d} pairs done {p['done']}/{p['pairs']}")
 
-            summary = run_agent(cfg, out, ps, progress=progress, resume=resume)
+            if classifier != "none":
+                from .learn.classifiers import ClassifierConfig
+
+                ClassifierConfig(kind=classifier).validate()
+            summary = run_agent(cfg, out, ps, progress=progress, resume=resume, classifier=classifier)
     except PalopError as e:
         _fail(e)
     _print_summary(summary, out)

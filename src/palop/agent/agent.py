@@ -94,6 +94,7 @@ class _Counters:
     iteration: int = 0
     plans: int = 0
     plan_seconds: float = 0.0
+    train_seconds: float = 0.0
     actions: dict[str, int] = field(default_factory=dict)
     failures: dict[str, int] = field(default_factory=dict)
 
@@ -133,6 +134,8 @@ class Agent:
         self.visited: set = set()
         self.tentative: str | None = None
         self._last_lattice = None
+        self.last_crop: dict[str, tuple[int, np.ndarray]] = {}
+        self.beliefs: dict[str, float] = {}
         self.trained: dict[str, dict] = {}
         self.obs = None
         self.sightings: list = []
@@ -243,6 +246,10 @@ class Agent:
         for a in new:
             self.objects[a.name] = a.type
             self.state.add(("has_type", a.name, self.c.type_const[a.type]))
+        for s in self.sightings:
+            if s.anchor.name in self.objects:
+                x0, y0, x1, y1 = _expand(s.detection.box, obs.rgb.shape, 0.1)
+                self.last_crop[s.anchor.name] = (self.n.iteration, obs.rgb[y0:y1, x0:x1].copy())
         if self.cfg.passive_labels:
             for s in self.sightings:
                 self._label(s, "passive")
@@ -300,6 +307,28 @@ class Agent:
                         self.state.discard(("explored_for", tc, v))
                 else:
                     self.state.discard(f)
+        self._believe()
+
+    def _believe(self) -> None:
+        """Learned classifiers in sensing: for an object whose value the agent does not know, a trained
+        rho[t,p] sets its belief p(o) from the latest crop (not known(o, .), so it never labels data)."""
+        models = getattr(self.trainer, "models", {})
+        for p in self.pairs:
+            clf = models.get(f"{p.type}:{p.prop}")
+            if clf is None:
+                continue
+            for o, t in self.objects.items():
+                if t != p.type or self._known_value(o, p.prop) is not None or o not in self.last_crop:
+                    continue
+                it, crop = self.last_crop[o]
+                if it < self.n.iteration - 50:
+                    continue  # not seen lately
+                q = float(clf.predict_proba([crop], keys=[f"live:{o}:{it}"])[0])
+                self.beliefs[f"{o}:{p.prop}"] = q
+                if q > clf.cfg.threshold:
+                    self.state.add((p.prop, o))
+                else:
+                    self.state.discard((p.prop, o))
 
     # ------------------------------------------------------------------------------------------
     # the executor
@@ -602,7 +631,9 @@ class Agent:
     def _exec_train(self, type_name: str, value: str) -> str:
         prop = value[4:] if value.startswith("not_") else value
         pair = Pair(type_name, prop)
+        t0 = time.perf_counter()
         info = self.trainer.train(pair, self.ds, self.run_dir)
+        self.n.train_seconds += time.perf_counter() - t0
         self.trained[str(pair)] = info
         return "trained" if info.get("trained") else f"recorded ({self.trainer.name})"
 
@@ -615,7 +646,8 @@ class Agent:
                 counts[str(p)] = {"positive": pos, "negative": neg}
         ok, audited = self.ds.label_accuracy()
         return {"stop": stop, "iterations": self.n.iteration, "seconds": round(seconds, 2), "plans": self.n.plans,
-                "plan_seconds": round(self.n.plan_seconds, 3), "actions": self.n.actions,
+                "plan_seconds": round(self.n.plan_seconds, 3),
+                "train_seconds": round(self.n.train_seconds, 3), "beliefs": len(self.beliefs), "actions": self.n.actions,
                 "failures": self.n.failures, "objects": dict(sorted(self.objects.items())),
                 "ignored": sorted(self.ignored), "samples": len(self.ds), "pairs": counts,
                 "pairs_done": sum(self.pair_done(p) for p in self.pairs),

@@ -79,8 +79,12 @@ def _segments(run_dir: Path) -> tuple[int, int]:
 
 
 def run_agent(config: AgentConfig, out: Path, pairs: list[Pair], progress=None, resume: bool = False,
-              trainer=None, env=None) -> dict:
-    """Run the agent on ``config.scene``; writes config.json, trace.jsonl, dataset, summary.json in ``out``."""
+              trainer=None, env=None, classifier: str | None = "none") -> dict:
+    """Run the agent on ``config.scene``; writes config.json, trace.jsonl, dataset, summary.json in ``out``.
+
+    The Train action trains rho[t,p] with ``classifier`` (a kind of :mod:`palop.learn.classifiers`) and
+    saves it under ``out/models``; ``"none"`` records the hand-over only (``trainer`` overrides both).
+    """
     out = Path(out)
     config.validate()
     if out.exists() and any(out.iterdir()) and not resume:
@@ -91,8 +95,10 @@ def run_agent(config: AgentConfig, out: Path, pairs: list[Pair], progress=None, 
         names = {f.name for f in fields(AgentConfig)}
         config = AgentConfig(**{k: v for k, v in saved["agent"].items() if k in names})
         pairs = [Pair(*p.split(":")) for p in saved["pairs"]]
+        classifier = saved.get("classifier", classifier)
     else:
-        _write_json(out / "config.json", {"agent": asdict(config), "pairs": [f"{p.type}:{p.prop}" for p in pairs]})
+        _write_json(out / "config.json", {"agent": asdict(config), "pairs": [f"{p.type}:{p.prop}" for p in pairs],
+                                          "classifier": classifier})
     segment, done = _segments(out)
     remaining = config.iterations - done
     ds = Dataset.open(out)
@@ -107,6 +113,11 @@ def run_agent(config: AgentConfig, out: Path, pairs: list[Pair], progress=None, 
         if remaining <= 0:
             raise RunExistsError(f"run {out} has already spent its {config.iterations} iterations")
         cfg = AgentConfig(**{**asdict(config), "iterations": remaining})
+        if trainer is None and classifier not in (None, "none"):
+            from ..learn.classifiers import ClassifierConfig
+            from ..learn.train import TorchTrainer
+
+            trainer = TorchTrainer(ClassifierConfig(kind=classifier))
         agent = Agent(env, read_domain(domain_path("household")), pairs, cfg, out, out.name, ds,
                       trainer=trainer, segment=segment, start_iteration=done, progress=progress,
                       audit=sim_audit(env) if hasattr(env, "sim") else None)
@@ -123,10 +134,10 @@ def run_agent(config: AgentConfig, out: Path, pairs: list[Pair], progress=None, 
             env.close()
 
 
-def resume_run(out: Path, progress=None, trainer=None) -> dict:
+def resume_run(out: Path, progress=None, trainer=None, classifier: str | None = "none") -> dict:
     if not (Path(out) / "config.json").exists():
         raise ConfigError(f"{out} is not a run directory (no config.json)")
-    return run_agent(AgentConfig(), out, [], progress=progress, resume=True, trainer=trainer)
+    return run_agent(AgentConfig(), out, [], progress=progress, resume=True, trainer=trainer, classifier=classifier)
 
 
 def trace_summary(run_dir: Path) -> dict:

@@ -17,6 +17,8 @@ two trainings side by side beat one training on two threads).
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -39,6 +41,11 @@ KINDS = {
 
 
 def _torch():
+    if "triton" not in sys.modules and os.environ.get("PALOP_ALLOW_TRITON") != "1":
+        # Triton bundles its own LLVM; loaded into a process that renders with Mesa's llvmpipe (MuJoCo's
+        # software EGL) it crashes it (seen: a segfault at Adam's first use, which imports torch._dynamo).
+        # palop never compiles kernels, so Triton stays out unless PALOP_ALLOW_TRITON=1.
+        sys.modules["triton"] = None  # type: ignore[assignment]
     try:
         import torch
     except ImportError as e:  # pragma: no cover - torch is a dependency
@@ -216,7 +223,7 @@ class PropertyClassifier:
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-                tot += float(loss) * len(idx)
+                tot += loss.item() * len(idx)
                 correct += int(((out > 0) == (y > 0.5)).sum())
             rec = {"epoch": ep + 1, "loss": tot / n, "train_accuracy": correct / n, "seconds": time.perf_counter() - t0}
             self.history.append(rec)
@@ -248,7 +255,7 @@ class PropertyClassifier:
             loss.backward()
             opt.step()
             if (step + 1) % every == 0:
-                rec = {"epoch": (step + 1) // every, "loss": float(loss),
+                rec = {"epoch": (step + 1) // every, "loss": loss.item(),
                        "train_accuracy": float(((out > 0) == (y > 0.5)).float().mean()),
                        "seconds": time.perf_counter() - t0}
                 self.history.append(rec)

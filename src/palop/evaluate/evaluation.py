@@ -1,0 +1,92 @@
+"""Scoring a run's classifiers on a ground-truth set G, and the paper's offline baseline."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Callable
+
+from ..errors import ConfigError
+from ..learn.classifiers import ClassifierConfig, FeatureCache, load_classifier
+from ..learn.datasets import Dataset
+from ..learn.train import load_crops, model_path, train_run
+from ..pddl import Pair
+from .groundtruth import check_disjoint
+from .metrics import pair_metrics, weighted_average
+
+__all__ = ["evaluate_run", "offline_baseline", "variant_of"]
+
+
+def variant_of(detector: str) -> str:
+    return {"gt": "gtd"}.get(detector, "nd")
+
+
+def _write(path: Path, data: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+    os.replace(tmp, path)
+
+
+def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: Path | None = None,
+                 progress: Callable[[str, dict], None] | None = None) -> dict:
+    """Precision, recall, F1 and support of each trained rho[t,p] on G[t,p]; pairs of G without a model get '-'.
+
+    Writes ``evaluation.json`` in the run directory (or ``out``) and returns it.
+    """
+    run_dir, gt_dir = Path(run_dir), Path(gt_dir)
+    for d, what in ((run_dir, "run"), (gt_dir, "ground-truth")):
+        if not (d / "dataset.sqlite").exists():
+            raise ConfigError(f"no dataset in {d} (expected {d / 'dataset.sqlite'}; is it a {what} directory?)")
+    T, G = Dataset(run_dir), Dataset(gt_dir)
+    try:
+        check_disjoint(G, T)
+        cfg = json.loads((run_dir / "config.json").read_text()) if (run_dir / "config.json").exists() else {}
+        agent = cfg.get("agent", {})
+        variant = variant or variant_of(agent.get("detector", "gt"))
+        gcounts, tcounts = G.counts(), T.counts()
+        pairs = sorted({(t, p) for t, p, _ in gcounts})
+        caches: dict[int, FeatureCache] = {}
+        rows: dict[str, dict] = {}
+        kind = None
+        for t, p in pairs:
+            key = f"{t}:{p}"
+            gs = G.samples(t, p)
+            row = {"G": len(gs), "G_pos": sum(s.positive for s in gs),
+                   "T": tcounts.get((t, p, True), 0) + tcounts.get((t, p, False), 0),
+                   "T_pos": tcounts.get((t, p, True), 0), "precision": None, "recall": None, "f1": None}
+            mp = model_path(run_dir, Pair(t, p))
+            if mp.exists():
+                clf = load_classifier(mp)
+                kind = clf.cfg.kind
+                cache = caches.setdefault(clf.cfg.input_size, FeatureCache(clf.cfg.input_size, clf.cfg.threads))
+                clf.cache = cache
+                files = [s.file for s in gs]
+                prob = clf.predict_proba(load_crops(G, files), keys=[str(G.root / f) for f in files])
+                row.update(pair_metrics([s.positive for s in gs], prob, clf.cfg.threshold))
+                row["wrong"] = [f for f, s, q in zip(files, gs, prob) if (q > clf.cfg.threshold) != s.positive][:50]
+                row["right"] = [f for f, s, q in zip(files, gs, prob) if (q > clf.cfg.threshold) == s.positive][:50]
+            rows[key] = row
+            if progress:
+                progress(key, row)
+        by_prop: dict[str, dict] = {}
+        for k, r in rows.items():
+            by_prop.setdefault(k.split(":")[1], {})[k] = r
+        res = {"variant": variant, "scene": agent.get("scene") or (G.samples()[0].scene if len(G) else None),
+               "run": str(run_dir), "gt": str(gt_dir), "classifier": kind, "detector": agent.get("detector"),
+               "pairs": rows, "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())}
+               | {"all": weighted_average(rows)}}
+        _write(out or run_dir / "evaluation.json", res)
+        return res
+    finally:
+        T.close()
+        G.close()
+
+
+def offline_baseline(train_gt: Path, gt_dir: Path, config: ClassifierConfig | None = None, progress=None) -> dict:
+    """The paper's offline baseline: rho[t,p] trained on a second ground-truth set of the scene
+    (collected like G with another seed, so no frame is shared), evaluated on G. Models and
+    ``evaluation.json`` (variant ``offline``) are written in ``train_gt``."""
+    train_gt = Path(train_gt)
+    train_run(train_gt, config, progress=progress)
+    return evaluate_run(train_gt, gt_dir, variant="offline")

@@ -1,0 +1,116 @@
+"""Training rho[t,p] on a run's T[t,p] (positives) and T[t,not_p] (negatives), saved in the run directory."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..pddl import Pair
+from .classifiers import ClassifierConfig, FeatureCache, PropertyClassifier
+from .datasets import Dataset
+
+__all__ = ["TorchTrainer", "train_run", "load_crops", "model_path"]
+
+
+def model_path(run_dir: Path, pair: Pair) -> Path:
+    return Path(run_dir) / "models" / f"{pair.type}-{pair.prop}.pt"
+
+
+def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:
+    from PIL import Image
+
+    return [np.asarray(Image.open(ds.root / f).convert("RGB")) for f in files]
+
+
+class TorchTrainer:
+    """The Train action for real: fit rho[t,p], save it as ``models/TYPE-PROP.pt`` with a JSON record."""
+
+    name = "torch"
+
+    def __init__(self, config: ClassifierConfig | None = None, min_per_value: int = 1) -> None:
+        self.cfg = config or ClassifierConfig()
+        self.cfg.validate()
+        self.min_per_value = min_per_value
+        self.features: dict[str, FeatureCache] = {}  # one cache a dataset root: features shared across properties
+        self.models: dict[str, PropertyClassifier] = {}
+
+    def train(self, pair: Pair, dataset: Dataset, run_dir: Path, progress: Callable[[dict], None] | None = None) -> dict:
+        samples = dataset.samples(pair.type, pair.prop)
+        pos = sum(s.positive for s in samples)
+        neg = len(samples) - pos
+        rec = {"pair": str(pair), "positives": pos, "negatives": neg, "classifier": self.cfg.kind, "trained": False}
+        if pos < self.min_per_value or neg < self.min_per_value:
+            rec["reason"] = f"needs at least {self.min_per_value} of each value"
+            return rec
+        files = [s.file for s in samples]
+        cache = self.features.setdefault(str(dataset.root), FeatureCache(self.cfg.input_size, self.cfg.threads))
+        clf = PropertyClassifier(self.cfg, f"{pair.type}:{pair.prop}", cache)
+        t0 = time.perf_counter()
+        clf.fit(load_crops(dataset, files), [s.positive for s in samples], keys=[str(dataset.root / f) for f in files],
+                progress=progress)
+        seconds = time.perf_counter() - t0
+        path = model_path(run_dir, pair)
+        clf.save(path)
+        self.models[f"{pair.type}:{pair.prop}"] = clf
+        rec.update({"trained": True, "seconds": round(seconds, 3), "model": str(path.relative_to(run_dir)),
+                    "history": clf.history, "pretrained": clf.pretrained, "config": asdict(self.cfg)})
+        path.with_suffix(".json").write_text(json.dumps(rec, indent=1))
+        return rec
+
+
+def _train_group(args) -> list[dict]:
+    run_dir, pairs, cfg = args
+    import torch
+
+    torch.set_num_threads(cfg.threads)
+    ds = Dataset(Path(run_dir))
+    try:
+        tr = TorchTrainer(cfg)
+        return [tr.train(p, ds, Path(run_dir)) for p in pairs]
+    finally:
+        ds.close()
+
+
+def train_run(run_dir: Path, config: ClassifierConfig | None = None, pairs: list[Pair] | None = None,
+              workers: int | None = None, progress: Callable[[dict], None] | None = None) -> list[dict]:
+    """Train every pair of a run that has both values in T; pairs of one type share a worker (and its features)."""
+    run_dir = Path(run_dir)
+    if not (run_dir / "dataset.sqlite").exists():
+        raise ConfigError(f"no dataset in {run_dir} (expected {run_dir / 'dataset.sqlite'})")
+    cfg = config or ClassifierConfig()
+    cfg.validate()
+    ds = Dataset(run_dir)
+    counts = ds.counts()
+    ds.close()
+    have = sorted({(t, p) for t, p, _ in counts if counts.get((t, p, True)) and counts.get((t, p, False))})
+    chosen = [Pair(t, p) for t, p in have if pairs is None or Pair(t, p) in pairs]
+    groups: dict[str, list[Pair]] = {}
+    for p in chosen:
+        groups.setdefault(p.type, []).append(p)
+    workers = workers or min(2, os.cpu_count() or 1)
+    jobs = [(str(run_dir), ps, cfg) for ps in groups.values()]
+    out: list[dict] = []
+    if workers <= 1 or len(jobs) <= 1:
+        for j in jobs:
+            for r in _train_group(j):
+                out.append(r)
+                if progress:
+                    progress(r)
+        return out
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+        for rs in ex.map(_train_group, jobs):
+            for r in rs:
+                out.append(r)
+                if progress:
+                    progress(r)
+    return out
