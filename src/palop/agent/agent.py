@@ -39,6 +39,7 @@ SETS = {"open": ("is_open", True), "close": ("is_open", False), "toggle_on": ("t
         "toggle_off": ("toggled", False), "dirty": ("dirty", True), "clean": ("dirty", False),
         "fill": ("filled", True), "empty": ("filled", False)}
 DERIVED = {"all_viewed", "done", "free_close_to"}
+PROPS = {p for p, _ in SETS.values()}
 
 
 class OutOfBudget(Exception):
@@ -136,6 +137,7 @@ class Agent:
         self._last_lattice = None
         self.last_crop: dict[str, tuple[int, np.ndarray]] = {}
         self.beliefs: dict[str, float] = {}
+        self.merges: list[tuple[str, str, int]] = []
         self.trained: dict[str, dict] = {}
         self.obs = None
         self.sightings: list = []
@@ -243,6 +245,8 @@ class Agent:
         self.path.append((float(obs.pose[0]), float(obs.pose[1])))
         dets = [d for d in self.detector.detect(obs) if d.type in self.types]
         self.sightings, new = self.anchorer.update(dets, obs, self.n.iteration)
+        for keep, drop in self.anchorer.merged:
+            self._merge(keep.name, drop.name)
         for a in new:
             self.objects[a.name] = a.type
             self.state.add(("has_type", a.name, self.c.type_const[a.type]))
@@ -253,6 +257,20 @@ class Agent:
         if self.cfg.passive_labels:
             for s in self.sightings:
                 self._label(s, "passive")
+
+    def _merge(self, keep: str, drop: str) -> None:
+        """Two constants were one object: the younger goes, and what the agent believed of the
+        object's properties is unknown again (one of the two may have been acted on)."""
+        self.merges.append((keep, drop, self.n.iteration))
+        if drop in self.objects:
+            self.objects.pop(drop)
+            self.state = {f for f in self.state if drop not in f[1:]}
+            if keep not in self.objects and keep not in self.ignored:
+                self.objects[keep] = self.anchorer.by_name(keep).type
+                self.state.add(("has_type", keep, self.c.type_const[self.objects[keep]]))
+        self.state = {f for f in self.state if not (f[0] == "known" and f[1] == keep)
+                      and not (f[0] in PROPS and f[1] == keep)}
+        self.last_crop.pop(drop, None)
 
     def _sensed(self, const: str):
         return next((s for s in self.sightings if s.anchor.name == const), None)
@@ -649,7 +667,7 @@ class Agent:
                 "plan_seconds": round(self.n.plan_seconds, 3),
                 "train_seconds": round(self.n.train_seconds, 3), "beliefs": len(self.beliefs), "actions": self.n.actions,
                 "failures": self.n.failures, "objects": dict(sorted(self.objects.items())),
-                "ignored": sorted(self.ignored), "samples": len(self.ds), "pairs": counts,
+                "ignored": sorted(self.ignored), "merged": len(self.merges), "samples": len(self.ds), "pairs": counts,
                 "pairs_done": sum(self.pair_done(p) for p in self.pairs),
                 "learned": sorted(str(p) for p in self.pairs
                                   if ("learned", self.c.type_const[p.type], self.c.value(p.prop, True),

@@ -27,7 +27,9 @@ class Anchor:
     sightings: int = 1
     last_seen: int = 0
     confirmed: bool = False
-    box: np.ndarray = field(default_factory=lambda: np.zeros(4))  # x0, y0, x1, y1 of the points seen last
+    box: np.ndarray = field(default_factory=lambda: np.zeros(6))  # x0, y0, z0, x1, y1, z1 of the points seen last
+    union: np.ndarray = field(default_factory=lambda: np.zeros(6))  # the box around all its sightings
+    merged_into: str | None = None
     truths: dict[int, int] = field(default_factory=dict)  # audit only: instance index -> count
 
 
@@ -45,14 +47,17 @@ class Anchorer:
         self.base, self.max = base_threshold, max_threshold
         self.anchors: list[Anchor] = []
         self._count: dict[str, int] = {}
+        self.merged: list[tuple[Anchor, Anchor]] = []
+        self.alias: dict[str, str] = {}  # merged anchor -> the one it joined
 
     def threshold(self, a: Anchor, extent: float) -> float:
         return float(min(self.max, max(self.base, 0.1 + 1.0 * max(a.extent, extent))))
 
     def confirmed(self) -> list[Anchor]:
-        return [a for a in self.anchors if a.confirmed]
+        return [a for a in self.anchors if a.confirmed and a.merged_into is None]
 
     def by_name(self, name: str) -> Anchor:
+        name = self.alias.get(name, name)
         return next(a for a in self.anchors if a.name == name)
 
     def update(self, detections: list[Detection], obs, step: int) -> tuple[list[Sighting], list[Anchor]]:
@@ -65,16 +70,17 @@ class Anchorer:
                 continue
             c = np.median(pts, axis=0)
             ext = float(np.percentile(np.linalg.norm(pts[:, :2] - c[:2], axis=1), 90)) + 0.02
-            lo, hi = np.percentile(pts[:, :2], 5, axis=0), np.percentile(pts[:, :2], 95, axis=0)
+            lo, hi = np.percentile(pts, 5, axis=0), np.percentile(pts, 95, axis=0)
             located.append((d, c, ext, np.concatenate([lo, hi])))
         pairs = []
         for k, (d, c, ext, box) in enumerate(located):
             for j, a in enumerate(self.anchors):
-                if a.type == d.type:
+                if a.type == d.type and a.merged_into is None:
                     dist = float(np.linalg.norm(a.position - c))
                     # near enough for its size, or one inside the other's footprint (a large object seen
                     # from close by shows only a part of itself, whose centre moves with the view)
-                    if dist <= self.threshold(a, ext) or _inside(a.position, box, 0.05) or _inside(c, a.box, 0.05):
+                    if (dist <= self.threshold(a, ext) or _inside(a.position, box, 0.05) or _inside(c, a.box, 0.05)
+                            or (a.sightings >= 3 and _inside(c, a.union, 0.02))):
                         pairs.append((dist, k, j))
         pairs.sort()
         used_d, used_a, match = set(), set(), {}
@@ -92,10 +98,11 @@ class Anchorer:
                 a.sightings += 1
                 a.last_seen = step
                 a.box = box
+                a.union = np.concatenate([np.minimum(a.union[:3], box[:3]), np.maximum(a.union[3:], box[3:])])
             else:
                 n = self._count.get(d.type, 0)
                 self._count[d.type] = n + 1
-                a = Anchor(f"{d.type}_{n}", d.type, c.copy(), ext, 1, step, box=box)
+                a = Anchor(f"{d.type}_{n}", d.type, c.copy(), ext, 1, step, box=box, union=box.copy())
                 self.anchors.append(a)
             if d.truth is not None:
                 a.truths[d.truth] = a.truths.get(d.truth, 0) + 1
@@ -103,8 +110,45 @@ class Anchorer:
                 a.confirmed = True
                 new.append(a)
             sightings.append(Sighting(d, a, c, float(np.linalg.norm(c - cam))))
-        return sightings, new
+        self.merged = self._merge(sightings)
+        return sightings, [a for a in new if a.merged_into is None]
+
+    def _merge(self, sightings: list[Sighting]) -> list[tuple[Anchor, Anchor]]:
+        """One object split into two anchors (a fridge seen with its door shut, then open): when one's
+        centre lies inside the box around all the other's sightings, the younger joins the older."""
+        out = []
+        seen = {s.anchor.name for s in sightings}
+        live = [a for a in self.anchors if a.merged_into is None]
+        for a in live:
+            if a.name not in seen or a.merged_into is not None:
+                continue
+            for b in live:
+                if b is a or b.type != a.type or b.merged_into is not None:
+                    continue
+                if _inside(a.position, b.union, 0.02) or _inside(b.position, a.union, 0.02):
+                    keep, drop = (a, b) if self.anchors.index(a) < self.anchors.index(b) else (b, a)
+                    w = drop.sightings / (keep.sightings + drop.sightings)
+                    keep.position = (1 - w) * keep.position + w * drop.position
+                    keep.union = np.concatenate([np.minimum(keep.union[:3], drop.union[:3]),
+                                                 np.maximum(keep.union[3:], drop.union[3:])])
+                    keep.sightings += drop.sightings
+                    for k, v in drop.truths.items():
+                        keep.truths[k] = keep.truths.get(k, 0) + v
+                    keep.confirmed = keep.confirmed or drop.confirmed
+                    drop.merged_into = keep.name
+                    out.append((keep, drop))
+        for keep, drop in out:
+            self.alias[drop.name] = keep.name
+            for k, v in list(self.alias.items()):
+                if v == drop.name:
+                    self.alias[k] = keep.name
+        for s in sightings:
+            if s.anchor.merged_into is not None:
+                s.anchor = self.by_name(s.anchor.name)
+        self.anchors = [a for a in self.anchors if a.merged_into is None]
+        return out
 
 
 def _inside(p: np.ndarray, box: np.ndarray, margin: float) -> bool:
-    return bool(box[0] - margin <= p[0] <= box[2] + margin and box[1] - margin <= p[1] <= box[3] + margin)
+    """Whether 3D point p lies in box (x0, y0, z0, x1, y1, z1) grown by margin."""
+    return bool(np.all(p >= box[:3] - margin) and np.all(p <= box[3:] + margin))
