@@ -282,6 +282,124 @@ def dataset_stats(run_dir: Path = typer.Argument(..., help="run directory")) -> 
         ds.close()
 
 
+@app.command("collect-gt")
+def collect_gt_cmd(scene: str = typer.Option(..., "--scene", help="scene name"),
+                   out: Path = typer.Option(..., "--out", help="directory for the ground-truth set"),
+                   poses: int = typer.Option(600, "--poses", min=1, help="random poses to take"),
+                   seed: int = typer.Option(7, "--seed", help="a different seed gives a disjoint set")) -> None:
+    """Collect a ground-truth set G[t,p] of a scene: random poses, labels from the simulator."""
+    from rich.progress import Progress
+
+    from .evaluate.groundtruth import collect_gt
+
+    try:
+        with Progress() as bar:
+            task = bar.add_task("poses", total=poses)
+            counts = collect_gt(scene, out, poses=poses, seed=seed,
+                                progress=lambda k, n, s: bar.update(task, completed=k, description=f"poses ({s} crops)"))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out}: {sum(counts.values())} samples over {len({k.rsplit(':', 1)[0] for k in counts})} pairs")
+
+
+@app.command()
+def classifiers() -> None:
+    """List the property classifiers."""
+    from .learn.classifiers import classifier_names
+
+    for n, doc in classifier_names().items():
+        typer.echo(f"{n:26s} {doc}")
+
+
+@app.command()
+def train(run_dir: Path = typer.Argument(..., help="run directory (or a ground-truth set, for the baseline)"),
+          classifier: str = typer.Option("efficientnet-lite0-linear", "--classifier"),
+          epochs: int = typer.Option(10, "--epochs", min=1), lr: float = typer.Option(1e-4, "--lr"),
+          input_size: int = typer.Option(96, "--input-size"),
+          workers: Optional[int] = typer.Option(None, "--workers", help="parallel trainings (default: 2 on 2+ cores)")) -> None:
+    """Train rho[t,p] for every pair with both values in the run's T; models go to RUN/models."""
+    from .learn.classifiers import ClassifierConfig
+    from .learn.train import train_run
+
+    try:
+        cfg = ClassifierConfig(kind=classifier, epochs=epochs, lr=lr, input_size=input_size)
+        res = train_run(run_dir, cfg, workers=workers, progress=lambda r: typer.echo(
+            f"  {r['pair']:28s} +{r['positives']:5d} -{r['negatives']:5d} "
+            + (f"trained in {r['seconds']:.1f} s, last loss {r['history'][-1]['loss']:.3f}" if r.get("trained") else r.get("reason", ""))))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"trained {sum(r.get('trained', False) for r in res)} classifiers in {run_dir / 'models'}")
+
+
+@app.command()
+def evaluate(run_dir: Path = typer.Argument(..., help="run directory with trained models"),
+             gt: Path = typer.Option(..., "--gt", help="ground-truth set of the same scene (palop collect-gt)"),
+             variant: Optional[str] = typer.Option(None, "--variant", help="nd, gtd or offline (default: from the detector)")) -> None:
+    """Precision, recall, F1 per pair on G; writes RUN/evaluation.json and prints the table."""
+    from .evaluate.evaluation import evaluate_run
+    from .evaluate.table import build_table, render_table
+
+    try:
+        res = evaluate_run(run_dir, gt, variant)
+    except PalopError as e:
+        _fail(e)
+    typer.echo(render_table(build_table({res["variant"]: [res]}), "md"))
+    typer.echo(f"wrote {run_dir / 'evaluation.json'}")
+
+
+@app.command()
+def baseline(train_gt: Path = typer.Argument(..., help="a second ground-truth set of the scene (another --seed)"),
+             gt: Path = typer.Option(..., "--gt", help="the ground-truth set to evaluate on"),
+             classifier: str = typer.Option("efficientnet-lite0-linear", "--classifier")) -> None:
+    """The offline baseline: train on one ground-truth set, evaluate on another."""
+    from .evaluate.evaluation import offline_baseline
+    from .learn.classifiers import ClassifierConfig
+
+    try:
+        res = offline_baseline(train_gt, gt, ClassifierConfig(kind=classifier))
+    except PalopError as e:
+        _fail(e)
+    w = res["weighted"]["all"]
+    typer.echo(f"offline baseline: weighted precision {w['precision']:.3f}, recall {w['recall']:.3f} over {w['pairs']} pairs"
+               if w["pairs"] else "offline baseline: no pair with both values")
+
+
+@app.command()
+def table(results: list[Path] = typer.Argument(..., help="evaluation.json files or directories holding them"),
+          fmt: str = typer.Option("md", "--format", help="md, latex or csv"),
+          with_paper: bool = typer.Option(False, "--with-paper", help="the paper's Table 2 numbers beside palop's"),
+          out: Optional[Path] = typer.Option(None, "-o", "--out")) -> None:
+    """The paper's Table 2 from evaluation results (ND, GTD, offline), averaged over scenes."""
+    from .evaluate.table import build_table, load_results, render_table
+
+    try:
+        text = render_table(build_table(load_results(results)), fmt, with_paper)
+    except PalopError as e:
+        _fail(e)
+    if out:
+        out.write_text(text)
+        typer.echo(f"wrote {out}")
+    else:
+        typer.echo(text)
+
+
+@app.command()
+def report(run_dir: Path = typer.Argument(..., help="run directory"),
+           out: Optional[Path] = typer.Option(None, "-o", "--out", help="HTML file (default RUN/report.html)"),
+           screenshot: Optional[Path] = typer.Option(None, "--screenshot", help="also save a PNG (headless Chromium)")) -> None:
+    """Write the run's HTML report: table, crops, labels over iterations, training curves, map and path."""
+    from .evaluate.report import screenshot as shot
+    from .evaluate.report import write_report
+
+    try:
+        path = write_report(run_dir, out)
+        if screenshot:
+            shot(path, screenshot)
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {path}" + (f" and {screenshot}" if screenshot else ""))
+
+
 def main() -> None:  # pragma: no cover
     app()
 

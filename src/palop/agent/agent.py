@@ -185,6 +185,11 @@ class Agent:
         except OutOfBudget:
             stop = "budget"
         summary = self.summary(stop, time.perf_counter() - t0)
+        conf = [a for a in self.anchorer.anchors if a.name in self.objects]
+        np.savez_compressed(self.run_dir / f"map-{self.segment}.npz", grid=self.map.grid, res=self.map.res,
+                            x0=self.map.x0, y0=self.map.y0, path=np.array(self.path),
+                            anchor_names=np.array([a.name for a in conf]),
+                            anchor_pos=np.array([a.position for a in conf]).reshape(-1, 3))
         self._trace({"event": "end", **summary})
         return summary
 

@@ -1,0 +1,125 @@
+import json
+
+import numpy as np
+import pytest
+
+from palop.errors import ConfigError, UnknownNameError
+
+torch = pytest.importorskip("torch")
+
+
+def _crops(ds, t, p):
+    from palop.learn.train import load_crops
+
+    ss = ds.samples(t, p)
+    return load_crops(ds, [s.file for s in ss]), np.array([s.positive for s in ss]), [str(ds.root / s.file) for s in ss]
+
+
+def test_metrics_known_values():
+    from palop.evaluate.metrics import pair_metrics, weighted_average
+
+    m = pair_metrics([1, 1, 1, 0, 0, 0, 0, 0], [0.9, 0.8, 0.2, 0.7, 0.1, 0.1, 0.3, 0.4])
+    assert (m["tp"], m["fp"], m["fn"], m["tn"]) == (2, 1, 1, 4)
+    assert m["precision"] == pytest.approx(2 / 3) and m["recall"] == pytest.approx(2 / 3) and m["support"] == 8
+    assert pair_metrics([1, 0], [0.1, 0.2])["precision"] == 0.0  # nothing predicted positive
+    w = weighted_average({"a:x": {"G": 10, "precision": 1.0, "recall": 0.5, "f1": 0.6},
+                          "b:x": {"G": 30, "precision": 0.0, "recall": 1.0, "f1": 0.2},
+                          "c:x": {"G": 99, "precision": None, "recall": None, "f1": None}})
+    assert w["precision"] == pytest.approx(0.25) and w["recall"] == pytest.approx(0.875) and w["G"] == 40
+
+
+def test_classifier_beats_chance_on_held_out_crops(tmp_path):
+    """Real crops from the simulator: trained on one ground-truth set, tested on a disjoint one."""
+    pytest.importorskip("mujoco")
+    from palop.evaluate.groundtruth import collect_gt
+    from palop.learn import Dataset
+    from palop.learn.classifiers import make_classifier
+
+    collect_gt("bathroom_25", tmp_path / "a", poses=250, seed=1)
+    collect_gt("bathroom_25", tmp_path / "b", poses=250, seed=2)
+    A, B = Dataset(tmp_path / "a"), Dataset(tmp_path / "b")
+    x, y, k = _crops(A, "toilet", "is_open")
+    gx, gy, gk = _crops(B, "toilet", "is_open")
+    assert y.sum() > 5 and (~y).sum() > 5 and len(gy) > 20
+    clf = make_classifier("efficientnet-lite0-linear", "toilet:is_open")
+    clf.fit(x, y, keys=k)
+    acc = float(((clf.predict_proba(gx, gk) > 0.5) == gy).mean())
+    chance = max(gy.mean(), 1 - gy.mean())
+    assert acc > chance + 0.15, (acc, chance)
+    # weights only, and the same predictions after loading
+    clf.save(tmp_path / "m.pt")
+    from palop.learn.classifiers import load_classifier
+
+    again = load_classifier(tmp_path / "m.pt")
+    assert np.allclose(again.predict_proba(gx[:10]), clf.predict_proba(gx[:10]), atol=1e-5)
+    A.close(), B.close()
+
+
+def test_resnet18_and_finetune_paths_train_and_reload(tmp_path):
+    from palop.learn.classifiers import load_classifier, make_classifier
+
+    rng = np.random.default_rng(0)
+    x = [rng.integers(0, 255, (20, 16, 3), dtype=np.uint8) for _ in range(12)]
+    for im in x[:6]:
+        im[:, :, 0] = 255  # positives are red
+    y = [True] * 6 + [False] * 6
+    for kind in ("resnet18", "efficientnet-lite0"):
+        clf = make_classifier(kind, "t:p", epochs=2, input_size=32, batch_size=4)
+        hist = clf.fit(x, y)
+        assert len(hist) == 2 and all(np.isfinite(h["loss"]) for h in hist)
+        clf.save(tmp_path / f"{kind}.pt")
+        again = load_classifier(tmp_path / f"{kind}.pt")
+        assert np.allclose(again.predict_proba(x), clf.predict_proba(x), atol=1e-5)
+    with pytest.raises(UnknownNameError):
+        make_classifier("resnet81")
+    with pytest.raises(ConfigError):
+        make_classifier("resnet18").fit([], [])
+
+
+def test_train_evaluate_table_report(learned_run, tmp_path):
+    from palop.evaluate.evaluation import evaluate_run
+    from palop.evaluate.groundtruth import SharedFrameError, check_disjoint
+    from palop.evaluate.table import build_table, load_results, render_table
+    from palop.learn import Dataset
+
+    run, gt, summary = learned_run
+    assert (run / "models" / "faucet-toggled.pt").exists(), summary["trained"]
+    assert summary["trained"]["(faucet, toggled)"]["trained"]
+    res = evaluate_run(run, gt)
+    assert res["variant"] == "gtd"
+    f = res["pairs"]["faucet:toggled"]
+    assert f["G"] > 20 and f["T"] > 50 and f["precision"] is not None
+    assert res["pairs"]["mirror:dirty"]["precision"] is None  # in G, never learned: '-'
+    tab = build_table(load_results([run]))
+    md = render_table(tab, "md", with_paper=True)
+    assert "| Toggled | faucet |" in md and "precision paper GTD" in md and "0.85" in md  # the paper's faucet GTD precision
+    assert render_table(tab, "latex").startswith(r"\begin{tabular}")
+    assert render_table(tab, "csv").splitlines()[0].startswith("property,type")
+    # a training frame in G is caught
+    T, G = Dataset(run), Dataset(gt)
+    check_disjoint(G, T)
+    with pytest.raises(SharedFrameError):
+        check_disjoint(T, T)
+    T.close(), G.close()
+
+
+def test_report_renders_in_a_browser(learned_run, tmp_path):
+    import shutil
+
+    from palop.evaluate.evaluation import evaluate_run
+    from palop.evaluate.report import screenshot, write_report
+
+    run, gt, _ = learned_run
+    if not (run / "evaluation.json").exists():
+        evaluate_run(run, gt)
+    page = write_report(run, tmp_path / "r.html")
+    text = page.read_text()
+    for part in ("Precision and recall", "Crops per pair", "Labels over iterations", "Training curves", "Map and path"):
+        assert part in text
+    if not shutil.which("chromium"):
+        pytest.skip("no Chromium to render the report")
+    png = screenshot(page, tmp_path / "r.png", 1000, 1500)
+    from PIL import Image
+
+    im = np.asarray(Image.open(png).convert("L"))
+    assert im.shape == (1500, 1000) and (im < 200).mean() > 0.02  # text and pictures, not a blank page
