@@ -172,6 +172,7 @@ class Agent:
                     break
                 if self.n.iteration >= self.budget_end:
                     break
+                self._sanitize()
                 prob = self.c.problem(self.objects, self.state)
                 t = time.perf_counter()
                 r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
@@ -278,6 +279,7 @@ class Agent:
         self.last_crop.pop(drop, None)
 
     def _sensed(self, const: str):
+        const = self._resolve(const)
         return next((s for s in self.sightings if s.anchor.name == const), None)
 
     def _known_value(self, const: str, prop: str) -> bool | None:
@@ -356,7 +358,19 @@ class Agent:
     # ------------------------------------------------------------------------------------------
     # the executor
     # ------------------------------------------------------------------------------------------
+    def _resolve(self, const: str) -> str:
+        return self.anchorer.alias.get(const, const)
+
+    def _sanitize(self) -> None:
+        """Facts about constants that left the problem (merged, given up) go with them."""
+        known = set(self.objects) | set(self.c.type_const.values()) | set(self.c.value_const.values())
+        self.state = {f for f in self.state if all(a in known for a in f[1:])}
+
     def _execute(self, name: str, args: tuple[str, ...], raw) -> str:
+        if args and name in ("go_close_to", "observe") or name in SETS:
+            args = (self._resolve(args[0]), *args[1:])
+            if args[0] not in self.objects:
+                return f"skipped ({args[0]} is no longer an object)"
         try:
             if name == "go_close_to":
                 return self._exec_go_close_to(args[0])
@@ -513,7 +527,9 @@ class Agent:
     def _exec_go_close_to(self, const: str) -> str:
         self.state = {f for f in self.state if f[0] != "close_to"}
         if self._approach(const) and self._distance(const) <= self.cfg.close_distance:
-            self.state.add(("close_to", const))
+            const = self._resolve(const)
+            if const in self.objects:
+                self.state.add(("close_to", const))
             return "reached"
         return self._fail(const, "unreachable")
 
@@ -587,7 +603,8 @@ class Agent:
             if self.ds.count(type_name, prop, not value.startswith("not_")) >= self.cfg.sufficient:
                 break
         self.state = {f for f in self.state if f[0] != "close_to"}
-        if self._distance(const) <= self.cfg.close_distance:
+        const = self._resolve(const)
+        if const in self.objects and self._distance(const) <= self.cfg.close_distance:
             self.state.add(("close_to", const))
         return f"{got} views"
 

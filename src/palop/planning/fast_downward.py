@@ -120,7 +120,7 @@ class FastDownwardCLI(Planner):
                 return Plan(tuple(parse_plan(plan_file.read_text())), self.name, dt)
             if code in _UNSOLVABLE_CODES:
                 return Unsolvable(f"Fast Downward: no plan (exit {code})", self.name, dt)
-            if code in (23, 24) or "time limit" in out.lower():
+            if code in (21, 23, 24):  # translate / search out of time (FD's exit codes)
                 return Timeout(dt, self.name)
             raise PlannerError(f"Fast Downward failed (exit {code}):\n{out[-3000:]}")
 
