@@ -51,7 +51,7 @@ def test_errors_are_one_line_without_traceback(tmp_path: Path):
 
 
 def test_symbolic_demo():
-    r = runner.invoke(app, ["demo"])
+    r = runner.invoke(app, ["demo", "--symbolic"])
     assert r.exit_code == 0, r.output
     assert "(train television toggled not_toggled)" in r.output
 

@@ -107,15 +107,62 @@ def planners() -> None:
 
 
 @app.command()
-def demo(objects: int = typer.Option(3, "--objects", min=1, help="objects a type in the demo state"),
+def demo(scene: str = typer.Option("bathroom_25", "--scene", help="a test scene"),
+         iterations: int = typer.Option(2000, "--iterations", min=1),
+         out: Optional[Path] = typer.Option(None, "--out", help="demo directory (default runs/demo-SCENE-TIME)"),
+         symbolic: bool = typer.Option(False, "--symbolic", help="only the symbolic demo: compile, plan, print"),
+         objects: int = typer.Option(3, "--objects", min=1, help="objects a type in the symbolic demo"),
          planner: str = typer.Option("palop", "--planner")) -> None:
-    """The symbolic demo: compile the household domain, build a problem, plan, print the plan."""
-    from .demo import symbolic_demo
+    """The demo `make run` shows: on one test scene the agent learns, trains, is evaluated, and a report is written."""
+    if symbolic:
+        from .demo import symbolic_demo
 
+        try:
+            symbolic_demo(objects, planner, typer.echo)
+        except PalopError as e:
+            _fail(e)
+        return
+    import time as _time
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .agent import AgentConfig, run_agent
+    from .agent.run import load_pairs
+    from .evaluate.evaluation import evaluate_run
+    from .evaluate.groundtruth import collect_gt
+    from .evaluate.report import write_report
+    from .evaluate.table import build_table, render_table
+    from .learn.train import train_run
+
+    out = out or Path("runs") / f"demo-{scene}-{_time.strftime('%Y%m%d-%H%M%S')}"
+    t0 = _time.perf_counter()
     try:
-        symbolic_demo(objects, planner, typer.echo)
-    except PalopError as e:
-        _fail(e)
+        with Progress(TextColumn("[bold]{task.description:28s}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), TextColumn("{task.fields[info]}")) as bar:
+            g = bar.add_task("1/4 ground truth G", total=300, info="")
+            collect_gt(scene, out / "G", poses=300, progress=lambda k, n, c: bar.update(g, completed=k, info=f"{c} crops"))
+            a = bar.add_task("2/4 the agent", total=iterations, info="")
+
+            def progress(p: dict) -> None:
+                bar.update(a, completed=p["iteration"],
+                           info=f"{p['action'][:30]:30s} samples {p['samples']:5d} pairs done {p['done']}/{p['pairs']}")
+
+            summary = run_agent(AgentConfig(scene=scene, iterations=iterations), out / "run", load_pairs("all"),
+                                progress=progress, classifier="efficientnet-lite0-linear")
+            bar.update(a, completed=iterations)
+            t = bar.add_task("3/4 train what is left", total=None, info="")
+            train_run(out / "run", workers=1, progress=lambda r: bar.update(t, info=r["pair"]))
+            bar.update(t, total=1, completed=1)
+            e = bar.add_task("4/4 evaluate and report", total=2, info="")
+            res = evaluate_run(out / "run", out / "G")
+            bar.advance(e)
+            page = write_report(out / "run", out / "report.html")
+            bar.advance(e)
+    except PalopError as err:
+        _fail(err)
+    _print_summary(summary, out / "run")
+    typer.echo(render_table(build_table({res["variant"]: [res]}), "md"))
+    typer.echo(f"demo done in {_time.perf_counter() - t0:.0f} s; report: {page}")
 
 
 sim_app = typer.Typer(no_args_is_help=True, help="The embedded simulator: scenes, renders, the gallery.")
@@ -398,6 +445,50 @@ def report(run_dir: Path = typer.Argument(..., help="run directory"),
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {path}" + (f" and {screenshot}" if screenshot else ""))
+
+
+experiment_app = typer.Typer(no_args_is_help=True, help="Experiments: the paper's protocol, locally or on Ray.")
+app.add_typer(experiment_app, name="experiment")
+
+
+@experiment_app.command("run")
+def experiment_run(config: Path = typer.Argument(..., help="experiment config (TOML), e.g. experiments/smoke.toml"),
+                   executor: str = typer.Option("local", "--executor", help="local (process pool) or ray"),
+                   address: Optional[str] = typer.Option(None, "--address", help="Ray cluster address"),
+                   workers: Optional[int] = typer.Option(None, "--workers", help="parallel cells (default: the cores)"),
+                   out: Optional[Path] = typer.Option(None, "--out", help="override [experiment].out")) -> None:
+    """Run every cell (scene x variant x seed, and the baseline) not yet done, then aggregate."""
+    from rich.progress import Progress
+
+    from .experiments import load_config, plan_cells, run_experiment
+
+    try:
+        cfg = load_config(config)
+        if out:
+            cfg.out = str(out)
+        cells = plan_cells(cfg)
+        with Progress() as bar:
+            task = bar.add_task("cells", total=len(cells))
+            done0 = sum((Path(cfg.out) / c.key / "done.json").exists() for c in cells)
+            bar.update(task, completed=done0)
+
+            def progress(r: dict) -> None:
+                bar.advance(task)
+                bar.console.print(f"  {r['key']}: " + (f"failed: {r['error']}" if "error" in r else
+                                  f"done in {r['seconds']['total']:.0f} s, weighted P "
+                                  f"{_f2(r['weighted']['all']['precision'])} R {_f2(r['weighted']['all']['recall'])}"))
+
+            agg = run_experiment(cfg, executor, workers, address, progress)
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"{agg['done']}/{agg['cells']} cells done, {len(agg['failed'])} failed; "
+               f"table: {Path(cfg.out) / 'table.md'}; data: {Path(cfg.out) / 'aggregate.json'}")
+    for f in agg["failed"]:
+        typer.echo(f"  failed {f['key']}: {f['error']}")
+
+
+def _f2(x) -> str:
+    return "-" if x is None else f"{x:.2f}"
 
 
 def main() -> None:  # pragma: no cover

@@ -1,0 +1,285 @@
+"""The paper's protocol from a config file: per cell (scene x variant x seed) collect G, run the agent,
+train, evaluate; an offline baseline per scene; then the table across scenes with its spread.
+
+A cell's directory holds ``done.json`` once it finished (a rerun skips it) or ``failed.json`` with the
+error (the other cells go on). Cells run on an executor: a local process pool (default) or Ray.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import tomllib
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from ..errors import ConfigError, MissingDependencyError
+
+__all__ = ["ExperimentConfig", "load_config", "plan_cells", "run_cell", "run_experiment", "aggregate", "Cell"]
+
+VARIANTS = {"gtd": "gt"}  # variant -> detector; ND joins when a learned detector is configured
+
+
+@dataclass
+class ExperimentConfig:
+    name: str = "experiment"
+    scenes: list[str] = field(default_factory=lambda: ["bathroom_25"])
+    variants: list[str] = field(default_factory=lambda: ["gtd"])
+    seeds: list[int] = field(default_factory=lambda: [0])
+    iterations: int = 2000
+    pairs: str = "all"
+    classifier: str = "efficientnet-lite0-linear"
+    sufficient: int = 50
+    gt_poses: int = 600
+    gt_seed: int = 7
+    baseline: bool = True
+    out: str = "runs/experiments/experiment"
+    detectors: dict[str, str] = field(default_factory=dict)  # variant -> detector name (overrides VARIANTS)
+
+
+def load_config(path: Path) -> ExperimentConfig:
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError as e:
+        raise ConfigError(f"no experiment config at {path}") from e
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: {e}") from e
+    sec = raw.get("experiment")
+    if not isinstance(sec, dict):
+        raise ConfigError(f"{path}: needs an [experiment] table")
+    known = set(ExperimentConfig.__dataclass_fields__)
+    bad = sorted(set(sec) - known)
+    if bad:
+        raise ConfigError(f"{path}: unknown key(s) in [experiment]: {', '.join(bad)} (known: {', '.join(sorted(known))})")
+    cfg = ExperimentConfig(**sec)
+    if cfg.scenes in ("test", ["test"]) or cfg.scenes == "test":
+        cfg.scenes = ["test"]
+    from ..sim import scene_names, scene_split
+
+    scenes = []
+    for s in cfg.scenes:
+        if s in ("train", "val", "test"):
+            scenes += [n for n in scene_names() if scene_split(n) == s]
+        else:
+            scene_split(s)  # raises with "did you mean" for an unknown scene
+            scenes.append(s)
+    cfg.scenes = scenes
+    for v in cfg.variants:
+        if v not in VARIANTS and v not in cfg.detectors:
+            raise ConfigError(f"{path}: variant {v!r} has no detector; known: {', '.join(VARIANTS)} "
+                              "(or give [experiment].detectors = {{{v} = \"NAME\"}})")
+    if cfg.iterations < 1:
+        raise ConfigError(f"{path}: iterations must be at least 1")
+    return cfg
+
+
+@dataclass(frozen=True)
+class Cell:
+    kind: str          # "agent" or "baseline"
+    scene: str
+    variant: str
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.scene}/{self.variant}-{self.seed}" if self.kind == "agent" else f"{self.scene}/offline"
+
+
+def plan_cells(cfg: ExperimentConfig) -> list[Cell]:
+    cells = [Cell("agent", s, v, seed) for s in cfg.scenes for v in cfg.variants for seed in cfg.seeds]
+    if cfg.baseline:
+        cells += [Cell("baseline", s, "offline", 0) for s in cfg.scenes]
+    return cells
+
+
+def _gt(cfg: ExperimentConfig, root: Path, scene: str, seed: int, name: str) -> Path:
+    """A scene's ground-truth set, collected once (a lock-free rename makes it safe for parallel cells)."""
+    from ..evaluate.groundtruth import collect_gt
+
+    d = root / scene / name
+    if (d / "complete").exists():
+        return d
+    tmp = root / scene / f".{name}-{os.getpid()}-{time.time_ns()}"
+    collect_gt(scene, tmp, poses=cfg.gt_poses, seed=seed)
+    (tmp / "complete").write_text("")
+    try:
+        os.rename(tmp, d)
+    except OSError:  # another cell made it first
+        import shutil
+
+        shutil.rmtree(tmp, ignore_errors=True)
+    return d
+
+
+def run_cell(cfg: ExperimentConfig, cell: Cell, progress: Callable[[str, dict], None] | None = None) -> dict:
+    """One cell, start to end; returns what it wrote to ``done.json``."""
+    from ..agent import AgentConfig, run_agent
+    from ..agent.run import load_pairs
+    from ..evaluate.evaluation import evaluate_run, offline_baseline
+    from ..learn.classifiers import ClassifierConfig
+    from ..learn.train import model_path, train_run
+
+    root = Path(cfg.out)
+    cdir = root / cell.key
+    if (cdir / "done.json").exists():
+        return json.loads((cdir / "done.json").read_text())
+    cdir.mkdir(parents=True, exist_ok=True)
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    gt = _gt(cfg, root, cell.scene, cfg.gt_seed, "G")
+    times["collect_gt"] = time.perf_counter() - t0
+    ccfg = ClassifierConfig(kind=cfg.classifier)
+    if cell.kind == "baseline":
+        t = time.perf_counter()
+        train_gt = _gt(cfg, root, cell.scene, cfg.gt_seed + 1000, "G-train")
+        times["collect_train_gt"] = time.perf_counter() - t
+        t = time.perf_counter()
+        ev = offline_baseline(train_gt, gt, ccfg)
+        times["train_and_evaluate"] = time.perf_counter() - t
+        (cdir / "evaluation.json").write_text(json.dumps(ev, indent=1))
+    else:
+        detector = cfg.detectors.get(cell.variant, VARIANTS.get(cell.variant))
+        run_dir = cdir / "run"
+        t = time.perf_counter()
+        resume = run_dir.exists() and (run_dir / "config.json").exists()
+        acfg = AgentConfig(scene=cell.scene, seed=cell.seed, iterations=cfg.iterations, detector=detector,
+                           sufficient=cfg.sufficient)
+        summary = None
+        if not (run_dir / "summary.json").exists():
+            summary = run_agent(acfg, run_dir, load_pairs(cfg.pairs), resume=resume, classifier=cfg.classifier,
+                                progress=(lambda p: progress(cell.key, p)) if progress else None)
+        else:
+            summary = json.loads((run_dir / "summary.json").read_text())
+        times["agent"] = time.perf_counter() - t
+        times["agent_training"] = summary.get("train_seconds", 0.0)
+        # the paper trains on whatever T holds: pairs with both values that the agent did not train itself
+        t = time.perf_counter()
+        from ..learn.datasets import Dataset
+
+        ds = Dataset(run_dir)
+        c = ds.counts()
+        ds.close()
+        from ..pddl import Pair
+
+        rest = [Pair(tt, p) for tt, p, _ in c if c.get((tt, p, True)) and c.get((tt, p, False))
+                and not model_path(run_dir, Pair(tt, p)).exists()]
+        if rest:
+            train_run(run_dir, ccfg, pairs=sorted(set(rest), key=str), workers=1)
+        times["train_rest"] = time.perf_counter() - t
+        t = time.perf_counter()
+        ev = evaluate_run(run_dir, gt, variant=cell.variant)
+        times["evaluate"] = time.perf_counter() - t
+    times["total"] = time.perf_counter() - t0
+    done = {"cell": asdict(cell), "key": cell.key, "seconds": times, "evaluation": str(cdir / ("run/evaluation.json"
+            if cell.kind == "agent" else "evaluation.json")), "weighted": ev["weighted"]}
+    (cdir / "done.json").write_text(json.dumps(done, indent=1))
+    (cdir / "failed.json").unlink(missing_ok=True)
+    return done
+
+
+def _cell_job(args) -> dict:
+    cfg, cell = args
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    try:
+        return run_cell(cfg, cell)
+    except Exception as e:  # noqa: BLE001 - a failed cell is recorded, the others go on
+        cdir = Path(cfg.out) / cell.key
+        cdir.mkdir(parents=True, exist_ok=True)
+        rec = {"cell": asdict(cell), "key": cell.key, "error": f"{type(e).__name__}: {e}",
+               "traceback": traceback.format_exc()}
+        (cdir / "failed.json").write_text(json.dumps(rec, indent=1))
+        return rec
+
+
+def run_experiment(cfg: ExperimentConfig, executor: str = "local", workers: int | None = None,
+                   address: str | None = None, progress: Callable[[dict], None] | None = None) -> dict:
+    """Run every cell not yet done, then aggregate. Returns the aggregate (also ``OUT/aggregate.json``)."""
+    root = Path(cfg.out)
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    cells = plan_cells(cfg)
+    todo = [c for c in cells if not (root / c.key / "done.json").exists()]
+    results: list[dict] = []
+    if executor == "local":
+        workers = workers or max(1, min(os.cpu_count() or 1, len(todo)))
+        if workers == 1 or len(todo) <= 1:
+            for c in todo:
+                r = _cell_job((cfg, c))
+                results.append(r)
+                if progress:
+                    progress(r)
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+                futs = [ex.submit(_cell_job, (cfg, c)) for c in todo]
+                for f in as_completed(futs):
+                    r = f.result()
+                    results.append(r)
+                    if progress:
+                        progress(r)
+    elif executor == "ray":
+        try:
+            import ray
+        except ImportError as e:
+            raise MissingDependencyError("the Ray executor needs Ray: pip install 'palop[ray]'") from e
+        started = False
+        if not ray.is_initialized():
+            kw = {"address": address} if address else {"num_cpus": workers or os.cpu_count()}
+            ray.init(**kw, include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+            started = True
+        try:
+            job = ray.remote(num_cpus=1)(_cell_job)
+            refs = [job.remote((cfg, c)) for c in todo]
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                r = ray.get(ready[0])
+                results.append(r)
+                if progress:
+                    progress(r)
+        finally:
+            if started:
+                ray.shutdown()
+    else:
+        raise ConfigError(f"--executor must be local or ray, not {executor!r}")
+    return aggregate(cfg)
+
+
+def aggregate(cfg: ExperimentConfig) -> dict:
+    """The table across the cells that finished: per variant, mean and 95% interval across scenes."""
+    from ..evaluate.table import build_table, render_table
+
+    root = Path(cfg.out)
+    by_variant: dict[str, list[dict]] = {}
+    failed, times = [], []
+    for c in plan_cells(cfg):
+        d = root / c.key
+        if (d / "done.json").exists():
+            done = json.loads((d / "done.json").read_text())
+            ev = json.loads(Path(done["evaluation"]).read_text())
+            by_variant.setdefault(ev["variant"], []).append(ev)
+            times.append({"key": c.key, **done["seconds"]})
+        elif (d / "failed.json").exists():
+            failed.append(json.loads((d / "failed.json").read_text()))
+    tab = build_table(by_variant) if by_variant else {"variants": [], "aggregated": {}, "pairs": []}
+    out = {"config": asdict(cfg), "cells": len(plan_cells(cfg)), "done": sum(len(v) for v in by_variant.values()),
+           "failed": [{"key": f["key"], "error": f["error"]} for f in failed], "times": times,
+           "aggregated": tab["aggregated"]}
+    (root / "aggregate.json").write_text(json.dumps(out, indent=1, default=str))
+    if by_variant:
+        (root / "table.md").write_text(render_table(tab, "md", with_paper=True))
+        (root / "table.tex").write_text(render_table(tab, "latex"))
+        (root / "table.csv").write_text(render_table(tab, "csv"))
+    return out
