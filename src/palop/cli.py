@@ -217,7 +217,7 @@ def sim_gallery(out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-
 def run(scene: str = typer.Option("kitchen_25", "--scene", help="scene name (see `palop sim scenes`)"),
         pairs: str = typer.Option("all", "--pairs", help="pairs file (TYPE PROPERTY a line), TYPE:PROP,..., or 'all'"),
         iterations: int = typer.Option(2000, "--iterations", min=1, help="low-level operations the run may spend"),
-        detector: str = typer.Option("gt", "--detector", help="gt (ground-truth detections)"),
+        detector: str = typer.Option("gt", "--detector", help="gt, noisy:RATE (noisy:miss=..,fp=..,confuse=..,jitter=..), learned[:WEIGHTS]"),
         out: Optional[Path] = typer.Option(None, "--out", help="run directory (default runs/SCENE-DETECTOR)"),
         resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
         seed: int = typer.Option(0, "--seed"),
@@ -485,6 +485,25 @@ def experiment_run(config: Path = typer.Argument(..., help="experiment config (T
                f"table: {Path(cfg.out) / 'table.md'}; data: {Path(cfg.out) / 'aggregate.json'}")
     for f in agg["failed"]:
         typer.echo(f"  failed {f['key']}: {f['error']}")
+
+
+@experiment_app.command("noise-sweep")
+def experiment_noise_sweep(scene: str = typer.Option("bathroom_25", "--scene"),
+                           levels: str = typer.Option("0,0.1,0.2,0.3,0.5", "--levels", help="noise levels, comma-separated"),
+                           iterations: int = typer.Option(2000, "--iterations", min=1),
+                           out: Path = typer.Option(Path("runs/noise-sweep"), "--out")) -> None:
+    """Weighted precision and recall against detector noise (JSON, then sweep.png)."""
+    from .experiments.noise import noise_sweep
+
+    try:
+        xs = [float(x) for x in levels.split(",")]
+    except ValueError:
+        _fail(PalopError(f"--levels must be numbers separated by commas, not {levels!r}"))
+    try:
+        res = noise_sweep(scene, xs, out, iterations, progress=typer.echo)
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out / 'sweep.json'} and {out / 'sweep.png'} ({len(res['rows'])} levels)")
 
 
 def _f2(x) -> str:

@@ -253,6 +253,11 @@ class Agent:
         self.sightings, new = self.anchorer.update(dets, obs, self.n.iteration)
         for keep, drop in self.anchorer.merged:
             self._merge(keep.name, drop.name)
+        for a in self.anchorer.dropped:  # confirmed once, but not there when looked at again
+            if a.name in self.objects:
+                self.n.failures["anchor dropped"] = self.n.failures.get("anchor dropped", 0) + 1
+                self._ignore(a.name)
+                self.ignored.discard(a.name)
         for a in new:
             self.objects[a.name] = a.type
             self.state.add(("has_type", a.name, self.c.type_const[a.type]))

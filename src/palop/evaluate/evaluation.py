@@ -19,7 +19,9 @@ __all__ = ["evaluate_run", "offline_baseline", "variant_of"]
 
 
 def variant_of(detector: str) -> str:
-    return {"gt": "gtd"}.get(detector, "nd")
+    """gt -> gtd (the paper's ground-truth detections); noisy:... -> noisy; a learned one -> nd."""
+    name = (detector or "gt").split(":")[0]
+    return {"gt": "gtd", "noisy": "noisy"}.get(name, "nd")
 
 
 def _write(path: Path, data: dict) -> None:

@@ -30,6 +30,7 @@ class Anchor:
     box: np.ndarray = field(default_factory=lambda: np.zeros(6))  # x0, y0, z0, x1, y1, z1 of the points seen last
     union: np.ndarray = field(default_factory=lambda: np.zeros(6))  # the box around all its sightings
     merged_into: str | None = None
+    looks: int = 0  # frames in which its place was in view, unoccluded and near enough to be seen
     truths: dict[int, int] = field(default_factory=dict)  # audit only: instance index -> count
 
 
@@ -42,12 +43,15 @@ class Sighting:
 
 
 class Anchorer:
-    def __init__(self, min_sightings: int = 3, base_threshold: float = 0.25, max_threshold: float = 1.0) -> None:
+    def __init__(self, min_sightings: int = 3, base_threshold: float = 0.25, max_threshold: float = 1.0,
+                 min_hit_rate: float = 0.4, look_range: float = 2.5) -> None:
         self.min_sightings = min_sightings
+        self.min_hit_rate, self.look_range = min_hit_rate, look_range
         self.base, self.max = base_threshold, max_threshold
         self.anchors: list[Anchor] = []
         self._count: dict[str, int] = {}
         self.merged: list[tuple[Anchor, Anchor]] = []
+        self.dropped: list[Anchor] = []
         self.alias: dict[str, str] = {}  # merged anchor -> the one it joined
 
     def threshold(self, a: Anchor, extent: float) -> float:
@@ -106,12 +110,51 @@ class Anchorer:
                 self.anchors.append(a)
             if d.truth is not None:
                 a.truths[d.truth] = a.truths.get(d.truth, 0) + 1
-            if not a.confirmed and a.sightings >= self.min_sightings:
+            sightings.append(Sighting(d, a, c, float(np.linalg.norm(c - cam))))
+        self._count_looks(obs, {s.anchor.name for s in sightings})
+        for s in sightings:
+            a = s.anchor
+            # confirmed after a few sightings, and only if seen in most frames that looked at its place:
+            # a detector's type confusion or a false box does not come back there frame after frame
+            if not a.confirmed and a.sightings >= self.min_sightings and self.hit_rate(a) >= self.min_hit_rate:
                 a.confirmed = True
                 new.append(a)
-            sightings.append(Sighting(d, a, c, float(np.linalg.norm(c - cam))))
+        self.dropped = [a for a in self.anchors if a.confirmed and a.looks >= 10 and self.hit_rate(a) < self.min_hit_rate / 2]
+        for a in self.dropped:  # once confirmed, but mostly not there when looked at again
+            a.confirmed = False
+        self.anchors = [a for a in self.anchors if a.confirmed or a.looks < 10 or self.hit_rate(a) >= self.min_hit_rate / 2]
         self.merged = self._merge(sightings)
         return sightings, [a for a in new if a.merged_into is None]
+
+    @staticmethod
+    def hit_rate(a: Anchor) -> float:
+        return a.sightings / max(a.looks, a.sightings, 1)
+
+    def _count_looks(self, obs, seen: set[str]) -> None:
+        """Each anchor whose centre projects into this frame, within range and not hidden behind something
+        nearer (by the depth image), was looked at; those sighted count as looked at too."""
+        if not self.anchors or obs.depth is None:
+            return
+        P = np.array([a.position for a in self.anchors])
+        T = obs.cam_to_world
+        pc = (P - T[:3, 3]) @ T[:3, :3]  # world -> camera (rotation is orthonormal)
+        z = pc[:, 2]
+        h, w = obs.depth.shape
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = obs.K[0, 0] * pc[:, 0] / z + obs.K[0, 2]
+            v = obs.K[1, 1] * pc[:, 1] / z + obs.K[1, 2]
+        ok = (z > 0.2) & (z < self.look_range) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        for k in np.nonzero(ok)[0]:
+            a = self.anchors[k]
+            if a.name in seen:
+                a.looks += 1
+                continue
+            d = float(obs.depth[int(v[k]), int(u[k])])
+            if d >= z[k] - max(0.15, a.extent):  # nothing in front of it
+                a.looks += 1
+        for a in self.anchors:
+            if a.name in seen and a.looks < a.sightings:
+                a.looks = a.sightings
 
     def _merge(self, sightings: list[Sighting]) -> list[tuple[Anchor, Anchor]]:
         """One object split into two anchors (a fridge seen with its door shut, then open): when one's

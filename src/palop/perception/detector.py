@@ -60,17 +60,27 @@ class GroundTruthDetector(Detector):
         return out
 
 
-_DETECTORS = {"gt": "palop.perception.detector:GroundTruthDetector"}
+_DETECTORS = {"gt": "palop.perception.detector:GroundTruthDetector",
+              "noisy": "palop.perception.noisy:NoisyDetector",
+              "learned": "palop.perception.learned:LearnedDetector"}
 
 
 def detector_names() -> list[str]:
     return sorted(_DETECTORS)
 
 
-def make_detector(name: str, **kw) -> Detector:
+def make_detector(spec: str, **kw) -> Detector:
+    """A detector from its spec: ``gt``, ``noisy:0.2`` / ``noisy:miss=0.2,fp=0.1``, ``learned[:WEIGHTS]``."""
     import importlib
 
+    name, _, arg = spec.partition(":")
     if name not in _DETECTORS:
         raise UnknownNameError("detector (--detector)", name, list(_DETECTORS))
     mod, cls = _DETECTORS[name].split(":")
+    if name == "noisy" and arg:
+        from .noisy import parse_noise
+
+        kw = {**parse_noise(arg), **kw}
+    elif name == "learned" and arg:
+        kw = {"weights": arg, **kw}
     return getattr(importlib.import_module(mod), cls)(**kw)
