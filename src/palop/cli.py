@@ -447,6 +447,67 @@ def report(run_dir: Path = typer.Argument(..., help="run directory"),
     typer.echo(f"wrote {path}" + (f" and {screenshot}" if screenshot else ""))
 
 
+detector_app = typer.Typer(no_args_is_help=True, help="The learned object detector (the ND variant).")
+app.add_typer(detector_app, name="detector")
+
+
+@detector_app.command("collect")
+def detector_collect(split: str = typer.Option("train", "--split", help="train, val or test"),
+                     out: Optional[Path] = typer.Option(None, "--out", help="default data/detection/SPLIT"),
+                     frames: int = typer.Option(50, "--frames", min=1, help="frames a scene"),
+                     seed: int = typer.Option(0, "--seed")) -> None:
+    """Images with boxes and types from the simulator's masks, as COCO JSON."""
+    from rich.progress import Progress
+
+    from .perception.learned import collect_detection_data
+
+    out = out or Path("data/detection") / split
+    try:
+        with Progress() as bar:
+            task = bar.add_task(f"{split} frames", total=None)
+            r = collect_detection_data(split, out, frames, seed=seed,
+                                       progress=lambda k, n: bar.update(task, completed=k, total=n))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out}: {r['images']} images, {r['annotations']} boxes, {r['scenes']} scenes")
+
+
+@detector_app.command("train")
+def detector_train(data: Path = typer.Option(Path("data/detection/train"), "--data"),
+                   out: Path = typer.Option(Path("models/detector/detector.pt"), "--out"),
+                   epochs: int = typer.Option(10, "--epochs", min=1), batch_size: int = typer.Option(8, "--batch-size", min=1),
+                   lr: float = typer.Option(1e-3, "--lr"), threads: int = typer.Option(2, "--threads", min=1),
+                   max_minutes: Optional[float] = typer.Option(None, "--max-minutes", help="stop after this long")) -> None:
+    """Train the detector (FCOS on EfficientNet-Lite0) on a COCO folder."""
+    from .perception.learned import train_detector
+
+    try:
+        meta = train_detector(data, out, epochs, batch_size, lr, threads,
+                              max_seconds=max_minutes * 60 if max_minutes else None,
+                              progress=lambda r: typer.echo(f"  epoch {r['epoch']}: loss {r['loss']:.3f}, "
+                                                            f"{r['images_per_s']:.1f} images/s"))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"wrote {out} ({meta['seconds'] / 60:.1f} min, {meta['epochs_run']} epochs)")
+
+
+@detector_app.command("eval")
+def detector_eval(weights: Path = typer.Option(Path("models/detector/detector.pt"), "--weights"),
+                  data: Path = typer.Option(Path("data/detection/val"), "--data"),
+                  quick: bool = typer.Option(False, "--quick", help="the first 100 images"),
+                  threads: int = typer.Option(2, "--threads", min=1)) -> None:
+    """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
+    from .perception.learned import evaluate_detector
+
+    try:
+        r = evaluate_detector(weights, data, 100 if quick else None, threads)
+    except PalopError as e:
+        _fail(e)
+    for t, v in sorted(r["per_type"].items()):
+        typer.echo(f"  {t:14s} AP50 {v['ap50']:.3f}  recall {v['recall']:.3f}  ({v['instances']} boxes)")
+    typer.echo(f"RESULT map50={r['map50']:.3f} detector_fps={r['fps']:.1f}")
+
+
 experiment_app = typer.Typer(no_args_is_help=True, help="Experiments: the paper's protocol, locally or on Ray.")
 app.add_typer(experiment_app, name="experiment")
 

@@ -1,0 +1,390 @@
+"""The learned object detector (the paper's ND variant), trained by palop on the simulator.
+
+* Data: ``collect_detection_data(split, out)`` walks the scenes of a split (random poses, most of them
+  looking at some object) and writes PNG images and a COCO JSON file (boxes and types from the
+  simulator's instance masks).
+* Model: torchvision's FCOS (BSD) on EfficientNet-Lite0 features with ImageNet weights from PyPI
+  (strides 8, 16, 32 through an FPN), 224 px input (the agent's frames) by default. The backbone is
+  pretrained and frozen; the FPN and the detection heads learn from the simulator.
+* ``train_detector`` / ``evaluate_detector`` (mAP@0.5 and per-type recall, VOC-style all-point AP),
+  and ``LearnedDetector``, the Detector the agent uses with ``--detector learned[:WEIGHTS]``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import OrderedDict
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ConfigError
+from .detector import Detection, Detector
+
+__all__ = ["collect_detection_data", "CocoDataset", "build_detector", "train_detector", "evaluate_detector",
+           "LearnedDetector", "average_precision", "DEFAULT_WEIGHTS"]
+
+DEFAULT_WEIGHTS = Path("models/detector/detector.pt")
+
+
+def _categories() -> list[str]:
+    from ..sim.catalog import TYPES
+
+    return list(TYPES)
+
+
+# --------------------------------------------------------------------------------------------------
+# data
+# --------------------------------------------------------------------------------------------------
+def collect_detection_data(split: str, out: Path, frames_per_scene: int = 50, size: int = 224, seed: int = 0,
+                           min_pixels: int = 30, scenes: list[str] | None = None,
+                           progress: Callable[[int, int], None] | None = None) -> dict:
+    """Images and COCO annotations of a split's scenes: ``out/images/*.png`` and ``out/annotations.json``."""
+    from PIL import Image
+
+    from ..envs import make
+    from ..sim import scene_names, scene_split
+    from .detector import GroundTruthDetector
+
+    if split not in ("train", "val", "test"):
+        raise ConfigError(f"--split must be train, val or test, not {split!r}")
+    out = Path(out)
+    if (out / "annotations.json").exists():
+        raise ConfigError(f"{out} already holds a detection dataset; choose another --out")
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    cats = _categories()
+    cat_id = {t: i + 1 for i, t in enumerate(cats)}
+    coco = {"images": [], "annotations": [], "categories": [{"id": cat_id[t], "name": t} for t in cats],
+            "info": {"split": split, "frames_per_scene": frames_per_scene, "size": size, "seed": seed}}
+    names = scenes or [n for n in scene_names() if scene_split(n) == split]
+    rng = np.random.default_rng(seed)
+    det = GroundTruthDetector(min_pixels=min_pixels)
+    total = len(names) * frames_per_scene
+    k = 0
+    for name in names:
+        env = make("household", scene=name, width=size, height=size)
+        try:
+            env.reset(seed=int(rng.integers(1 << 30)))
+            sim = env.sim
+            w, d = sim.spec.size
+            for _ in range(frames_per_scene):
+                tgt = sim.objects[int(rng.integers(len(sim.objects)))]
+                for _ in range(100):
+                    if rng.random() < 0.7:
+                        r, a = rng.uniform(0.6, 2.5), rng.uniform(0, 2 * math.pi)
+                        x, y = tgt.center[0] + r * math.cos(a), tgt.center[1] + r * math.sin(a)
+                    else:
+                        x, y = rng.uniform(-w / 2, w / 2), rng.uniform(-d / 2, d / 2)
+                    if sim.free(x, y):
+                        break
+                yaw = math.degrees(math.atan2(tgt.center[1] - y, tgt.center[0] - x)) + rng.uniform(-40, 40)
+                obs = env.step({"action": "Teleport", "position": {"x": float(x), "y": float(y)},
+                                "rotation": float(yaw) % 360, "horizon": float(rng.choice([0.0, 30.0, 30.0, 60.0]))})
+                img_id = len(coco["images"]) + 1
+                fname = f"{name}-{img_id:06d}.png"
+                Image.fromarray(obs.rgb).save(out / "images" / fname)
+                coco["images"].append({"id": img_id, "file_name": fname, "width": size, "height": size, "scene": name})
+                for dt in det.detect(obs):
+                    x0, y0, x1, y1 = dt.box
+                    coco["annotations"].append({"id": len(coco["annotations"]) + 1, "image_id": img_id,
+                                                "category_id": cat_id[dt.type], "bbox": [x0, y0, x1 - x0, y1 - y0],
+                                                "area": int(dt.mask.sum()), "iscrowd": 0})
+                k += 1
+                if progress:
+                    progress(k, total)
+        finally:
+            env.close()
+    (out / "annotations.json").write_text(json.dumps(coco))
+    return {"images": len(coco["images"]), "annotations": len(coco["annotations"]), "scenes": len(names)}
+
+
+class CocoDataset:
+    """A COCO detection folder as (image tensor, target dict) pairs for torchvision's detectors."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        p = self.root / "annotations.json"
+        if not p.exists():
+            raise ConfigError(f"no annotations.json in {self.root} (palop detector collect makes one)")
+        try:
+            self.coco = json.loads(p.read_text())
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"{p}:{e.lineno}:{e.colno}: {e.msg}") from e
+        self.images = self.coco["images"]
+        self.by_image: dict[int, list[dict]] = {}
+        for a in self.coco["annotations"]:
+            self.by_image.setdefault(a["image_id"], []).append(a)
+        self.categories = {c["id"]: c["name"] for c in self.coco["categories"]}
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    def __getitem__(self, i: int):
+        import torch
+        from PIL import Image
+
+        im = self.images[i]
+        rgb = np.asarray(Image.open(self.root / "images" / im["file_name"]).convert("RGB"))
+        anns = self.by_image.get(im["id"], [])
+        boxes = torch.tensor([[a["bbox"][0], a["bbox"][1], a["bbox"][0] + a["bbox"][2], a["bbox"][1] + a["bbox"][3]]
+                              for a in anns], dtype=torch.float32).reshape(-1, 4)
+        labels = torch.tensor([a["category_id"] for a in anns], dtype=torch.int64)
+        x = torch.from_numpy(rgb.copy()).permute(2, 0, 1).float() / 255.0
+        return x, {"boxes": boxes, "labels": labels, "image_id": im["id"]}
+
+
+# --------------------------------------------------------------------------------------------------
+# model
+# --------------------------------------------------------------------------------------------------
+def build_detector(num_classes: int | None = None, size: int = 224, pretrained: bool = True, freeze_backbone: bool = True):
+    """FCOS on EfficientNet-Lite0 (ImageNet weights from PyPI) with an FPN over strides 8, 16 and 32."""
+    from ..learn.classifiers import _effnet_lite0, _torch
+
+    torch = _torch()
+    from torchvision.models.detection import FCOS
+    from torchvision.models.detection.anchor_utils import AnchorGenerator
+    from torchvision.ops import FeaturePyramidNetwork
+
+    num_classes = num_classes or len(_categories()) + 1
+    if pretrained:
+        net = _effnet_lite0(torch)
+    else:
+        from efficientnet_lite_pytorch import EfficientNet
+
+        net = EfficientNet.from_name("efficientnet-lite0", num_classes=1000)
+
+    class Backbone(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.stem = torch.nn.Sequential(net._conv_stem, net._bn0)
+            self.act = net._swish
+            self.blocks = net._blocks
+            self.taps = {4: "0", 10: "1", 15: "2"}  # 40 ch at stride 8, 112 at 16, 320 at 32
+            self.fpn = FeaturePyramidNetwork([40, 112, 320], 96)
+            self.out_channels = 96
+
+        def forward(self, x):
+            h = self.act(self.stem(x))
+            feats = OrderedDict()
+            for i, b in enumerate(self.blocks):
+                h = b(h)
+                if i in self.taps:
+                    feats[self.taps[i]] = h
+            return self.fpn(feats)
+
+    bb = Backbone()
+    if freeze_backbone:  # the ImageNet features stay; the FPN and the heads learn (about 3x faster on a CPU)
+        for p in [*bb.stem.parameters(), *bb.blocks.parameters()]:
+            p.requires_grad_(False)
+    anchors = AnchorGenerator(sizes=((16,), (32,), (64,)), aspect_ratios=((1.0,),) * 3)
+    model = FCOS(bb, num_classes=num_classes, anchor_generator=anchors, min_size=size, max_size=size,
+                 image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225], score_thresh=0.3,
+                 detections_per_img=50, topk_candidates=200)
+    return model
+
+
+def train_detector(data: Path, out: Path, epochs: int = 10, batch_size: int = 8, lr: float = 1e-3,
+                   threads: int = 2, max_images: int | None = None, max_seconds: float | None = None,
+                   progress: Callable[[dict], None] | None = None, size: int = 224) -> dict:
+    """Train on a COCO folder; saves ``out`` (weights only) and ``out.json`` (config, history)."""
+    from ..learn.classifiers import _torch
+
+    torch = _torch()
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    ds = CocoDataset(data)
+    n = len(ds) if max_images is None else min(len(ds), max_images)
+    if n == 0:
+        raise ConfigError(f"{data} has no images")
+    model = build_detector(size=size)
+    model.train()
+    for m in [*model.backbone.stem.modules(), *model.backbone.blocks.modules()]:  # frozen: batch norm stays too
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.eval()
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
+    steps_per_epoch = math.ceil(n / batch_size)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * steps_per_epoch, pct_start=0.1)
+    history = []
+    t_start = time.perf_counter()
+    g = torch.Generator().manual_seed(0)
+    stop = False
+    for ep in range(epochs):
+        perm = torch.randperm(n, generator=g).tolist()
+        tot, t0, seen = 0.0, time.perf_counter(), 0
+        for s in range(steps_per_epoch):
+            idx = perm[s * batch_size:(s + 1) * batch_size]
+            batch = [ds[i] for i in idx]
+            images = [b[0] for b in batch]
+            targets = [{"boxes": b[1]["boxes"], "labels": b[1]["labels"]} for b in batch]
+            flip = torch.rand(1, generator=g).item() < 0.5
+            if flip:
+                w = images[0].shape[2]
+                images = [im.flip(2) for im in images]
+                for t in targets:
+                    bx = t["boxes"].clone()
+                    bx[:, [0, 2]] = w - t["boxes"][:, [2, 0]]
+                    t["boxes"] = bx
+            losses = model(images, targets)
+            loss = sum(losses.values())
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, 10.0)
+            opt.step()
+            sched.step()
+            tot += loss.item() * len(idx)
+            seen += len(idx)
+            if max_seconds and time.perf_counter() - t_start > max_seconds:
+                stop = True
+                break
+        rec = {"epoch": ep + 1, "loss": tot / max(seen, 1), "images": seen, "seconds": time.perf_counter() - t0,
+               "images_per_s": seen / (time.perf_counter() - t0)}
+        history.append(rec)
+        if progress:
+            progress(rec)
+        if stop:
+            break
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({"state_dict": model.state_dict(), "categories": _categories(), "size": size}, out)
+    meta = {"data": str(data), "images": n, "epochs_run": len(history), "batch_size": batch_size, "lr": lr,
+            "threads": threads, "size": size, "history": history, "seconds": time.perf_counter() - t_start,
+            "model": "FCOS + EfficientNet-Lite0 (ImageNet, PyPI) + FPN(40/112/320 -> 96)"}
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    return meta
+
+
+def load_detector(weights: Path):
+    from ..learn.classifiers import _torch
+
+    torch = _torch()
+    weights = Path(weights)
+    if not weights.exists():
+        raise ConfigError(f"no detector weights at {weights}: train them with `palop detector train` "
+                          "(see the README, section 'The learned detector')")
+    data = torch.load(weights, map_location="cpu", weights_only=True)
+    model = build_detector(len(data["categories"]) + 1, data["size"], pretrained=False)
+    model.load_state_dict(data["state_dict"])
+    model.eval()
+    return model, data["categories"], data["size"]
+
+
+# --------------------------------------------------------------------------------------------------
+# evaluation
+# --------------------------------------------------------------------------------------------------
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area = lambda z: (z[:, 2] - z[:, 0]) * (z[:, 3] - z[:, 1])  # noqa: E731
+    return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-9)
+
+
+def average_precision(dets: list[tuple[int, float, np.ndarray]], gts: dict[int, np.ndarray], iou: float = 0.5) -> tuple[float, float]:
+    """(AP, recall) of one class: ``dets`` (image, score, box), ``gts`` image -> boxes. All-point interpolation."""
+    npos = sum(len(v) for v in gts.values())
+    if npos == 0:
+        return float("nan"), float("nan")
+    dets = sorted(dets, key=lambda d: -d[1])
+    used = {k: np.zeros(len(v), bool) for k, v in gts.items()}
+    tp = np.zeros(len(dets))
+    for k, (img, _, box) in enumerate(dets):
+        g = gts.get(img)
+        if g is None or not len(g):
+            continue
+        o = _iou(box[None], g)[0]
+        j = int(o.argmax())
+        if o[j] >= iou and not used[img][j]:
+            used[img][j] = True
+            tp[k] = 1
+    ctp = np.cumsum(tp)
+    rec = ctp / npos
+    prec = ctp / np.arange(1, len(dets) + 1)
+    mrec = np.concatenate([[0], rec, [1]])
+    mpre = np.concatenate([[0], prec, [0]])
+    for i in range(len(mpre) - 2, -1, -1):
+        mpre[i] = max(mpre[i], mpre[i + 1])
+    i = np.nonzero(mrec[1:] != mrec[:-1])[0]
+    return float(np.sum((mrec[i + 1] - mrec[i]) * mpre[i + 1])), float(rec[-1] if len(rec) else 0.0)
+
+
+def evaluate_detector(weights: Path, data: Path, max_images: int | None = None, threads: int = 2,
+                      progress: Callable[[int, int], None] | None = None) -> dict:
+    """mAP@0.5 over the types present, per-type AP and recall, and inference speed (frames a second)."""
+    from ..learn.classifiers import _torch
+
+    torch = _torch()
+    torch.set_num_threads(threads)
+    model, cats, size = load_detector(weights)
+    ds = CocoDataset(data)
+    n = len(ds) if max_images is None else min(len(ds), max_images)
+    model.score_thresh = 0.05
+    dets: dict[int, list] = {}
+    gts: dict[int, dict[int, np.ndarray]] = {}
+    t_inf = 0.0
+    for i in range(n):
+        x, tgt = ds[i]
+        for b, lab in zip(tgt["boxes"].numpy(), tgt["labels"].numpy()):
+            gts.setdefault(int(lab), {}).setdefault(i, [])
+            gts[int(lab)][i].append(b)
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            out = model([x])[0]
+        t_inf += time.perf_counter() - t0
+        for b, s, lab in zip(out["boxes"].numpy(), out["scores"].numpy(), out["labels"].numpy()):
+            dets.setdefault(int(lab), []).append((i, float(s), b))
+        if progress:
+            progress(i + 1, n)
+    per_type = {}
+    for c, g in gts.items():
+        ap, rec = average_precision(dets.get(c, []), {k: np.array(v) for k, v in g.items()}, 0.5)
+        per_type[ds.categories[c]] = {"ap50": ap, "recall": rec, "instances": sum(len(v) for v in g.values())}
+    aps = [v["ap50"] for v in per_type.values() if not math.isnan(v["ap50"])]
+    return {"map50": float(np.mean(aps)) if aps else 0.0, "images": n, "fps": n / max(t_inf, 1e-9),
+            "threads": threads, "per_type": per_type}
+
+
+# --------------------------------------------------------------------------------------------------
+# the Detector
+# --------------------------------------------------------------------------------------------------
+class LearnedDetector(Detector):
+    """``--detector learned[:WEIGHTS]``: boxes and types from palop's trained FCOS; the mask is the box."""
+
+    name = "learned"
+
+    def __init__(self, weights: str | Path = DEFAULT_WEIGHTS, score: float = 0.4, threads: int = 1) -> None:
+        from ..learn.classifiers import _torch
+
+        self.torch = _torch()
+        self.model, self.categories, self.size = load_detector(Path(weights))
+        self.model.score_thresh = score
+        self.threads = threads
+
+    def detect(self, obs) -> list[Detection]:
+        torch = self.torch
+        old = torch.get_num_threads()
+        torch.set_num_threads(self.threads)
+        try:
+            x = torch.from_numpy(np.ascontiguousarray(obs.rgb)).permute(2, 0, 1).float() / 255.0
+            with torch.no_grad():
+                out = self.model([x])[0]
+        finally:
+            torch.set_num_threads(old)
+        h, w = obs.rgb.shape[:2]
+        dets = []
+        for b, s, lab in zip(out["boxes"].numpy(), out["scores"].numpy(), out["labels"].numpy()):
+            x0, y0 = max(int(b[0]), 0), max(int(b[1]), 0)
+            x1, y1 = min(int(math.ceil(b[2])), w), min(int(math.ceil(b[3])), h)
+            if x1 - x0 < 2 or y1 - y0 < 2 or not 1 <= lab <= len(self.categories):
+                continue
+            m = np.zeros((h, w), bool)
+            # the inner half of the box: its depth is mostly the object's, not the background's
+            cx, cy, hw, hh = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 4, (y1 - y0) / 4
+            m[int(cy - hh):int(math.ceil(cy + hh)), int(cx - hw):int(math.ceil(cx + hw))] = True
+            dets.append(Detection(self.categories[lab - 1], (x0, y0, x1, y1), m, float(s), None))
+        return dets

@@ -1,0 +1,45 @@
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+torch = pytest.importorskip("torch")
+
+
+def test_detection_data_loader_and_one_training_step(tmp_path):
+    from palop.errors import ConfigError
+    from palop.perception.learned import (CocoDataset, LearnedDetector, collect_detection_data,
+                                          evaluate_detector, train_detector)
+
+    r = collect_detection_data("train", tmp_path / "d", frames_per_scene=3, scenes=["kitchen_00"], size=96)
+    assert r["images"] == 3 and r["annotations"] > 3
+    ds = CocoDataset(tmp_path / "d")
+    x, t = ds[0]
+    assert x.shape == (3, 96, 96) and t["boxes"].shape[1] == 4 and len(t["boxes"]) == len(t["labels"])
+    b = t["boxes"].numpy()
+    assert (b[:, 2] > b[:, 0]).all() and (b[:, 3] > b[:, 1]).all() and (b <= 96).all()
+    assert set(ds.categories.values()) >= {"cup", "fridge"}
+    with pytest.raises(ConfigError):
+        collect_detection_data("train", tmp_path / "d", frames_per_scene=1, scenes=["kitchen_00"])
+    meta = train_detector(tmp_path / "d", tmp_path / "det.pt", epochs=1, batch_size=2, max_images=2, size=96)
+    assert meta["epochs_run"] == 1 and np.isfinite(meta["history"][0]["loss"])
+    ev = evaluate_detector(tmp_path / "det.pt", tmp_path / "d", max_images=2)
+    assert 0.0 <= ev["map50"] <= 1.0 and ev["fps"] > 0
+    from palop.envs import make
+
+    env = make("household", scene="kitchen_00", width=96, height=96)
+    dets = LearnedDetector(tmp_path / "det.pt", score=0.0).detect(env.reset(seed=0))
+    env.close()
+    assert all(d.mask.shape == (96, 96) for d in dets)
+    with pytest.raises(ConfigError, match="palop detector train"):
+        LearnedDetector(tmp_path / "nope.pt")
+
+
+def test_average_precision_known_values():
+    from palop.perception.learned import average_precision
+
+    gts = {0: np.array([[0, 0, 10, 10], [20, 20, 30, 30]], float)}
+    perfect = [(0, 0.9, np.array([0, 0, 10, 10.0])), (0, 0.8, np.array([20, 20, 30, 30.0]))]
+    assert average_precision(perfect, gts) == (1.0, 1.0)
+    half = [(0, 0.9, np.array([50, 50, 60, 60.0])), (0, 0.8, np.array([0, 0, 10, 10.0]))]
+    ap, rec = average_precision(half, gts)
+    assert rec == 0.5 and ap == pytest.approx(0.25)
