@@ -44,7 +44,15 @@ def test_scenes_vary_by_seed_and_repeat():
 
 @pytest.mark.parametrize("name", registered())
 def test_environment_checker(name):
-    check_env(make(name))
+    """Every registered environment that can start here; the others are checked in test_adapters."""
+    from palop.errors import ConfigError, MissingDependencyError
+
+    try:
+        env = make(name)
+        env.reset()
+    except (MissingDependencyError, ConfigError) as e:
+        pytest.skip(f"{name} cannot start here: {e}")
+    check_env(env)
 
 
 def _scenes_covering_all_types():

@@ -22,8 +22,9 @@ def _digest(o: Observation) -> str:
     return h.hexdigest()
 
 
-def check_env(env: Environment, seed: int = 0) -> None:
-    """Raise AssertionError on a broken contract."""
+def check_env(env: Environment, seed: int = 0, walls: bool = True) -> None:
+    """Raise AssertionError on a broken contract. ``walls=False`` for an environment with no walls to
+    walk into (a camera moved by a person)."""
     o = env.reset(seed=seed)
     assert isinstance(o, Observation) and o.rgb.dtype == np.uint8 and o.rgb.ndim == 3
     if o.depth is not None:
@@ -33,11 +34,13 @@ def check_env(env: Environment, seed: int = 0) -> None:
     again = [_digest(o)] + [_digest(env.step(a)) for a in _SEQ]
     assert first == again, "same seed and actions must give identical frames"
     # failed actions are observations, malformed ones raise
-    o = env.step({"action": env.actions[-1], "objectId": "no_such_object"})
+    obj_action = next(a for a in env.actions if a.endswith("Object"))
+    o = env.step({"action": obj_action, "objectId": "no_such_object"})
     assert o.success is False and o.error
-    for _ in range(40):  # walk into a wall: must fail, not raise
-        o = env.step("MoveAhead")
-    assert o.success is False and o.error
+    if walls:
+        for _ in range(40):  # walk into a wall: must fail, not raise
+            o = env.step("MoveAhead")
+        assert o.success is False and o.error
     try:
         env.step("Fly")
     except ConfigError:

@@ -28,3 +28,5 @@ def make(name: str, **kwargs) -> Environment:
 
 
 register("household", "palop.envs.household:HouseholdEnv")
+register("ai2thor", "palop.envs.ai2thor:AI2ThorEnv")
+register("camera", "palop.envs.camera:CameraEnv")
