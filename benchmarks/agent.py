@@ -70,7 +70,7 @@ def main() -> None:
     acc = ok / max(n, 1)
     print(f"total: label accuracy {acc * 100:.2f}% of {n} samples; pairs with both values {both}/{present} present "
           f"({both / max(present, 1) * 100:.0f}%), learned {learned}; median {statistics.median(r['seconds'] for r in rows):.1f} s a scene")
-    write_json(a.out, {"machine": machine(), "quick": a.quick, "iterations": iterations, "rows": rows,
+    write_json(a.out if not a.quick else a.out.with_name("agent-quick.json"), {"machine": machine(), "quick": a.quick, "iterations": iterations, "rows": rows,
                        "label_accuracy": acc, "pairs_present": present, "pairs_both_values": both, "learned": learned})
     print(result_line(label_accuracy=acc, pairs_both_frac=both / max(present, 1), learned=learned,
                       median_scene_s=statistics.median(r["seconds"] for r in rows)))

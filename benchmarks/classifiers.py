@@ -105,7 +105,7 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
     best = max(rows, key=lambda r: r["f1"])
     fast = min(rows, key=lambda r: r["train_s"])
-    write_json(a.out, {"machine": machine(), "quick": a.quick, "scenes": scenes, "rows": rows,
+    write_json(a.out if not a.quick else a.out.with_name("classifiers-quick.json"), {"machine": machine(), "quick": a.quick, "scenes": scenes, "rows": rows,
                        "threads": {"parallel_1_thread_s": par, "sequential_2_threads_s": seq}})
     print(result_line(best_f1_kind=best["kind"], best_f1=best["f1"], fastest_kind=fast["kind"],
                       linear_f1=rows[0]["f1"], linear_train_s=rows[0]["train_s"], parallel_vs_threads=seq / par))

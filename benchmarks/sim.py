@@ -66,7 +66,7 @@ def main() -> None:
 
     s224, s128, sh = med(224, False), med(128, False), med(224, True)
     print(f"median steps/s: 224 px {s224:.1f}, 128 px {s128:.1f}; shadows on at 224 px {sh:.1f} ({s224 / sh:.1f}x slower)")
-    write_json(a.out, {"machine": machine(), "gl": BACKEND, "quick": a.quick, "steps": steps, "rows": rows,
+    write_json(a.out if not a.quick else a.out.with_name("sim-quick.json"), {"machine": machine(), "gl": BACKEND, "quick": a.quick, "steps": steps, "rows": rows,
                        "median_steps_per_s_224": s224, "median_steps_per_s_128": s128,
                        "median_steps_per_s_224_shadows": sh})
     print(result_line(steps_per_s_224=s224, steps_per_s_128=s128))
