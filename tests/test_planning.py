@@ -126,7 +126,9 @@ def test_timeout_kills_the_process_group(backend):
     d, p = _hard()
     t0 = time.perf_counter()
     r = make_planner(backend).plan(d, p, 0.5)
-    assert time.perf_counter() - t0 < 10
+    # a hang check, not a timing test: unbounded, the 2^22-step plan would take hours (a loaded
+    # shared machine took 12.6 s once for the in-process translator)
+    assert time.perf_counter() - t0 < 60
     assert isinstance(r, Timeout), r
     if shutil.which("pgrep"):
         time.sleep(0.2)

@@ -52,6 +52,7 @@ class Anchorer:
         self._count: dict[str, int] = {}
         self.merged: list[tuple[Anchor, Anchor]] = []
         self.dropped: list[Anchor] = []
+        self.retired: dict[str, Anchor] = {}
         self.alias: dict[str, str] = {}  # merged anchor -> the one it joined
 
     def threshold(self, a: Anchor, extent: float) -> float:
@@ -61,8 +62,14 @@ class Anchorer:
         return [a for a in self.anchors if a.confirmed and a.merged_into is None]
 
     def by_name(self, name: str) -> Anchor:
+        """The anchor of a name (following merges); one pruned or dropped is still found (its last estimate)."""
         name = self.alias.get(name, name)
-        return next(a for a in self.anchors if a.name == name)
+        for a in self.anchors:
+            if a.name == name:
+                return a
+        if name in self.retired:
+            return self.retired[name]
+        raise KeyError(f"no anchor {name!r}")
 
     def update(self, detections: list[Detection], obs, step: int) -> tuple[list[Sighting], list[Anchor]]:
         """Match this frame's detections; returns the sightings and the anchors confirmed just now."""
@@ -122,7 +129,13 @@ class Anchorer:
         self.dropped = [a for a in self.anchors if a.confirmed and a.looks >= 10 and self.hit_rate(a) < self.min_hit_rate / 2]
         for a in self.dropped:  # once confirmed, but mostly not there when looked at again
             a.confirmed = False
-        self.anchors = [a for a in self.anchors if a.confirmed or a.looks < 10 or self.hit_rate(a) >= self.min_hit_rate / 2]
+        keep = []
+        for a in self.anchors:
+            if a.confirmed or a.looks < 10 or self.hit_rate(a) >= self.min_hit_rate / 2:
+                keep.append(a)
+            elif a.sightings >= self.min_sightings:  # it had a name the agent may still hold
+                self.retired[a.name] = a
+        self.anchors = keep
         self.merged = self._merge(sightings)
         return sightings, [a for a in new if a.merged_into is None]
 
@@ -188,6 +201,8 @@ class Anchorer:
         for s in sightings:
             if s.anchor.merged_into is not None:
                 s.anchor = self.by_name(s.anchor.name)
+        for keep, drop in out:
+            self.retired[drop.name] = keep
         self.anchors = [a for a in self.anchors if a.merged_into is None]
         return out
 
