@@ -65,6 +65,9 @@ def plot_sweep(res: dict, path: Path) -> Path:
         ax.plot(xs, [r[k] if r[k] is not None else float("nan") for r in res["rows"]], "o-", label=f"weighted {k}")
     ax.plot(xs, [r["label_accuracy"] if r["label_accuracy"] is not None else float("nan") for r in res["rows"]],
             "k--", label="label accuracy of T")
+    for r in res["rows"]:  # how many pairs each point stands on
+        ax.annotate(f"{r['pairs_scored']} pairs, {r['samples']} samples", (r["noise"], 0.05), fontsize=7, rotation=90,
+                    ha="center", va="bottom")
     ax.set_xlabel("detector noise (miss, false positive, confusion rate; jitter half)")
     ax.set_ylim(0, 1.05)
     ax.set_title(f"{res['scene']}, {res['iterations']} iterations")
