@@ -83,3 +83,27 @@ def test_kill_minus_nine_then_resume(tmp_path):
     assert s["iterations"] <= 600 and s["config"]["iterations"] == 600
     starts = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines() if '"start"' in x]
     assert len(starts) == 2 and starts[1]["iteration"] > 0
+
+
+def test_an_action_that_keeps_being_undone_is_given_up(tmp_path, monkeypatch):
+    """The loop seen with a learned detector: the state is undone between plans, the plan repeats."""
+    from palop.agent import agent as agent_mod
+
+    def undone(self, name, const):
+        self._op("RotateLeft")  # one iteration, as a real action
+        prop, _ = agent_mod.SETS[name]
+        self._revert(const, prop)
+        return "already (on)"
+
+    monkeypatch.setattr(agent_mod.Agent, "_object_action", undone)
+    cfg = AgentConfig(scene="bathroom_25", iterations=400)
+    s = run_agent(cfg, tmp_path / "run", load_pairs("faucet:toggled"))
+    acts = [json.loads(x) for x in (tmp_path / "run" / "trace.jsonl").read_text().splitlines()]
+    acts = [a for a in acts if a["event"] == "action"]
+    run, longest = 0, 0
+    for a, b in zip(acts, acts[1:]):
+        run = run + 1 if a["action"] == b["action"] and b["samples_added"] == 0 else 0
+        longest = max(longest, run + 1)
+    assert longest <= cfg.max_repeats
+    assert s["failures"].get("loop", 0) >= 1
+    assert any("gave up" in a["outcome"] for a in acts if a["action"].startswith("(toggle_on"))

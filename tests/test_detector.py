@@ -43,3 +43,25 @@ def test_average_precision_known_values():
     half = [(0, 0.9, np.array([50, 50, 60, 60.0])), (0, 0.8, np.array([0, 0, 10, 10.0]))]
     ap, rec = average_precision(half, gts)
     assert rec == 0.5 and ap == pytest.approx(0.25)
+
+
+def test_architectures_round_trip_and_two_folders(tmp_path):
+    from palop.errors import ConfigError
+    from palop.perception.learned import ARCHS, _lr_at, build_detector, collect_detection_data, load_detector, train_detector
+
+    for k, split in (("a", "train"), ("b", "val")):
+        collect_detection_data(split, tmp_path / k, frames_per_scene=1, scenes=["bathroom_00"], size=96, seed=len(k))
+    meta = train_detector([tmp_path / "a", tmp_path / "b"], tmp_path / "p2.pt", epochs=1, batch_size=2, arch="p2", size=96)
+    assert meta["images"] == 2 and meta["arch"]["taps"] == ARCHS["p2"]["taps"]
+    model, _, size = load_detector(tmp_path / "p2.pt")
+    assert size == 96 and model.arch["taps"] == [2, 4, 10, 15] and model.arch["head_convs"] == 2
+    # a checkpoint from before the architecture was saved loads as p3
+    data = torch.load(tmp_path / "p2.pt", weights_only=True)
+    old = build_detector(size=96, pretrained=False, arch="p3")
+    torch.save({"state_dict": old.state_dict(), "categories": data["categories"], "size": 96}, tmp_path / "old.pt")
+    assert load_detector(tmp_path / "old.pt")[0].arch["taps"] == [4, 10, 15]
+    with pytest.raises(ConfigError, match="--arch"):
+        build_detector(arch="p9", pretrained=False)
+    # the learning rate warms up, peaks, and anneals to zero
+    assert _lr_at(0.0, 1.0) == pytest.approx(0.1) and _lr_at(0.05, 1.0) == pytest.approx(1.0)
+    assert _lr_at(1.0, 1.0) == pytest.approx(0.0, abs=1e-12) and _lr_at(0.5, 1.0) < _lr_at(0.2, 1.0)

@@ -473,17 +473,20 @@ def detector_collect(split: str = typer.Option("train", "--split", help="train, 
 
 
 @detector_app.command("train")
-def detector_train(data: Path = typer.Option(Path("data/detection/train"), "--data"),
+def detector_train(data: list[Path] = typer.Option([Path("data/detection/train")], "--data",
+                                                   help="a COCO folder; repeat to train on several"),
                    out: Path = typer.Option(Path("models/detector/detector.pt"), "--out"),
                    epochs: int = typer.Option(10, "--epochs", min=1), batch_size: int = typer.Option(8, "--batch-size", min=1),
                    lr: float = typer.Option(1e-3, "--lr"), threads: int = typer.Option(2, "--threads", min=1),
-                   max_minutes: Optional[float] = typer.Option(None, "--max-minutes", help="stop after this long")) -> None:
+                   max_minutes: Optional[float] = typer.Option(None, "--max-minutes",
+                                                               help="train this long (the schedule anneals over it)"),
+                   arch: str = typer.Option("p2", "--arch", help="p2 (strides 4-32) or p3 (strides 8-32)")) -> None:
     """Train the detector (FCOS on EfficientNet-Lite0) on a COCO folder."""
     from .perception.learned import train_detector
 
     try:
         meta = train_detector(data, out, epochs, batch_size, lr, threads,
-                              max_seconds=max_minutes * 60 if max_minutes else None,
+                              max_seconds=max_minutes * 60 if max_minutes else None, arch=arch,
                               progress=lambda r: typer.echo(f"  epoch {r['epoch']}: loss {r['loss']:.3f}, "
                                                             f"{r['images_per_s']:.1f} images/s"))
     except PalopError as e:

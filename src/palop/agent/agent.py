@@ -66,6 +66,7 @@ class AgentConfig:
     map_radius: float = 0.15      # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
     passive_labels: bool = True   # label every frame in which an object of known value is seen
     max_failures: int = 3         # failed actions on an object before the agent gives it up
+    max_repeats: int = 4          # the same action on an object this often in a row, no sample added: a loop
     plan_timeout: float = 20.0
     width: int = 224
     height: int = 224
@@ -78,6 +79,8 @@ class AgentConfig:
             raise ConfigError(f"sufficient must be at least 1, got {self.sufficient} (--sufficient)")
         if self.observe_views < 1 or self.min_sightings < 1:
             raise ConfigError("observe_views and min_sightings must be at least 1")
+        if self.max_repeats < 2:
+            raise ConfigError(f"max_repeats must be at least 2, got {self.max_repeats}")
 
 
 class RecordingTrainer:
@@ -128,6 +131,7 @@ class Agent:
         self.objects: dict[str, str] = {}   # constant -> type, the problem's objects
         self.ignored: set[str] = set()
         self.fail_count: dict[str, int] = {}
+        self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing
         self.n = _Counters(iteration=start_iteration)
         self.budget_end = start_iteration + config.iterations
         self.last_label_pose: dict[tuple[str, str], tuple] = {}
@@ -213,6 +217,7 @@ class Agent:
         it0, n0 = self.n.iteration, len(self.ds)
         outcome = self._execute(step.name, step.args, op)
         self.n.actions[step.name] = self.n.actions.get(step.name, 0) + 1
+        outcome = self._guard_loop(step, outcome, len(self.ds) - n0)
         self._sense_symbolic()
         added, removed = sorted(self.state - before), sorted(before - self.state)
         self._trace({"event": "action", "iteration": self.n.iteration, "ops": self.n.iteration - it0,
@@ -224,6 +229,24 @@ class Agent:
             self.progress({"iteration": self.n.iteration, "budget": self.budget_end, "action": str(step),
                            "outcome": outcome, "samples": len(self.ds), "objects": len(self.objects),
                            "done": sum(self.pair_done(p) for p in self.pairs), "pairs": len(self.pairs)})
+
+    def _guard_loop(self, step, outcome: str, samples: int) -> str:
+        """The same action on the same object, again and again, with nothing learned: give the object up.
+
+        With a learned detector the state can be undone between two plans (a duplicate anchor of
+        the object merges into it, which makes its values unknown again), and the plan starts with
+        the same action each time; without this guard that loop spends the whole budget.
+        """
+        key = str(step)
+        n = self.repeat[1] + 1 if key == self.repeat[0] and samples == 0 else (1 if samples == 0 else 0)
+        self.repeat = (key, n)
+        const = self._resolve(step.args[0]) if step.args else None
+        if n < self.cfg.max_repeats or step.name not in ("go_close_to", "observe", *SETS) or const not in self.objects:
+            return outcome
+        self.repeat = ("", 0)
+        self.n.failures["loop"] = self.n.failures.get("loop", 0) + 1
+        self._ignore(const)
+        return f"{outcome}; {n} times in a row without a sample: gave up on {const}"
 
     def _trace(self, rec: dict) -> None:
         rec = {"segment": self.segment, "time": round(time.time(), 3), **rec}

@@ -25,7 +25,7 @@ from ..errors import ConfigError
 from .detector import Detection, Detector
 
 __all__ = ["collect_detection_data", "CocoDataset", "build_detector", "train_detector", "evaluate_detector",
-           "LearnedDetector", "average_precision", "DEFAULT_WEIGHTS"]
+           "LearnedDetector", "average_precision", "DEFAULT_WEIGHTS", "ARCHS"]
 
 DEFAULT_WEIGHTS = Path("models/detector/detector.pt")
 
@@ -139,15 +139,42 @@ class CocoDataset:
 # --------------------------------------------------------------------------------------------------
 # model
 # --------------------------------------------------------------------------------------------------
-def build_detector(num_classes: int | None = None, size: int = 224, pretrained: bool = True, freeze_backbone: bool = True):
-    """FCOS on EfficientNet-Lite0 (ImageNet weights from PyPI) with an FPN over strides 8, 16 and 32."""
+#: The architecture's knobs, saved with the weights so that ``load_detector`` rebuilds the same model.
+#: ``taps``: the EfficientNet-Lite0 blocks whose outputs feed the FPN (block 2: 24 channels at stride 4,
+#: 4: 40 at 8, 10: 112 at 16, 15: 320 at 32); ``anchor_sizes``: one per level, FCOS assigns a box to a
+#: level when its largest centre-to-side distance lies in [4, 8] x the level's size (open at both ends);
+#: ``size``: the side the frames are resized to inside the model.
+DEFAULT_ARCH = {"size": 224, "taps": [4, 10, 15], "anchor_sizes": [16, 32, 64], "fpn_channels": 96, "head_convs": 4}
+_TAP_CHANNELS = {2: 24, 4: 40, 10: 112, 15: 320}
+#: Named architectures for ``palop detector train --arch``. ``p3``: strides 8-32, 96 channels, 4-conv
+#: heads (the first palop detector); ``p2``: adds stride 4 for the small objects (a cup is ~11 px in a
+#: 224 px frame) and pays for it with 64 channels and 2-conv heads (the same speed; see docs/benchmarks.md).
+ARCHS = {"p3": dict(DEFAULT_ARCH),
+         "p2": {"size": 224, "taps": [2, 4, 10, 15], "anchor_sizes": [2, 4, 8, 16], "fpn_channels": 64, "head_convs": 2}}
+
+
+def build_detector(num_classes: int | None = None, size: int | None = None, pretrained: bool = True,
+                   freeze_backbone: bool = True, arch: dict | str | None = None):
+    """FCOS on EfficientNet-Lite0 (ImageNet weights from PyPI) with an FPN over the tapped blocks."""
     from ..learn.classifiers import _effnet_lite0, _torch
 
     torch = _torch()
     from torchvision.models.detection import FCOS
     from torchvision.models.detection.anchor_utils import AnchorGenerator
+    from torchvision.models.detection.fcos import FCOSHead
     from torchvision.ops import FeaturePyramidNetwork
 
+    if isinstance(arch, str):
+        if arch not in ARCHS:
+            raise ConfigError(f"--arch must be one of {', '.join(ARCHS)}, not {arch!r}")
+        arch = ARCHS[arch]
+    arch = {**DEFAULT_ARCH, **(arch or {})}
+    if size is not None:
+        arch["size"] = size
+    taps = [int(t) for t in arch["taps"]]
+    if any(t not in _TAP_CHANNELS for t in taps) or len(taps) != len(arch["anchor_sizes"]):
+        raise ConfigError(f"detector taps must be among {sorted(_TAP_CHANNELS)} with one anchor size each, "
+                          f"not taps={taps} anchor_sizes={arch['anchor_sizes']}")
     num_classes = num_classes or len(_categories()) + 1
     if pretrained:
         net = _effnet_lite0(torch)
@@ -155,16 +182,17 @@ def build_detector(num_classes: int | None = None, size: int = 224, pretrained: 
         from efficientnet_lite_pytorch import EfficientNet
 
         net = EfficientNet.from_name("efficientnet-lite0", num_classes=1000)
+    ch = int(arch["fpn_channels"])
 
     class Backbone(torch.nn.Module):
         def __init__(self) -> None:
             super().__init__()
             self.stem = torch.nn.Sequential(net._conv_stem, net._bn0)
             self.act = net._swish
-            self.blocks = net._blocks
-            self.taps = {4: "0", 10: "1", 15: "2"}  # 40 ch at stride 8, 112 at 16, 320 at 32
-            self.fpn = FeaturePyramidNetwork([40, 112, 320], 96)
-            self.out_channels = 96
+            self.blocks = net._blocks[:max(taps) + 1]
+            self.taps = {t: str(i) for i, t in enumerate(taps)}
+            self.fpn = FeaturePyramidNetwork([_TAP_CHANNELS[t] for t in taps], ch)
+            self.out_channels = ch
 
         def forward(self, x):
             h = self.act(self.stem(x))
@@ -179,27 +207,62 @@ def build_detector(num_classes: int | None = None, size: int = 224, pretrained: 
     if freeze_backbone:  # the ImageNet features stay; the FPN and the heads learn (about 3x faster on a CPU)
         for p in [*bb.stem.parameters(), *bb.blocks.parameters()]:
             p.requires_grad_(False)
-    anchors = AnchorGenerator(sizes=((16,), (32,), (64,)), aspect_ratios=((1.0,),) * 3)
-    model = FCOS(bb, num_classes=num_classes, anchor_generator=anchors, min_size=size, max_size=size,
-                 image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225], score_thresh=0.3,
-                 detections_per_img=50, topk_candidates=200)
+    anchors = AnchorGenerator(sizes=tuple((int(a),) for a in arch["anchor_sizes"]),
+                              aspect_ratios=((1.0,),) * len(taps))
+    head = FCOSHead(ch, 1, num_classes, num_convs=int(arch["head_convs"]))
+    model = FCOS(bb, num_classes=num_classes, anchor_generator=anchors, head=head, min_size=arch["size"],
+                 max_size=arch["size"], image_mean=[0.485, 0.456, 0.406], image_std=[0.229, 0.224, 0.225],
+                 score_thresh=0.3, detections_per_img=50, topk_candidates=200)
+    model.arch = arch
     return model
 
 
-def train_detector(data: Path, out: Path, epochs: int = 10, batch_size: int = 8, lr: float = 1e-3,
+class _Concat:
+    """Several COCO folders as one dataset (their categories must agree)."""
+
+    def __init__(self, roots: list[Path]) -> None:
+        self.parts = [CocoDataset(r) for r in roots]
+        self.index = [(k, i) for k, d in enumerate(self.parts) for i in range(len(d))]
+        cats = {tuple(sorted(d.categories.items())) for d in self.parts}
+        if len(cats) > 1:
+            raise ConfigError(f"the detection folders {[str(r) for r in roots]} have different categories")
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, j: int):
+        k, i = self.index[j]
+        return self.parts[k][i]
+
+
+def _lr_at(frac: float, lr: float, warmup: float = 0.05) -> float:
+    """Linear warm-up, then cosine to zero, over the fraction of the budget spent."""
+    if frac < warmup:
+        return lr * (0.1 + 0.9 * frac / warmup)
+    return lr * 0.5 * (1 + math.cos(math.pi * min(1.0, (frac - warmup) / (1 - warmup))))
+
+
+def train_detector(data: Path | list[Path], out: Path, epochs: int = 10, batch_size: int = 8, lr: float = 1e-3,
                    threads: int = 2, max_images: int | None = None, max_seconds: float | None = None,
-                   progress: Callable[[dict], None] | None = None, size: int = 224) -> dict:
-    """Train on a COCO folder; saves ``out`` (weights only) and ``out.json`` (config, history)."""
+                   progress: Callable[[dict], None] | None = None, size: int | None = None,
+                   arch: dict | str | None = "p2") -> dict:
+    """Train on COCO folders; saves ``out`` (weights only) and ``out.json`` (config, history).
+
+    The learning rate warms up, then falls on a cosine to zero over ``epochs`` or, with ``max_seconds``,
+    over that much time (``epochs`` is then an upper bound), so a time-boxed run ends annealed.
+    """
     from ..learn.classifiers import _torch
 
     torch = _torch()
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    ds = CocoDataset(data)
+    roots = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
+    ds = _Concat(roots)
     n = len(ds) if max_images is None else min(len(ds), max_images)
     if n == 0:
-        raise ConfigError(f"{data} has no images")
-    model = build_detector(size=size)
+        raise ConfigError(", ".join(map(str, roots)) + ": no images")
+    model = build_detector(size=size, arch=arch)
+    arch = model.arch
     model.train()
     for m in [*model.backbone.stem.modules(), *model.backbone.blocks.modules()]:  # frozen: batch norm stays too
         if isinstance(m, torch.nn.BatchNorm2d):
@@ -207,7 +270,6 @@ def train_detector(data: Path, out: Path, epochs: int = 10, batch_size: int = 8,
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
     steps_per_epoch = math.ceil(n / batch_size)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * steps_per_epoch, pct_start=0.1)
     history = []
     t_start = time.perf_counter()
     g = torch.Generator().manual_seed(0)
@@ -228,13 +290,16 @@ def train_detector(data: Path, out: Path, epochs: int = 10, batch_size: int = 8,
                     bx = t["boxes"].clone()
                     bx[:, [0, 2]] = w - t["boxes"][:, [2, 0]]
                     t["boxes"] = bx
+            frac = ((time.perf_counter() - t_start) / max_seconds if max_seconds
+                    else (ep * steps_per_epoch + s) / (epochs * steps_per_epoch))
+            for grp in opt.param_groups:
+                grp["lr"] = _lr_at(frac, lr)
             losses = model(images, targets)
             loss = sum(losses.values())
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, 10.0)
             opt.step()
-            sched.step()
             tot += loss.item() * len(idx)
             seen += len(idx)
             if max_seconds and time.perf_counter() - t_start > max_seconds:
@@ -249,10 +314,10 @@ def train_detector(data: Path, out: Path, epochs: int = 10, batch_size: int = 8,
             break
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    torch.save({"state_dict": model.state_dict(), "categories": _categories(), "size": size}, out)
-    meta = {"data": str(data), "images": n, "epochs_run": len(history), "batch_size": batch_size, "lr": lr,
-            "threads": threads, "size": size, "history": history, "seconds": time.perf_counter() - t_start,
-            "model": "FCOS + EfficientNet-Lite0 (ImageNet, PyPI) + FPN(40/112/320 -> 96)"}
+    torch.save({"state_dict": model.state_dict(), "categories": _categories(), "size": arch["size"], "arch": arch}, out)
+    meta = {"data": [str(r) for r in roots], "images": n, "epochs_run": len(history), "batch_size": batch_size, "lr": lr,
+            "threads": threads, "size": arch["size"], "arch": arch, "history": history, "seconds": time.perf_counter() - t_start,
+            "model": f"FCOS + EfficientNet-Lite0 (ImageNet, PyPI) + FPN(blocks {arch['taps']} -> {arch['fpn_channels']})"}
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     return meta
 
@@ -266,7 +331,8 @@ def load_detector(weights: Path):
         raise ConfigError(f"no detector weights at {weights}: train them with `palop detector train` "
                           "(see the README, section 'The learned detector')")
     data = torch.load(weights, map_location="cpu", weights_only=True)
-    model = build_detector(len(data["categories"]) + 1, data["size"], pretrained=False)
+    arch = {**DEFAULT_ARCH, **data.get("arch", {}), "size": data["size"]}
+    model = build_detector(len(data["categories"]) + 1, pretrained=False, arch=arch)
     model.load_state_dict(data["state_dict"])
     model.eval()
     return model, data["categories"], data["size"]
