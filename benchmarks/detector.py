@@ -4,7 +4,8 @@ Quality: VOC-style all-point AP@0.5 per type over the validation split's COCO fo
 validation scenes, never trained on), and its mean over the types present (mAP@0.5), with recall.
 Speed: the median time of one 224 px frame through the whole model (resize, backbone, FPN, heads,
 box decoding and NMS), on 1 and on 2 threads, the two measured in alternation so a busy machine
-slows both alike. Weights: ``models/detector/detector.pt`` (``palop detector train``, see the README).
+slows both alike. Weights: ``models/detector/detector.pt`` (``palop detector train``, see the README),
+else the packaged ones.
 
     python benchmarks/detector.py [--quick] [--weights W] [--data D]
 """
@@ -46,13 +47,15 @@ def speed(weights: Path, data: Path, frames: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="100 validation images, 40 timed frames (about a minute)")
-    ap.add_argument("--weights", type=Path, default=Path("models/detector/detector.pt"))
+    ap.add_argument("--weights", type=Path, default=None,
+                    help="default models/detector/detector.pt, else palop's packaged weights")
     ap.add_argument("--data", type=Path, default=Path("data/detection/val"))
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "detector.json")
     a = ap.parse_args()
     from palop.errors import PalopError
-    from palop.perception.learned import evaluate_detector
+    from palop.perception.learned import default_weights, evaluate_detector
 
+    a.weights = a.weights or default_weights()
     try:
         r = evaluate_detector(a.weights, a.data, 100 if a.quick else None, threads=2)
         sp = speed(a.weights, a.data, 40 if a.quick else 200)

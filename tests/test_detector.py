@@ -65,3 +65,26 @@ def test_architectures_round_trip_and_two_folders(tmp_path):
     # the learning rate warms up, peaks, and anneals to zero
     assert _lr_at(0.0, 1.0) == pytest.approx(0.1) and _lr_at(0.05, 1.0) == pytest.approx(1.0)
     assert _lr_at(1.0, 1.0) == pytest.approx(0.0, abs=1e-12) and _lr_at(0.5, 1.0) < _lr_at(0.2, 1.0)
+
+
+def test_saved_weights_hold_only_the_trained_part_and_load_the_same_model(tmp_path):
+    from palop.perception.learned import build_detector, load_detector, save_detector
+
+    torch.manual_seed(0)
+    model = build_detector(arch="p2", size=96)
+    with torch.no_grad():
+        for p in model.head.parameters():
+            p.add_(torch.randn_like(p) * 0.01)
+    save_detector(model, tmp_path / "w.pt")
+    assert (tmp_path / "w.pt").stat().st_size < 3_000_000  # a full checkpoint is ~16 MB
+    back, _, _ = load_detector(tmp_path / "w.pt")
+    model.eval()
+    x = torch.rand(3, 96, 96)
+    with torch.no_grad():
+        a, b = model.backbone(model.transform([x])[0].tensors), back.backbone(back.transform([x])[0].tensors)
+    for k in a:
+        assert torch.allclose(a[k], b[k], atol=1e-5)
+    with torch.no_grad():
+        ha = model.head(list(a.values()))
+        hb = back.head(list(b.values()))
+    assert all(torch.allclose(ha[k], hb[k], atol=1e-5) for k in ha)

@@ -495,13 +495,15 @@ def detector_train(data: list[Path] = typer.Option([Path("data/detection/train")
 
 
 @detector_app.command("eval")
-def detector_eval(weights: Path = typer.Option(Path("models/detector/detector.pt"), "--weights"),
+def detector_eval(weights: Optional[Path] = typer.Option(None, "--weights",
+                                                         help="default models/detector/detector.pt, else palop's packaged weights"),
                   data: Path = typer.Option(Path("data/detection/val"), "--data"),
                   quick: bool = typer.Option(False, "--quick", help="the first 100 images"),
                   threads: int = typer.Option(2, "--threads", min=1)) -> None:
     """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
-    from .perception.learned import evaluate_detector
+    from .perception.learned import default_weights, evaluate_detector
 
+    weights = weights or default_weights()
     try:
         r = evaluate_detector(weights, data, 100 if quick else None, threads)
     except PalopError as e:

@@ -132,6 +132,7 @@ class Agent:
         self.ignored: set[str] = set()
         self.fail_count: dict[str, int] = {}
         self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing
+        self.acted: dict[tuple[str, str], bool] = {}  # (object, property) -> the value the agent's own action set
         self.n = _Counters(iteration=start_iteration)
         self.budget_end = start_iteration + config.iterations
         self.last_label_pose: dict[tuple[str, str], tuple] = {}
@@ -304,6 +305,7 @@ class Agent:
                 self.state.add(("has_type", keep, self.c.type_const[self.objects[keep]]))
         self.state = {f for f in self.state if not (f[0] == "known" and f[1] == keep)
                       and not (f[0] in PROPS and f[1] == keep)}
+        self.acted = {k: v for k, v in self.acted.items() if k[0] not in (keep, drop)}
         self.last_crop.pop(drop, None)
 
     def _sensed(self, const: str):
@@ -373,6 +375,8 @@ class Agent:
             for o, t in self.objects.items():
                 if t != p.type or self._known_value(o, p.prop) is not None or o not in self.last_crop:
                     continue
+                if (o, p.prop) in self.acted:
+                    continue  # the agent set this value itself: what it did outranks what it sees
                 it, crop = self.last_crop[o]
                 if it < self.n.iteration - 50:
                     continue  # not seen lately
@@ -584,8 +588,10 @@ class Agent:
         h, w = s.detection.mask.shape
         obs = self._op({"action": ENV_ACTION[name], "x": (xs[k] + 0.5) / w, "y": (ys[k] + 0.5) / h})
         if obs.success:
+            self.acted[(const, prop)] = value
             return "done"
         if "already" in obs.error:
+            self.acted[(const, prop)] = value
             return "already (" + obs.error.split("already", 1)[1].strip() + ")"  # the value is now known
         self._revert(const, prop)
         self.state.discard(("close_to", const))
@@ -593,6 +599,7 @@ class Agent:
 
     def _revert(self, const: str, prop: str) -> None:
         """An action that did not happen: the property's value is unknown again."""
+        self.acted.pop((const, prop), None)
         if (prop, const) in self.state:
             self.state.discard((prop, const))
         for pos in (True, False):
