@@ -88,3 +88,13 @@ def test_saved_weights_hold_only_the_trained_part_and_load_the_same_model(tmp_pa
         ha = model.head(list(a.values()))
         hb = back.head(list(b.values()))
     assert all(torch.allclose(ha[k], hb[k], atol=1e-5) for k in ha)
+
+
+def test_best_threshold_known_values():
+    from palop.perception.learned import best_threshold
+
+    r = best_threshold(np.array([0.9, 0.3, 0.8, 0.2]), np.array([1, 0, 1, 1.0]), 4)
+    # by falling score: 0.9 tp, 0.8 tp, 0.3 fp, 0.2 tp -> F1 at 0.8: P 1, R 0.5 (0.667); at 0.2: P 0.75, R 0.75
+    assert r["score"] == 0.2 and r["precision"] == r["recall"] == pytest.approx(0.75)
+    r = best_threshold(np.array([0.9, 0.8, 0.3]), np.array([1, 1, 0.0]), 2)
+    assert r["score"] == 0.8 and r["f1"] == pytest.approx(1.0)

@@ -501,7 +501,7 @@ def detector_eval(weights: Optional[Path] = typer.Option(None, "--weights",
                   quick: bool = typer.Option(False, "--quick", help="the first 100 images"),
                   threads: int = typer.Option(2, "--threads", min=1)) -> None:
     """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
-    from .perception.learned import default_weights, evaluate_detector
+    from .perception.learned import default_weights, evaluate_detector, record_eval
 
     weights = weights or default_weights()
     try:
@@ -510,6 +510,12 @@ def detector_eval(weights: Optional[Path] = typer.Option(None, "--weights",
         _fail(e)
     for t, v in sorted(r["per_type"].items()):
         typer.echo(f"  {t:14s} AP50 {v['ap50']:.3f}  recall {v['recall']:.3f}  ({v['instances']} boxes)")
+    th = r["best_f1_threshold"]
+    typer.echo(f"  best F1 {th['f1']:.3f} at score {th['score']:.2f} (precision {th['precision']:.3f}, "
+               f"recall {th['recall']:.3f}): the agent's default threshold for these weights")
+    if not quick:
+        where = record_eval(weights, r, data)
+        typer.echo(f"  kept in {where}" if where else f"  (could not write beside {weights})")
     typer.echo(f"RESULT map50={r['map50']:.3f} detector_fps={r['fps']:.1f}")
 
 

@@ -26,7 +26,7 @@ from .detector import Detection, Detector
 
 __all__ = ["collect_detection_data", "CocoDataset", "build_detector", "train_detector", "evaluate_detector",
            "LearnedDetector", "average_precision", "DEFAULT_WEIGHTS", "PACKAGED_WEIGHTS", "ARCHS",
-           "default_weights", "save_detector", "load_detector"]
+           "default_weights", "save_detector", "load_detector", "record_eval", "best_threshold"]
 
 DEFAULT_WEIGHTS = Path("models/detector/detector.pt")
 #: The weights palop ships (made by the command in ``weights/detector.json``), used when there are
@@ -343,6 +343,26 @@ def save_detector(model, out: Path) -> None:
                 "arch": model.arch}, Path(out))
 
 
+def _read_meta(weights: Path) -> dict:
+    p = Path(weights).with_suffix(".json")
+    try:
+        return json.loads(p.read_text()) if p.exists() else {}
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{p}:{e.lineno}:{e.colno}: {e.msg}") from e
+
+
+def record_eval(weights: Path, result: dict, data: Path) -> Path | None:
+    """Keep an evaluation beside the weights (``WEIGHTS.json``, key ``eval``); None when not writable."""
+    p = Path(weights).with_suffix(".json")
+    meta = _read_meta(weights)
+    meta["eval"] = {"data": str(data), **{k: v for k, v in result.items()}}
+    try:
+        p.write_text(json.dumps(meta, indent=1))
+    except OSError:
+        return None
+    return p
+
+
 def load_detector(weights: Path):
     from ..learn.classifiers import _torch
 
@@ -376,11 +396,9 @@ def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-9)
 
 
-def average_precision(dets: list[tuple[int, float, np.ndarray]], gts: dict[int, np.ndarray], iou: float = 0.5) -> tuple[float, float]:
-    """(AP, recall) of one class: ``dets`` (image, score, box), ``gts`` image -> boxes. All-point interpolation."""
+def _match(dets: list[tuple[int, float, np.ndarray]], gts: dict[int, np.ndarray], iou: float = 0.5):
+    """Greedy matching by falling score: (scores, true-positive flags, number of ground-truth boxes)."""
     npos = sum(len(v) for v in gts.values())
-    if npos == 0:
-        return float("nan"), float("nan")
     dets = sorted(dets, key=lambda d: -d[1])
     used = {k: np.zeros(len(v), bool) for k, v in gts.items()}
     tp = np.zeros(len(dets))
@@ -393,15 +411,35 @@ def average_precision(dets: list[tuple[int, float, np.ndarray]], gts: dict[int, 
         if o[j] >= iou and not used[img][j]:
             used[img][j] = True
             tp[k] = 1
+    return np.array([d[1] for d in dets]), tp, npos
+
+
+def average_precision(dets: list[tuple[int, float, np.ndarray]], gts: dict[int, np.ndarray], iou: float = 0.5) -> tuple[float, float]:
+    """(AP, recall) of one class: ``dets`` (image, score, box), ``gts`` image -> boxes. All-point interpolation."""
+    _, tp, npos = _match(dets, gts, iou)
+    if npos == 0:
+        return float("nan"), float("nan")
     ctp = np.cumsum(tp)
     rec = ctp / npos
-    prec = ctp / np.arange(1, len(dets) + 1)
+    prec = ctp / np.arange(1, len(tp) + 1)
     mrec = np.concatenate([[0], rec, [1]])
     mpre = np.concatenate([[0], prec, [0]])
     for i in range(len(mpre) - 2, -1, -1):
         mpre[i] = max(mpre[i], mpre[i + 1])
     i = np.nonzero(mrec[1:] != mrec[:-1])[0]
     return float(np.sum((mrec[i + 1] - mrec[i]) * mpre[i + 1])), float(rec[-1] if len(rec) else 0.0)
+
+
+def best_threshold(scores: np.ndarray, tp: np.ndarray, npos: int) -> dict:
+    """The score threshold with the best F1 over all types together, and its precision and recall."""
+    if npos == 0 or not len(scores):
+        return {"score": 0.5, "precision": float("nan"), "recall": float("nan"), "f1": float("nan")}
+    o = np.argsort(-scores, kind="stable")
+    s, ctp = scores[o], np.cumsum(tp[o])
+    prec, rec = ctp / np.arange(1, len(s) + 1), ctp / npos
+    f1 = 2 * prec * rec / np.maximum(prec + rec, 1e-12)
+    k = int(np.argmax(f1))
+    return {"score": float(s[k]), "precision": float(prec[k]), "recall": float(rec[k]), "f1": float(f1[k])}
 
 
 def evaluate_detector(weights: Path, data: Path, max_images: int | None = None, threads: int = 2,
@@ -432,12 +470,21 @@ def evaluate_detector(weights: Path, data: Path, max_images: int | None = None, 
         if progress:
             progress(i + 1, n)
     per_type = {}
-    for c, g in gts.items():
-        ap, rec = average_precision(dets.get(c, []), {k: np.array(v) for k, v in g.items()}, 0.5)
-        per_type[ds.categories[c]] = {"ap50": ap, "recall": rec, "instances": sum(len(v) for v in g.values())}
+    all_s, all_tp, all_pos = [], [], 0
+    for c in set(gts) | set(dets):
+        g = {k: np.array(v) for k, v in gts.get(c, {}).items()}
+        sc, tp, npos = _match(dets.get(c, []), g, 0.5)
+        all_s.append(sc)
+        all_tp.append(tp)
+        all_pos += npos
+        if c in gts:
+            ap, rec = average_precision(dets.get(c, []), g, 0.5)
+            per_type[ds.categories[c]] = {"ap50": ap, "recall": rec, "instances": npos}
     aps = [v["ap50"] for v in per_type.values() if not math.isnan(v["ap50"])]
+    thr = best_threshold(np.concatenate(all_s) if all_s else np.zeros(0),
+                         np.concatenate(all_tp) if all_tp else np.zeros(0), all_pos)
     return {"map50": float(np.mean(aps)) if aps else 0.0, "images": n, "fps": n / max(t_inf, 1e-9),
-            "threads": threads, "per_type": per_type}
+            "threads": threads, "per_type": per_type, "best_f1_threshold": thr}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -448,12 +495,16 @@ class LearnedDetector(Detector):
 
     name = "learned"
 
-    def __init__(self, weights: str | Path | None = None, score: float = 0.4, threads: int = 1) -> None:
+    def __init__(self, weights: str | Path | None = None, score: float | None = None, threads: int = 1) -> None:
         from ..learn.classifiers import _torch
 
         self.torch = _torch()
         self.weights = Path(weights) if weights else default_weights()
         self.model, self.categories, self.size = load_detector(self.weights)
+        if score is None:  # the F1-best threshold on the validation scenes, when the weights were evaluated
+            meta = _read_meta(self.weights)
+            score = float(meta.get("eval", {}).get("best_f1_threshold", {}).get("score", 0.4))
+        self.score = score
         self.model.score_thresh = score
         self.threads = threads
 
