@@ -77,7 +77,7 @@ def test_saved_weights_hold_only_the_trained_part_and_load_the_same_model(tmp_pa
             p.add_(torch.randn_like(p) * 0.01)
     save_detector(model, tmp_path / "w.pt")
     assert (tmp_path / "w.pt").stat().st_size < 3_000_000  # a full checkpoint is ~16 MB
-    back, _, _ = load_detector(tmp_path / "w.pt")
+    back, _, _ = load_detector(tmp_path / "w.pt", fuse=False)
     model.eval()
     x = torch.rand(3, 96, 96)
     with torch.no_grad():
@@ -98,3 +98,16 @@ def test_best_threshold_known_values():
     assert r["score"] == 0.2 and r["precision"] == r["recall"] == pytest.approx(0.75)
     r = best_threshold(np.array([0.9, 0.8, 0.3]), np.array([1, 1, 0.0]), 2)
     assert r["score"] == 0.8 and r["f1"] == pytest.approx(1.0)
+
+
+def test_folding_the_backbone_batch_norms_keeps_the_outputs(tmp_path):
+    from palop.perception.learned import build_detector, load_detector, save_detector
+
+    save_detector(build_detector(arch="p2", size=96), tmp_path / "w.pt")
+    plain, _, _ = load_detector(tmp_path / "w.pt", fuse=False)
+    fused, _, _ = load_detector(tmp_path / "w.pt")
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.backbone.modules())
+    x = torch.rand(1, 3, 96, 96)
+    with torch.no_grad():
+        a, b = plain.backbone(x), fused.backbone(x)
+    assert all(torch.allclose(a[k], b[k], atol=1e-4) for k in a)

@@ -363,7 +363,37 @@ def record_eval(weights: Path, result: dict, data: Path) -> Path | None:
     return p
 
 
-def load_detector(weights: Path):
+def _fold_bn(conv, bn) -> None:
+    """conv then (frozen) batch norm as one conv: w * s, (b - mean) * s + beta, s = gamma / sqrt(var + eps)."""
+    torch = _torch_mod()
+    s = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+    b = conv.bias if conv.bias is not None else torch.zeros_like(bn.running_mean)
+    conv.weight = torch.nn.Parameter(conv.weight * s.reshape(-1, 1, 1, 1), requires_grad=False)
+    conv.bias = torch.nn.Parameter((b - bn.running_mean) * s + bn.bias, requires_grad=False)
+
+
+def fuse_backbone(model) -> None:
+    """Fold the frozen backbone's batch norms into its convolutions (inference only; same outputs)."""
+    torch = _torch_mod()
+    bb = model.backbone
+    with torch.no_grad():
+        if isinstance(bb.stem[1], torch.nn.BatchNorm2d):
+            _fold_bn(bb.stem[0], bb.stem[1])
+            bb.stem[1] = torch.nn.Identity()
+        for blk in bb.blocks:
+            for c, n in (("_expand_conv", "_bn0"), ("_depthwise_conv", "_bn1"), ("_project_conv", "_bn2")):
+                if hasattr(blk, c) and isinstance(getattr(blk, n), torch.nn.BatchNorm2d):
+                    _fold_bn(getattr(blk, c), getattr(blk, n))
+                    setattr(blk, n, torch.nn.Identity())
+
+
+def _torch_mod():
+    from ..learn.classifiers import _torch
+
+    return _torch()
+
+
+def load_detector(weights: Path, fuse: bool = True):
     from ..learn.classifiers import _torch
 
     torch = _torch()
@@ -380,6 +410,8 @@ def load_detector(weights: Path):
         raise ConfigError(f"{weights} does not fit the detector it names: missing "
                           f"{[k for k in missing if not k.startswith(_FROZEN)][:3]}, unexpected {unexpected[:3]}")
     model.eval()
+    if fuse:
+        fuse_backbone(model)
     return model, data["categories"], data["size"]
 
 
@@ -462,7 +494,7 @@ def evaluate_detector(weights: Path, data: Path, max_images: int | None = None, 
             gts.setdefault(int(lab), {}).setdefault(i, [])
             gts[int(lab)][i].append(b)
         t0 = time.perf_counter()
-        with torch.no_grad():
+        with torch.inference_mode():
             out = model([x])[0]
         t_inf += time.perf_counter() - t0
         for b, s, lab in zip(out["boxes"].numpy(), out["scores"].numpy(), out["labels"].numpy()):
@@ -514,7 +546,7 @@ class LearnedDetector(Detector):
         torch.set_num_threads(self.threads)
         try:
             x = torch.from_numpy(np.ascontiguousarray(obs.rgb)).permute(2, 0, 1).float() / 255.0
-            with torch.no_grad():
+            with torch.inference_mode():
                 out = self.model([x])[0]
         finally:
             torch.set_num_threads(old)
