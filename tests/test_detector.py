@@ -111,3 +111,25 @@ def test_folding_the_backbone_batch_norms_keeps_the_outputs(tmp_path):
     with torch.no_grad():
         a, b = plain.backbone(x), fused.backbone(x)
     assert all(torch.allclose(a[k], b[k], atol=1e-4) for k in a)
+
+
+def test_the_shipped_weights_find_objects_in_a_validation_scene():
+    from palop.envs import make
+    from palop.perception.detector import GroundTruthDetector
+    from palop.perception.learned import PACKAGED_WEIGHTS, LearnedDetector, _iou
+
+    det = LearnedDetector(PACKAGED_WEIGHTS)
+    assert 0.05 < det.score < 0.95  # the F1-best threshold kept with the weights
+    env = make("household", scene="bathroom_20")
+    found = total = 0
+    obs = env.reset(seed=0)
+    for _ in range(12):  # a turn on the spot: 12 frames of a scene never trained on
+        gt = [d for d in GroundTruthDetector(min_pixels=400).detect(obs)]
+        ld = det.detect(obs)
+        for g in gt:
+            total += 1
+            same = [d for d in ld if d.type == g.type]
+            found += bool(same) and _iou(np.array([g.box], float), np.array([d.box for d in same], float)).max() >= 0.5
+        obs = env.step("RotateLeft")
+    env.close()
+    assert total >= 5 and found / total >= 0.5, (found, total)
