@@ -3,9 +3,9 @@
 Quality: VOC-style all-point AP@0.5 per type over the validation split's COCO folder (the 20
 validation scenes, never trained on), and its mean over the types present (mAP@0.5), with recall.
 Speed: the median time of one 224 px frame through the whole model (resize, backbone, FPN, heads,
-box decoding and NMS, at the agent's score threshold), on 1 and on 2 threads, with the frozen
-backbone's batch norms folded into its convolutions (as palop runs it) and not, all measured in
-alternation so a busy machine slows each alike. Weights: ``models/detector/detector.pt`` (``palop detector train``, see the README),
+box decoding and NMS, at the agent's score threshold), on 1 and on 2 threads, as palop runs it
+(``fused``: the frozen backbone's batch norms folded into its convolutions, channels-last tensors)
+and not (``plain``), all measured in alternation so a busy machine slows each alike. Weights: ``models/detector/detector.pt`` (``palop detector train``, see the README),
 else the packaged ones.
 
     python benchmarks/detector.py [--quick] [--weights W] [--data D]

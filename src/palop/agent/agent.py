@@ -294,18 +294,25 @@ class Agent:
                 self._label(s, "passive")
 
     def _merge(self, keep: str, drop: str) -> None:
-        """Two constants were one object: the younger goes, and what the agent believed of the
-        object's properties is unknown again (one of the two may have been acted on)."""
+        """Two constants were one object: the younger goes. When the agent knew or did something to
+        the younger, what it believed of the object's properties is unknown again (the two may
+        disagree); a younger it knew nothing of (most often an anchor never confirmed, which a
+        learned detector makes a few times a second) leaves the older's knowledge as it was."""
         self.merges.append((keep, drop, self.n.iteration))
+        conflict = any(f[1] == drop for f in self.state if f[0] == "known" or f[0] in PROPS) or \
+            any(k[0] == drop for k in self.acted)
         if drop in self.objects:
             self.objects.pop(drop)
             self.state = {f for f in self.state if drop not in f[1:]}
             if keep not in self.objects and keep not in self.ignored:
                 self.objects[keep] = self.anchorer.by_name(keep).type
                 self.state.add(("has_type", keep, self.c.type_const[self.objects[keep]]))
-        self.state = {f for f in self.state if not (f[0] == "known" and f[1] == keep)
-                      and not (f[0] in PROPS and f[1] == keep)}
-        self.acted = {k: v for k, v in self.acted.items() if k[0] not in (keep, drop)}
+        if conflict:
+            self.n.failures["merge reset"] = self.n.failures.get("merge reset", 0) + 1
+            self.state = {f for f in self.state if not (f[0] == "known" and f[1] == keep)
+                          and not (f[0] in PROPS and f[1] == keep)}
+            self.acted = {k: v for k, v in self.acted.items() if k[0] != keep}
+        self.acted = {k: v for k, v in self.acted.items() if k[0] != drop}
         self.last_crop.pop(drop, None)
 
     def _sensed(self, const: str):
