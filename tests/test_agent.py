@@ -107,3 +107,25 @@ def test_an_action_that_keeps_being_undone_is_given_up(tmp_path, monkeypatch):
     assert longest <= cfg.max_repeats
     assert s["failures"].get("loop", 0) >= 1
     assert any("gave up" in a["outcome"] for a in acts if a["action"].startswith("(toggle_on"))
+
+
+def test_a_merge_resets_knowledge_only_when_the_younger_anchor_was_known(tmp_path, monkeypatch):
+    from palop.agent import agent as agent_mod
+
+    seen = {}
+    orig = agent_mod.Agent._step_plan
+
+    def step(self, r):
+        orig(self, r)
+        known = sorted(f for f in self.state if f[0] == "known")
+        if known and "kept" not in seen:
+            o = known[0][1]
+            self._merge(o, "ghost_0")  # a younger anchor the agent knew nothing of
+            seen["kept"] = all(f in self.state for f in known if f[1] == o)
+            self.state.add(("known", "ghost_1", known[0][2]))  # one it knew something of
+            self._merge(o, "ghost_1")
+            seen["reset"] = not any(f[0] == "known" and f[1] == o for f in self.state)
+
+    monkeypatch.setattr(agent_mod.Agent, "_step_plan", step)
+    run_agent(AgentConfig(scene="bathroom_25", iterations=300), tmp_path / "run", load_pairs(PAIRS))
+    assert seen == {"kept": True, "reset": True}
