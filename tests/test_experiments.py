@@ -36,7 +36,9 @@ def test_config_errors_are_clear(tmp_path):
     with pytest.raises(ConfigError, match="bad.toml"):
         load_config(p)
     cfg = load_config(__import__("pathlib").Path("experiments/paper.toml"))
-    assert len(cfg.scenes) == 20 and len(plan_cells(cfg)) == 40
+    cells = plan_cells(cfg)  # 20 test scenes x (GTD, ND, the offline baseline)
+    assert len(cfg.scenes) == 20 and len(cells) == 60 and cfg.detectors == {"nd": "learned"}
+    assert {c.variant for c in cells if c.kind == "agent"} == {"gtd", "nd"}
 
 
 def test_tiny_experiment_on_ray_local_then_resume_and_a_failed_cell(tmp_path):
