@@ -8,10 +8,33 @@ from typing import Optional
 
 import typer
 
+from .config import DEFAULT_CLASSIFIER, DEFAULT_ITERATIONS
 from .errors import PalopError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+# rich markup off: help texts hold brackets such as G[t,p] and rho[t,p], which rich would swallow
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="palop: plan and act to learn object properties.")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"palop {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print palop's version and exit")) -> None:
+    """palop: plan and act to learn object properties."""
+
+
+def _safe(text: str) -> str:
+    """A run-folder name from free text: letters, digits, '-', '_' and '.' only."""
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("._") or "run"
 
 
 def _fail(e: Exception, code: int = 1) -> None:
@@ -52,14 +75,23 @@ def extend(domain: str = typer.Argument(..., help="base domain file, or a shippe
            out: Path = typer.Option(..., "-o", "--out", help="directory to write the learning domain to"),
            encoding: str = typer.Option("fast", "--encoding", help="fast (planner-friendly) or paper"),
            explored_for: str = typer.Option("pair", "--explored-for", help="pair (default) or type (the paper's)"),
+           close_to: Optional[str] = typer.Option(None, "--close-to",
+                                                  help="the base domain's unary proximity predicate that observe "
+                                                       "requires (default: the shipped domain's, else close_to)"),
            ) -> None:
-    """Compile a base domain into the learning domain and write it to DIR/domain.pddl."""
+    """Compile a base domain into the learning domain and write it to DIR/domain.pddl.
+
+    --pairs defaults to the shipped domain's pairs file ('all'); a domain palop does not ship needs one.
+    """
+    from .domains import SHIPPED
     from .pddl import compile_learning_domain, write_domain
 
     try:
         base = _domain_arg(domain)
+        if close_to is None:
+            close_to = SHIPPED[domain].close_to if domain in SHIPPED and not Path(domain).exists() else "close_to"
         c = compile_learning_domain(base, _pairs(base, pairs), encoding=encoding,  # type: ignore[arg-type]
-                                    explored_for=explored_for)  # type: ignore[arg-type]
+                                    explored_for=explored_for, close_to=close_to)  # type: ignore[arg-type]
         out.mkdir(parents=True, exist_ok=True)
         (out / "domain.pddl").write_text(write_domain(c.domain))
     except PalopError as e:
@@ -107,12 +139,13 @@ def planners() -> None:
 
 
 @app.command()
-def demo(scene: str = typer.Option("bathroom_25", "--scene", help="a test scene"),
-         iterations: int = typer.Option(2000, "--iterations", min=1),
+def demo(scene: Optional[str] = typer.Option(None, "--scene", help="scene (default: bathroom_25, a test scene; grid_0 on grid)"),
+         env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
+         iterations: int = typer.Option(DEFAULT_ITERATIONS, "--iterations", min=1, help="the agent's budget of low-level operations"),
          out: Optional[Path] = typer.Option(None, "--out", help="demo directory (default runs/demo-SCENE-TIME)"),
          symbolic: bool = typer.Option(False, "--symbolic", help="only the symbolic demo: compile, plan, print"),
          objects: int = typer.Option(3, "--objects", min=1, help="objects a type in the symbolic demo"),
-         planner: str = typer.Option("palop", "--planner")) -> None:
+         planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)")) -> None:
     """The demo `make run` shows: on one test scene the agent learns, trains, is evaluated, and a report is written."""
     if symbolic:
         from .demo import symbolic_demo
@@ -126,43 +159,63 @@ def demo(scene: str = typer.Option("bathroom_25", "--scene", help="a test scene"
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .agent import AgentConfig, run_agent
-    from .agent.run import load_pairs
-    from .evaluate.evaluation import evaluate_run
-    from .evaluate.groundtruth import collect_gt
+    from .config import AgentConfig, EnvConfig, RunConfig
     from .evaluate.report import write_report
     from .evaluate.table import build_table, render_table
-    from .learn.train import train_run
+    from .pipeline import run_scene
 
-    out = out or Path("runs") / f"demo-{scene}-{_time.strftime('%Y%m%d-%H%M%S')}"
+    scene = scene or ("grid_0" if env == "grid" else "bathroom_25")
+    out = out or Path("runs") / f"demo-{_safe(scene)}-{_time.strftime('%Y%m%d-%H%M%S')}"
     t0 = _time.perf_counter()
+    cfg = RunConfig(env=EnvConfig(env, scene), agent=AgentConfig(iterations=iterations, planner=planner))
     try:
+        cfg.validate()
         with Progress(TextColumn("[bold]{task.description:28s}"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), TextColumn("{task.fields[info]}")) as bar:
-            g = bar.add_task("1/4 ground truth G", total=300, info="")
-            collect_gt(scene, out / "G", poses=300, progress=lambda k, n, c: bar.update(g, completed=k, info=f"{c} crops"))
-            a = bar.add_task("2/4 the agent", total=iterations, info="")
+            tasks = {"gt": bar.add_task("1/4 ground truth G", total=300, info=""),
+                     "agent": bar.add_task("2/4 the agent", total=iterations, info=""),
+                     "train": bar.add_task("3/4 train what is left", total=None, info=""),
+                     "evaluate": bar.add_task("4/4 evaluate", total=1, info="")}
 
-            def progress(p: dict) -> None:
-                bar.update(a, completed=p["iteration"],
-                           info=f"{p['action'][:30]:30s} samples {p['samples']:5d} pairs done {p['done']}/{p['pairs']}")
+            def progress(stage: str, p: dict) -> None:
+                if stage == "gt":
+                    bar.update(tasks["gt"], completed=p["done"], info=f"{p['crops']} crops")
+                elif stage == "agent":
+                    bar.update(tasks["agent"], completed=p["iteration"],
+                               info=f"{p['action'][:30]:30s} samples {p['samples']:5d} pairs done {p['done']}/{p['pairs']}")
+                elif stage == "train":
+                    bar.update(tasks["train"], info=p["pair"])
+                else:
+                    bar.update(tasks["agent"], completed=iterations)
+                    bar.update(tasks["train"], total=1, completed=1)
+                    bar.update(tasks["evaluate"], completed=1)
 
-            summary = run_agent(AgentConfig(scene=scene, iterations=iterations), out / "run", load_pairs("all"),
-                                progress=progress, classifier="efficientnet-lite0-linear")
-            bar.update(a, completed=iterations)
-            t = bar.add_task("3/4 train what is left", total=None, info="")
-            train_run(out / "run", workers=1, progress=lambda r: bar.update(t, info=r["pair"]))
-            bar.update(t, total=1, completed=1)
-            e = bar.add_task("4/4 evaluate and report", total=2, info="")
-            res = evaluate_run(out / "run", out / "G")
-            bar.advance(e)
-            page = write_report(out / "run", out / "report.html")
-            bar.advance(e)
+            r = run_scene(cfg, out, progress=progress)
+        page = write_report(r["run"], out / "report.html")
     except PalopError as err:
         _fail(err)
-    _print_summary(summary, out / "run")
+    _print_summary(r["summary"], r["run"])
+    res = r["evaluation"]
     typer.echo(render_table(build_table({res["variant"]: [res]}), "md"))
     typer.echo(f"demo done in {_time.perf_counter() - t0:.0f} s; report: {page}")
+
+
+@app.command()
+def envs() -> None:
+    """List the registered environments."""
+    from .envs.registry import ENVIRONMENTS
+
+    for n, doc in ENVIRONMENTS.docs().items():
+        typer.echo(f"{n:12s} {doc}")
+
+
+@app.command()
+def detectors() -> None:
+    """List the registered detectors (--detector NAME[:ARG])."""
+    from .perception.detector import DETECTORS
+
+    for n, doc in DETECTORS.docs().items():
+        typer.echo(f"{n:12s} {doc}")
 
 
 sim_app = typer.Typer(no_args_is_help=True, help="The embedded simulator: scenes, renders, the gallery.")
@@ -214,28 +267,34 @@ def sim_gallery(out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-
 
 
 @app.command()
-def run(scene: str = typer.Option("kitchen_25", "--scene", help="scene name (see `palop sim scenes`)"),
+def run(scene: Optional[str] = typer.Option(None, "--scene", help="scene name (default: the environment's; see `palop sim scenes`)"),
+        env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
+        domain: Optional[str] = typer.Option(None, "--domain", help="base domain: a shipped name or a PDDL file (default: the environment's)"),
+        close_to: Optional[str] = typer.Option(None, "--close-to", help="the domain's proximity predicate (default: the shipped domain's, else close_to)"),
         pairs: str = typer.Option("all", "--pairs", help="pairs file (TYPE PROPERTY a line), TYPE:PROP,..., or 'all'"),
-        iterations: int = typer.Option(2000, "--iterations", min=1, help="low-level operations the run may spend"),
-        detector: str = typer.Option("gt", "--detector", help="gt, noisy:RATE (noisy:miss=..,fp=..,confuse=..,jitter=..), learned[:WEIGHTS]"),
+        iterations: int = typer.Option(DEFAULT_ITERATIONS, "--iterations", min=1, help="low-level operations the run may spend"),
+        detector: str = typer.Option("gt", "--detector", help="gt, noisy:RATE (noisy:miss=..,fp=..,confuse=..,jitter=..), learned[:WEIGHTS]; see `palop detectors`"),
         out: Optional[Path] = typer.Option(None, "--out", help="run directory (default runs/SCENE-DETECTOR)"),
         resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
-        seed: int = typer.Option(0, "--seed"),
-        sufficient: int = typer.Option(50, "--sufficient", min=1, help="samples of (t, v) that suffice"),
-        planner: str = typer.Option("palop", "--planner"),
-        classifier: str = typer.Option("efficientnet-lite0-linear", "--classifier",
+        seed: int = typer.Option(0, "--seed", min=0, help="the episode's seed (the agent's start pose)"),
+        sufficient: Optional[int] = typer.Option(None, "--sufficient", min=1,
+                                                 help="samples of (t, v) that suffice (default: the environment's recommendation, else 50)"),
+        planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
+        classifier: str = typer.Option(DEFAULT_CLASSIFIER, "--classifier",
                                        help="what the Train action trains (see `palop classifiers`), or none")) -> None:
-    """Run the agent (Algorithm 1) on a scene: plan, act, collect labelled crops."""
+    """Run the agent (Algorithm 1) on a scene: plan, act, collect labelled crops, train."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from .agent import AgentConfig, run_agent
-    from .agent.run import load_pairs
+    from .agent import run_agent
+    from .config import AgentConfig, DomainConfig, EnvConfig, RunConfig
 
-    out = out or Path("runs") / f"{scene}-{detector}"
+    cfg = RunConfig(env=EnvConfig(env, scene), domain=DomainConfig(domain, pairs, close_to),
+                    agent=AgentConfig(iterations=iterations, seed=seed, sufficient=sufficient, planner=planner),
+                    detector=detector, classifier=classifier)
+    out = out or Path("runs") / _safe(f"{scene or env}-{detector}")
     try:
-        cfg = AgentConfig(scene=scene, seed=seed, iterations=iterations, detector=detector,
-                          sufficient=sufficient, planner=planner)
-        ps = load_pairs(pairs)
+        if not resume:
+            cfg.validate()
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                       TextColumn("{task.fields[info]}"), transient=False) as bar:
             task = bar.add_task("iterations", total=iterations, info="")
@@ -245,11 +304,7 @@ def run(scene: str = typer.Option("kitchen_25", "--scene", help="scene name (see
                            info=f"{p['action'][:34]:34s} {p['outcome'][:22]:22s} samples {p['samples']:5d} "
                                 f"objects {p['objects']:3d} pairs done {p['done']}/{p['pairs']}")
 
-            if classifier != "none":
-                from .learn.classifiers import ClassifierConfig
-
-                ClassifierConfig(kind=classifier).validate()
-            summary = run_agent(cfg, out, ps, progress=progress, resume=resume, classifier=classifier)
+            summary = run_agent(cfg, out, progress=progress, resume=resume)
     except PalopError as e:
         _fail(e)
     _print_summary(summary, out)
@@ -360,7 +415,7 @@ def classifiers() -> None:
 
 @app.command()
 def train(run_dir: Path = typer.Argument(..., help="run directory (or a ground-truth set, for the baseline)"),
-          classifier: str = typer.Option("efficientnet-lite0-linear", "--classifier"),
+          classifier: str = typer.Option(DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"),
           epochs: int = typer.Option(10, "--epochs", min=1), lr: float = typer.Option(1e-4, "--lr"),
           input_size: int = typer.Option(96, "--input-size"),
           workers: Optional[int] = typer.Option(None, "--workers", help="parallel trainings (default: 2 on 2+ cores)")) -> None:
@@ -397,7 +452,7 @@ def evaluate(run_dir: Path = typer.Argument(..., help="run directory with traine
 @app.command()
 def baseline(train_gt: Path = typer.Argument(..., help="a second ground-truth set of the scene (another --seed)"),
              gt: Path = typer.Option(..., "--gt", help="the ground-truth set to evaluate on"),
-             classifier: str = typer.Option("efficientnet-lite0-linear", "--classifier")) -> None:
+             classifier: str = typer.Option(DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)")) -> None:
     """The offline baseline: train on one ground-truth set, evaluate on another."""
     from .evaluate.evaluation import offline_baseline
     from .learn.classifiers import ClassifierConfig

@@ -1,45 +1,82 @@
-"""Run directories: one agent run on one scene, never overwritten, resumable."""
+"""Run directories: one agent run on one scene, from a RunConfig, never overwritten, resumable."""
 
 from __future__ import annotations
 
-import json
-import os
-from dataclasses import asdict, fields
+from dataclasses import replace
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
+from ..config import RunConfig, from_dict
 from ..errors import ConfigError, PalopError
 from ..learn.datasets import Dataset
 from ..pddl import Pair, read_domain, read_pairs
-from .agent import Agent, AgentConfig
+from ..pddl.ast import Domain
+from ..rundir import RunDir
+from .loop import Agent, Trainer
 
-__all__ = ["run_agent", "resume_run", "trace_summary", "RunExistsError", "load_pairs", "sim_audit"]
+__all__ = ["run_agent", "resume_run", "trace_summary", "RunExistsError", "load_pairs", "sim_audit",
+           "resolve_domain", "make_trainer"]
 
 
 class RunExistsError(PalopError):
-    pass
+    """The run directory holds another run (continue it with --resume, or choose another --out)."""
 
 
-def load_pairs(spec: str | None, domain_name: str = "household") -> list[Pair]:
+def resolve_domain(cfg: RunConfig, env_domain: str | None = None) -> tuple[Domain, str, Path | None]:
+    """The base domain of a run, its proximity predicate, and its shipped pairs file (None for a file).
+
+    ``cfg.domain.name`` is a shipped domain's name or a PDDL file; unset, the environment's domain.
+    """
+    from ..domains import SHIPPED
+
+    name = cfg.domain.name or env_domain
+    if name is None:
+        raise ConfigError(f"environment {cfg.env.name!r} names no base domain: give one (--domain NAME|FILE)")
+    if name in SHIPPED and not Path(name).exists():
+        sd = SHIPPED[name]
+        return read_domain(sd.domain_path), cfg.domain.close_to or sd.close_to, sd.pairs_path
+    if not Path(name).exists():
+        raise ConfigError(f"--domain {name!r} is neither a shipped domain ({', '.join(SHIPPED)}) nor a file")
+    return read_domain(name), cfg.domain.close_to or "close_to", None
+
+
+def load_pairs(spec: str | None, domain: str | Path | None = "household") -> list[Pair]:
+    """Pairs from 'all' (the shipped domain's file), a pairs file, or inline ``TYPE:PROP,TYPE:PROP``.
+
+    ``domain`` is a shipped domain's name or its pairs file; inline pairs must be among its pairs.
+    """
     from ..domains import pairs_path
 
+    shipped = None
+    if domain is not None:
+        shipped = Path(domain) if Path(str(domain)).suffix == ".txt" else pairs_path(str(domain))
     if spec in (None, "all"):
-        return read_pairs(pairs_path(domain_name))
+        if shipped is None:
+            raise ConfigError("--pairs FILE or TYPE:PROP,... is needed for a domain that palop does not ship")
+        return read_pairs(shipped)
     if Path(spec).exists():
         return read_pairs(spec)
-    out = []  # inline: "cup:dirty,fridge:is_open"
-    allp = set(read_pairs(pairs_path(domain_name)))
+    out: list[Pair] = []
+    allp = set(read_pairs(shipped)) if shipped is not None else None
     for item in spec.split(","):
-        t, _, p = item.strip().partition(":")
+        t, sep, p = item.strip().partition(":")
+        if not sep or not t or not p:
+            raise ConfigError(f"--pairs: {item!r} is not a file nor a TYPE:PROPERTY pair")
         pair = Pair(t, p)
-        if pair not in allp:
-            raise ConfigError(f"--pairs: {item!r} is not a file nor a TYPE:PROPERTY pair of the {domain_name} domain")
+        if allp is not None and pair not in allp:
+            raise ConfigError(f"--pairs: {item!r} is not a pair of the domain's pairs file {shipped}")
+        if pair in out:
+            raise ConfigError(f"--pairs: {item!r} is given twice")
         out.append(pair)
     return out
 
 
-def sim_audit(env) -> Callable:
-    """The label audit: the simulator's value of the detected object's property at that moment."""
+def sim_audit(env) -> Callable | None:
+    """The label audit on a simulator: the true value of the detected object's property at that moment."""
+    from ..envs.base import SimulatorEnv
+
+    if not isinstance(env, SimulatorEnv):
+        return None
 
     def audit(obs, det, prop: str) -> bool | None:
         idx = det.truth
@@ -50,99 +87,104 @@ def sim_audit(env) -> Callable:
             idx = int(ids[n.argmax()]) if len(ids) else None
         if idx is None:
             return None
-        props = env.sim.objects[idx].props
-        return props.get(prop) if obs.instance_types[idx] == det.type else None
+        t, props = env.object_properties(idx)
+        return props.get(prop) if t == det.type else None
 
     return audit
 
 
-def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str))
-    os.replace(tmp, path)
+def make_trainer(classifier: str) -> Trainer | None:
+    """The Train action's trainer for a classifier kind ('none': record only)."""
+    if classifier in (None, "none"):
+        return None
+    from ..learn.classifiers import ClassifierConfig
+    from ..learn.train import TorchTrainer
+
+    return TorchTrainer(ClassifierConfig(kind=classifier))
 
 
-def _segments(run_dir: Path) -> tuple[int, int]:
-    """(segments started so far, iterations done) from the trace."""
-    segs, its = 0, 0
-    p = run_dir / "trace.jsonl"
-    if p.exists():
-        for line in p.read_text().splitlines():
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:  # a line cut by a kill
-                continue
-            if rec.get("event") == "start":
-                segs += 1
-            its = max(its, int(rec.get("iteration", rec.get("iterations", 0)) or 0))
-    return segs, its
+def _saved(rd: RunDir) -> tuple[RunConfig, list[Pair]]:
+    raw = rd.read_config()
+    if "run" not in raw:
+        raise ConfigError(f"{rd.config} was written by an older palop (no 'run' table); start a new run")
+    cfg = from_dict(RunConfig, raw["run"], f"{rd.config} run")
+    return cfg, [Pair(*p.split(":")) for p in raw["pairs"]]
 
 
-def run_agent(config: AgentConfig, out: Path, pairs: list[Pair], progress=None, resume: bool = False,
-              trainer=None, env=None, classifier: str | None = "none") -> dict:
-    """Run the agent on ``config.scene``; writes config.json, trace.jsonl, dataset, summary.json in ``out``.
+def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, progress=None, resume: bool = False,
+              trainer: Trainer | None = None, env: Any = None, detector: Any = None) -> dict:
+    """Run the agent as ``config`` says; writes config, trace, dataset, models and summary in ``out``.
 
-    The Train action trains rho[t,p] with ``classifier`` (a kind of :mod:`palop.learn.classifiers`) and
-    saves it under ``out/models``; ``"none"`` records the hand-over only (``trainer`` overrides both).
+    ``pairs`` overrides ``config.domain.pairs``; ``env`` and ``detector`` may be objects (then the
+    config's names are only recorded). On ``resume`` the saved config wins and the run goes on for the
+    iterations it has left.
     """
-    out = Path(out)
-    config.validate()
-    if out.exists() and any(out.iterdir()) and not resume:
-        raise RunExistsError(f"run directory {out} exists; use --resume to continue it or choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    if resume and (out / "config.json").exists():
-        saved = json.loads((out / "config.json").read_text())
-        names = {f.name for f in fields(AgentConfig)}
-        config = AgentConfig(**{k: v for k, v in saved["agent"].items() if k in names})
-        pairs = [Pair(*p.split(":")) for p in saved["pairs"]]
-        classifier = saved.get("classifier", classifier)
-    else:
-        _write_json(out / "config.json", {"agent": asdict(config), "pairs": [f"{p.type}:{p.prop}" for p in pairs],
-                                          "classifier": classifier})
-    segment, done = _segments(out)
-    remaining = config.iterations - done
-    ds = Dataset.open(out)
-    from ..domains import domain_path
+    rd = RunDir(out)
+    if resume:
+        if not rd.is_run():
+            raise ConfigError(f"{rd.root} is not a run directory (no {RunDir.CONFIG}); nothing to resume")
+        config, pairs = _saved(rd)
+    elif not rd.is_empty():
+        raise RunExistsError(f"run directory {rd.root} exists; use --resume to continue it or choose another --out")
     from ..envs import make
 
     own_env = env is None
-    env = env or make("household", scene=config.scene, width=config.width, height=config.height,
-                      fieldOfView=config.fov)
-    agent = None
+    if own_env:
+        kw = dict(config.env.settings)
+        if config.env.scene is not None:
+            kw["scene"] = config.env.scene
+        env = make(config.env.name, **kw)
     try:
-        if remaining <= 0:
-            raise RunExistsError(f"run {out} has already spent its {config.iterations} iterations")
-        cfg = AgentConfig(**{**asdict(config), "iterations": remaining})
-        if trainer is None and classifier not in (None, "none"):
-            from ..learn.classifiers import ClassifierConfig
-            from ..learn.train import TorchTrainer
+        config = replace(config, agent=config.agent.resolve(getattr(env, "agent_settings", {})),
+                         env=replace(config.env, scene=config.env.scene or getattr(env, "scene", None)))
+        config.validate()
+        base, close_to, shipped_pairs = resolve_domain(config, getattr(env, "domain", None))
+        if pairs is None:
+            pairs = load_pairs(config.domain.pairs, shipped_pairs)
+        if detector is None:
+            from ..perception import make_detector
 
-            trainer = TorchTrainer(ClassifierConfig(kind=classifier))
-        agent = Agent(env, read_domain(domain_path("household")), pairs, cfg, out, out.name, ds,
-                      trainer=trainer, segment=segment, start_iteration=done, progress=progress,
-                      audit=sim_audit(env) if hasattr(env, "sim") else None)
-        agent._trace({"event": "start", "iteration": done, "scene": config.scene})
-        summary = agent.run_loop()
-        summary["config"]["iterations"] = config.iterations
-        _write_json(out / "summary.json", summary)
-        return summary
+            detector = make_detector(config.detector)
+        if not resume:
+            rd.root.mkdir(parents=True, exist_ok=True)
+            rd.write_config({"run": config.to_dict(), "pairs": [f"{p.type}:{p.prop}" for p in pairs],
+                             "close_to": close_to, "domain_file": str(base.source or "")})
+        segment, done = rd.segments()
+        remaining = config.agent.iterations - done
+        if remaining <= 0:
+            raise RunExistsError(f"run {rd.root} has already spent its {config.agent.iterations} iterations")
+        trainer = trainer or make_trainer(config.classifier)
+        ds = Dataset.open(rd.root)
+        agent = None
+        try:
+            agent = Agent(env, base, pairs, replace(config.agent, iterations=remaining), rd.root, rd.root.name, ds,
+                          detector, trainer=trainer, segment=segment, start_iteration=done, scene=config.env.scene,
+                          close_to=close_to, encoding=config.domain.encoding, explored_for=config.domain.explored_for,
+                          progress=progress, audit=sim_audit(env))
+            agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
+            summary = agent.run_loop()
+            summary["config"] = config.to_dict()
+            rd.write_summary(summary)
+            return summary
+        finally:
+            if agent is not None:
+                agent.close()
+            ds.close()
     finally:
-        if agent is not None:
-            agent.close()
-        ds.close()
         if own_env:
             env.close()
 
 
-def resume_run(out: Path, progress=None, trainer=None, classifier: str | None = "none") -> dict:
-    if not (Path(out) / "config.json").exists():
-        raise ConfigError(f"{out} is not a run directory (no config.json)")
-    return run_agent(AgentConfig(), out, [], progress=progress, resume=True, trainer=trainer, classifier=classifier)
+def resume_run(out: Path, progress=None, trainer: Trainer | None = None) -> dict:
+    """Continue the run in ``out`` with its saved config."""
+    return run_agent(RunConfig(), out, progress=progress, resume=True, trainer=trainer)
 
 
 def trace_summary(run_dir: Path) -> dict:
-    """What a run did, from its trace: actions and outcomes, samples over iterations, segments."""
-    p = Path(run_dir) / "trace.jsonl"
+    """What a run did, from its trace: actions and their outcomes, samples over iterations, segments."""
+    import json
+
+    p = RunDir(run_dir).trace
     if not p.exists():
         raise ConfigError(f"no trace in {run_dir} (expected {p})")
     actions: dict[str, dict[str, int]] = {}

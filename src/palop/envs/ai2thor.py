@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import ConfigError, MissingDependencyError, UnknownNameError
 from .base import Action, Environment, Observation
+from .bindings import HOUSEHOLD_BINDING
 
 __all__ = ["AI2ThorEnv", "floorplans", "floorplan_split", "THOR_TYPES", "THOR_PROPERTIES"]
 
@@ -50,7 +51,11 @@ def floorplan_split(scene: str) -> str:
 
 
 class AI2ThorEnv(Environment):
+    """AI2-THOR's Controller behind the Environment interface; palop's frame and type names."""
+
     actions = NAV + OBJECT + ("Teleport",)
+    binding = HOUSEHOLD_BINDING
+    domain = "household"
 
     def __init__(self, scene: str = "FloorPlan26", controller: Any = None, width: int = 224, height: int = 224,
                  fieldOfView: float = 90.0, visibilityDistance: float = 1.5, gridSize: float = 0.25,

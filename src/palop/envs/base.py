@@ -4,13 +4,18 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Observation", "Environment", "Action"]
+__all__ = ["Observation", "Environment", "Action", "Binding", "SimulatorEnv", "NAVIGATION"]
 
 Action = dict[str, Any]
+# base-domain action name -> the low-level action that carries it out on an object in view; the
+# agent adds the object's screen point ("x", "y" in [0, 1]) and sends it as it is
+Binding = Mapping[str, Action]
+# the low-level moves every environment understands (AI2-THOR's names): the agent navigates with them
+NAVIGATION = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown")
 
 
 @dataclass
@@ -37,10 +42,20 @@ class Environment(ABC):
     """``reset(seed, scene) -> Observation``; ``step(action) -> Observation``.
 
     A failed action is an observation with ``success=False`` and an ``error``; a malformed action
-    (unknown name, missing argument) raises :class:`palop.errors.ConfigError`.
+    (unknown name, missing argument) raises :class:`palop.errors.ConfigError`. An action that fails
+    because its effect already holds says so with the word "already" in its error ("is already
+    open"): that tells the agent the property's value.
+
+    Besides the moves in :data:`NAVIGATION`, an environment declares its ``binding``: for each
+    base-domain action that acts on an object, the low-level action that does it. The agent reads
+    what a base action does from the compiled domain and how to do it from the binding, so it runs
+    unchanged on any environment and domain that agree on action names.
     """
 
     actions: tuple[str, ...] = ()
+    binding: Binding = {}
+    domain: str | None = None  # the shipped base domain this environment's binding is written for
+    agent_settings: dict[str, Any] = {}  # AgentConfig values this environment recommends (used when unset)
 
     @abstractmethod
     def reset(self, seed: int = 0, scene: str | None = None) -> Observation: ...
@@ -54,3 +69,34 @@ class Environment(ABC):
 
     def close(self) -> None:
         """Release the renderer; safe to call twice."""
+
+
+@runtime_checkable
+class SimulatorEnv(Protocol):
+    """Powers only a simulator has, for ground-truth sets, detector data and the label audit.
+
+    The agent never uses them; :func:`palop.evaluate.groundtruth.collect_gt`, the detector's data
+    collection and the audit of the agent's labels do.
+    """
+
+    camera_height: float
+
+    def ground_truth(self) -> list[dict]:
+        """Every object: objectId, objectType, position (x, y, z of its centre), properties, distance."""
+        ...
+
+    def object_properties(self, index: int) -> tuple[str, dict[str, bool]]:
+        """The type and current property values of the object with instance index ``index``."""
+        ...
+
+    def set_properties(self, object_id: str, props: dict[str, bool]) -> None:
+        """Set property values directly (raises ConfigError for a property the object has not)."""
+        ...
+
+    def is_free(self, x: float, y: float) -> bool:
+        """True when the agent fits at (x, y)."""
+        ...
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The walkable area's box: x0, y0, x1, y1."""
+        ...

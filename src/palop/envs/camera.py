@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import ConfigError, MissingDependencyError
+from .bindings import HOUSEHOLD_BINDING
 from .base import Action, Environment, Observation
 
 __all__ = ["CameraEnv", "FrameSource", "ScriptedPerson", "KeyboardPerson", "AnnotationDetector", "collect_with_person",
@@ -146,6 +147,8 @@ class CameraEnv(Environment):
     """Every action is a request to a person; the frame after it is the observation."""
 
     actions = tuple(REQUESTS) + ("Pass",)
+    binding = {k: {"action": v["action"]} for k, v in HOUSEHOLD_BINDING.items()}  # a person needs no liquid named
+    domain = "household"
 
     def __init__(self, source: str | int | Path = 0, person=None, fov: float = 60.0, names: dict[str, str] | None = None) -> None:
         self.frames = FrameSource(source)

@@ -34,8 +34,10 @@ def check_env(env: Environment, seed: int = 0, walls: bool = True) -> None:
     again = [_digest(o)] + [_digest(env.step(a)) for a in _SEQ]
     assert first == again, "same seed and actions must give identical frames"
     # failed actions are observations, malformed ones raise
-    obj_action = next(a for a in env.actions if a.endswith("Object"))
-    o = env.step({"action": obj_action, "objectId": "no_such_object"})
+    bound = [b["action"] for b in env.binding.values()]
+    assert bound, "an environment binds at least one base action (Environment.binding)"
+    assert all(a in env.actions for a in bound), "every bound action must be one of env.actions"
+    o = env.step({**next(iter(env.binding.values())), "objectId": "no_such_object"})
     assert o.success is False and o.error
     if walls:
         for _ in range(40):  # walk into a wall: must fail, not raise

@@ -5,12 +5,17 @@ from __future__ import annotations
 from ..errors import ConfigError
 from ..sim.house import NAV_ACTIONS, OBJECT_ACTIONS, HouseSim, SimConfig
 from .base import Action, Environment, Observation
+from .bindings import HOUSEHOLD_BINDING
 
 __all__ = ["HouseholdEnv"]
 
 
 class HouseholdEnv(Environment):
+    """The embedded MuJoCo household behind the Environment interface, with simulator powers."""
+
     actions = tuple(NAV_ACTIONS) + tuple(OBJECT_ACTIONS)
+    binding = HOUSEHOLD_BINDING
+    domain = "household"
 
     def __init__(self, scene: str = "kitchen_25", **settings) -> None:
         self.config = SimConfig(**settings)
@@ -51,8 +56,36 @@ class HouseholdEnv(Environment):
         return self._observe(name, ok, err)
 
     def ground_truth(self) -> list[dict]:
+        """Objects' metadata (ground-truth collection and tests only; the agent never reads it)."""
         assert self.sim is not None
         return self.sim.metadata(self._frame)
+
+    # --- simulator powers (SimulatorEnv) -------------------------------------------------------
+    @property
+    def camera_height(self) -> float:
+        return self.config.cameraHeight
+
+    def object_properties(self, index: int) -> tuple[str, dict[str, bool]]:
+        """Type and property values of instance ``index`` (the label audit)."""
+        assert self.sim is not None
+        o = self.sim.objects[index]
+        return o.type, dict(o.props)
+
+    def set_properties(self, object_id: str, props: dict[str, bool]) -> None:
+        """Set an object's property values directly."""
+        assert self.sim is not None
+        if object_id not in self.sim.by_id:
+            raise ConfigError(f"no object {object_id!r} in scene {self.scene}")
+        self.sim.set_properties(self.sim.by_id[object_id], props)
+
+    def is_free(self, x: float, y: float) -> bool:
+        assert self.sim is not None
+        return self.sim.free(x, y)
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        assert self.sim is not None
+        w, d = self.sim.spec.size
+        return -w / 2, -d / 2, w / 2, d / 2
 
     def close(self) -> None:
         if self.sim is not None:

@@ -1,32 +1,34 @@
-"""Registered environments, imported only when made."""
+"""Registered environments, imported only when made (``palop envs`` lists them)."""
 
 from __future__ import annotations
 
-import importlib
+from typing import Any
 
-from ..errors import UnknownNameError
+from ..registry import Registry
 from .base import Environment
 
-__all__ = ["register", "make", "registered"]
+__all__ = ["ENVIRONMENTS", "register", "make", "registered"]
 
-_ENVS: dict[str, str] = {}
+ENVIRONMENTS: Registry[Environment] = Registry("environment", "--env")
 
 
-def register(name: str, entry_point: str) -> None:
-    _ENVS[name] = entry_point
+def register(name: str, entry_point: Any, doc: str = "", replace: bool = False) -> None:
+    """Register an Environment class (or factory) as ``name``: ``"module:Class"`` or the object."""
+    ENVIRONMENTS.register(name, entry_point, doc, replace=replace)
 
 
 def registered() -> list[str]:
-    return sorted(_ENVS)
+    """The registered environment names."""
+    return ENVIRONMENTS.names()
 
 
-def make(name: str, **kwargs) -> Environment:
-    if name not in _ENVS:
-        raise UnknownNameError("environment", name, list(_ENVS))
-    mod, cls = _ENVS[name].split(":")
-    return getattr(importlib.import_module(mod), cls)(**kwargs)
+def make(name: str, **kwargs: Any) -> Environment:
+    """Build the environment ``name`` with its settings (an unknown name gets "did you mean")."""
+    return ENVIRONMENTS.make(name, **kwargs)
 
 
-register("household", "palop.envs.household:HouseholdEnv")
-register("ai2thor", "palop.envs.ai2thor:AI2ThorEnv")
-register("camera", "palop.envs.camera:CameraEnv")
+register("household", "palop.envs.household:HouseholdEnv",
+         "the embedded MuJoCo household (120 scenes; needs the 'sim' extra)")
+register("grid", "palop.envs.grid:GridEnv", "a room of lamps, crates and vases drawn with numpy (scenes grid_K)")
+register("ai2thor", "palop.envs.ai2thor:AI2ThorEnv", "AI2-THOR's Controller (needs the 'ai2thor' extra and a display or GPU)")
+register("camera", "palop.envs.camera:CameraEnv", "a camera moved by a person who answers the agent's requests")

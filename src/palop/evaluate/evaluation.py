@@ -12,6 +12,7 @@ from ..learn.classifiers import ClassifierConfig, FeatureCache, load_classifier
 from ..learn.datasets import Dataset
 from ..learn.train import load_crops, model_path, train_run
 from ..pddl import Pair
+from ..rundir import RunDir
 from .groundtruth import check_disjoint
 from .metrics import pair_metrics, weighted_average
 
@@ -43,9 +44,7 @@ def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: P
     T, G = Dataset(run_dir), Dataset(gt_dir)
     try:
         check_disjoint(G, T)
-        cfg = json.loads((run_dir / "config.json").read_text()) if (run_dir / "config.json").exists() else {}
-        agent = cfg.get("agent", {})
-        variant = variant or variant_of(agent.get("detector", "gt"))
+        variant = variant or variant_of(RunDir(run_dir).detector())
         gcounts, tcounts = G.counts(), T.counts()
         pairs = sorted({(t, p) for t, p, _ in gcounts})
         caches: dict[int, FeatureCache] = {}

@@ -30,64 +30,72 @@ class SharedFrameError(PalopError):
 def collect_gt(scene: str, out: Path, poses: int = 600, seed: int = 7, reshuffle: int = 5, min_pixels: int = 40,
                aim_fraction: float = 0.7,
                max_distance: float = 2.5, types: set[str] | None = None, width: int = 224, height: int = 224,
-               fov: float = 90.0, progress: Callable[[int, int, int], None] | None = None, run: str = "gt") -> dict:
-    """Collect G for one scene into ``out``; returns counts per (type, prop, value)."""
+               fov: float = 90.0, progress: Callable[[int, int, int], None] | None = None, run: str = "gt",
+               env: str = "household", settings: dict | None = None) -> dict:
+    """Collect G for one scene of environment ``env`` into ``out``; returns counts per (type, prop, value).
+
+    The environment must be a :class:`~palop.envs.base.SimulatorEnv` (it sets property values and
+    says which hold); ``settings`` are its own, beside the image size and field of view.
+    """
     from ..envs import make
-    from ..sim import TYPE_PROPERTIES
+    from ..envs.base import SimulatorEnv
 
     out = Path(out)
     if out.exists() and (out / "dataset.sqlite").exists():
         raise ConfigError(f"{out} already holds a dataset; choose another --out")
     rng = np.random.default_rng(seed)
-    env = make("household", scene=scene, width=width, height=height, fieldOfView=fov)
+    sim = make(env, scene=scene, width=width, height=height, fieldOfView=fov, **(settings or {}))
+    if not isinstance(sim, SimulatorEnv):
+        sim.close()
+        raise ConfigError(f"environment {env!r} is not a simulator: a ground-truth set needs one (--env)")
     ds = Dataset.open(out)
     det = GroundTruthDetector(types, min_pixels=min_pixels)
     try:
-        env.reset(seed=seed)
-        sim = env.sim
-        w, d = sim.spec.size
+        sim.reset(seed=seed)
+        objs = sim.ground_truth()
+        x0, y0, x1, y1 = sim.bounds()
         for k in range(poses):
             if k % reshuffle == 0:
-                for i, o in enumerate(sim.objects):
-                    sim.set_properties(i, {p: bool(rng.random() < 0.5) for p in TYPE_PROPERTIES[o.type]})
+                for o in objs:
+                    sim.set_properties(o["objectId"], {p: bool(rng.random() < 0.5) for p in o["properties"]})
             aim = bool(rng.random() < aim_fraction)
-            tgt = sim.objects[int(rng.integers(len(sim.objects)))]
+            tgt = objs[int(rng.integers(len(objs)))]["position"]
             for _ in range(200):
                 if aim:  # a pose that looks at some object from 0.5-2 m, give or take 30 degrees
                     r, a = rng.uniform(0.5, 2.0), rng.uniform(0, 2 * math.pi)
-                    x, y = tgt.center[0] + r * math.cos(a), tgt.center[1] + r * math.sin(a)
+                    x, y = tgt[0] + r * math.cos(a), tgt[1] + r * math.sin(a)
                 else:
-                    x, y = rng.uniform(-w / 2, w / 2), rng.uniform(-d / 2, d / 2)
-                if sim.free(x, y):
+                    x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+                if sim.is_free(x, y):
                     break
             if aim:
-                yaw = math.degrees(math.atan2(tgt.center[1] - y, tgt.center[0] - x)) + rng.uniform(-30, 30)
-                hor = math.degrees(math.atan2(sim.cfg.cameraHeight - tgt.center[2], math.hypot(tgt.center[0] - x, tgt.center[1] - y)))
+                yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-30, 30)
+                hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
                 hor = float(np.clip(hor + rng.uniform(-10, 10), -30, 60))
             else:
                 yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
-            obs = env.step({"action": "Teleport", "position": {"x": float(x), "y": float(y)},
+            obs = sim.step({"action": "Teleport", "position": {"x": float(x), "y": float(y)},
                             "rotation": float(yaw) % 360, "horizon": hor})
             pose = tuple(round(float(v), 4) for v in obs.pose)
+            truth = sim.ground_truth()
             for dt in det.detect(obs):
-                o = sim.objects[dt.truth]
-                if sim.distance(dt.truth) > max_distance:
+                o = truth[dt.truth]
+                if o["distance"] > max_distance:
                     continue
-                x0, y0, x1, y1 = dt.box
-                mw, mh = (x1 - x0) * 0.1, (y1 - y0) * 0.1
-                box = (max(int(x0 - mw), 0), max(int(y0 - mh), 0), min(int(math.ceil(x1 + mw)), width),
-                       min(int(math.ceil(y1 + mh)), height))
+                bx0, by0, bx1, by1 = dt.box
+                mw, mh = (bx1 - bx0) * 0.1, (by1 - by0) * 0.1
+                box = (max(int(bx0 - mw), 0), max(int(by0 - mh), 0), min(int(math.ceil(bx1 + mw)), width),
+                       min(int(math.ceil(by1 + mh)), height))
                 crop = obs.rgb[box[1]:box[3], box[0]:box[2]]
-                for p in TYPE_PROPERTIES[o.type]:
-                    ds.add(run=run, scene=scene, segment=0, step=k, const=o.id, type=o.type, prop=p,
-                           positive=o.props[p], crop=crop, box=box, pose=pose, detector="gt", source="gt",
-                           truth=o.props[p])
+                for p, v in o["properties"].items():
+                    ds.add(run=run, scene=scene, segment=0, step=k, const=o["objectId"], type=o["objectType"], prop=p,
+                           positive=bool(v), crop=crop, box=box, pose=pose, detector="gt", source="gt", truth=bool(v))
             if progress:
                 progress(k + 1, poses, len(ds))
         return {f"{t}:{p}:{'+' if v else '-'}": n for (t, p, v), n in sorted(ds.counts().items())}
     finally:
         ds.close()
-        env.close()
+        sim.close()
 
 
 def check_disjoint(g: Dataset, t: Dataset) -> int:

@@ -17,28 +17,21 @@ __all__ = ["noise_sweep", "plot_sweep"]
 def noise_sweep(scene: str, levels: list[float], out: Path, iterations: int = 2000, seed: int = 0,
                 gt_poses: int = 600, classifier: str = "efficientnet-lite0-linear", pairs: str = "all",
                 progress: Callable[[str], None] | None = None) -> dict:
-    from ..agent import AgentConfig, run_agent
-    from ..agent.run import load_pairs
-    from ..evaluate.evaluation import evaluate_run
-    from ..evaluate.groundtruth import collect_gt
-    from ..learn.train import train_run
+    from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
+    from ..pipeline import run_scene
+    from ..rundir import RunDir
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    gt = out / "G"
-    if not (gt / "complete").exists():
-        collect_gt(scene, gt, poses=gt_poses, seed=7)
-        (gt / "complete").write_text("")
     rows = []
     for x in levels:
-        d = out / f"noise-{x:g}"
         spec = "gt" if x == 0 else f"noisy:{x:g}"
-        if not (d / "evaluation.json").exists():
-            if not (d / "summary.json").exists():
-                run_agent(AgentConfig(scene=scene, seed=seed, iterations=iterations, detector=spec), d,
-                          load_pairs(pairs), classifier=classifier, resume=(d / "config.json").exists())
-            train_run(d, workers=1)
-            evaluate_run(d, gt, variant=f"noise-{x:g}")
+        rc = RunConfig(env=EnvConfig("household", scene), domain=DomainConfig(pairs=pairs),
+                       agent=AgentConfig(iterations=iterations, seed=seed), detector=spec, classifier=classifier)
+        rd = RunDir(out / f"noise-{x:g}" / "run")
+        if not rd.evaluation.exists():
+            run_scene(rc, out / f"noise-{x:g}", gt=out / "G", gt_poses=gt_poses, gt_seed=7, variant=f"noise-{x:g}")
+        d = rd.root
         ev = json.loads((d / "evaluation.json").read_text())
         s = json.loads((d / "summary.json").read_text())
         w = ev["weighted"]["all"]

@@ -96,88 +96,53 @@ def plan_cells(cfg: ExperimentConfig) -> list[Cell]:
     return cells
 
 
-def _gt(cfg: ExperimentConfig, root: Path, scene: str, seed: int, name: str) -> Path:
-    """A scene's ground-truth set, collected once (a lock-free rename makes it safe for parallel cells)."""
-    from ..evaluate.groundtruth import collect_gt
+def _run_config(cfg: ExperimentConfig, scene: str, detector: str = "gt", seed: int = 0):
+    from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
 
-    d = root / scene / name
-    if (d / "complete").exists():
-        return d
-    tmp = root / scene / f".{name}-{os.getpid()}-{time.time_ns()}"
-    collect_gt(scene, tmp, poses=cfg.gt_poses, seed=seed)
-    (tmp / "complete").write_text("")
-    try:
-        os.rename(tmp, d)
-    except OSError:  # another cell made it first
-        import shutil
-
-        shutil.rmtree(tmp, ignore_errors=True)
-    return d
+    return RunConfig(env=EnvConfig("household", scene), domain=DomainConfig(pairs=cfg.pairs),
+                     agent=AgentConfig(iterations=cfg.iterations, seed=seed, sufficient=cfg.sufficient),
+                     detector=detector, classifier=cfg.classifier)
 
 
 def run_cell(cfg: ExperimentConfig, cell: Cell, progress: Callable[[str, dict], None] | None = None) -> dict:
-    """One cell, start to end; returns what it wrote to ``done.json``."""
-    from ..agent import AgentConfig, run_agent
-    from ..agent.run import load_pairs
-    from ..evaluate.evaluation import evaluate_run, offline_baseline
+    """One cell, start to end (:func:`palop.pipeline.run_scene`); returns what it wrote to ``done.json``."""
+    from ..evaluate.evaluation import offline_baseline
     from ..learn.classifiers import ClassifierConfig
-    from ..learn.train import model_path, train_run
+    from ..pipeline import ground_truth_set, run_scene
+    from ..rundir import RunDir, write_json
 
     root = Path(cfg.out)
-    cdir = root / cell.key
-    if (cdir / "done.json").exists():
-        return json.loads((cdir / "done.json").read_text())
-    cdir.mkdir(parents=True, exist_ok=True)
-    times: dict[str, float] = {}
+    cdir = RunDir(root / cell.key)
+    if cdir.done.exists():
+        return cdir.read_json(cdir.done)
+    cdir.root.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    gt = _gt(cfg, root, cell.scene, cfg.gt_seed, "G")
-    times["collect_gt"] = time.perf_counter() - t0
-    ccfg = ClassifierConfig(kind=cfg.classifier)
+    rc = _run_config(cfg, cell.scene)
     if cell.kind == "baseline":
+        times: dict[str, float] = {}
+        gt = ground_truth_set(rc, root / cell.scene / "G", cfg.gt_poses, cfg.gt_seed)
+        times["collect_gt"] = time.perf_counter() - t0
         t = time.perf_counter()
-        train_gt = _gt(cfg, root, cell.scene, cfg.gt_seed + 1000, "G-train")
+        train_gt = ground_truth_set(rc, root / cell.scene / "G-train", cfg.gt_poses, cfg.gt_seed + 1000)
         times["collect_train_gt"] = time.perf_counter() - t
         t = time.perf_counter()
-        ev = offline_baseline(train_gt, gt, ccfg)
+        ev = offline_baseline(train_gt, gt, ClassifierConfig(kind=cfg.classifier))
         times["train_and_evaluate"] = time.perf_counter() - t
-        (cdir / "evaluation.json").write_text(json.dumps(ev, indent=1))
+        write_json(cdir.evaluation, ev)
+        evaluation = cdir.evaluation
     else:
-        detector = cfg.detectors.get(cell.variant, VARIANTS.get(cell.variant))
-        run_dir = cdir / "run"
-        t = time.perf_counter()
-        resume = run_dir.exists() and (run_dir / "config.json").exists()
-        acfg = AgentConfig(scene=cell.scene, seed=cell.seed, iterations=cfg.iterations, detector=detector,
-                           sufficient=cfg.sufficient)
-        summary = None
-        if not (run_dir / "summary.json").exists():
-            summary = run_agent(acfg, run_dir, load_pairs(cfg.pairs), resume=resume, classifier=cfg.classifier,
-                                progress=(lambda p: progress(cell.key, p)) if progress else None)
-        else:
-            summary = json.loads((run_dir / "summary.json").read_text())
-        times["agent"] = time.perf_counter() - t
-        times["agent_training"] = summary.get("train_seconds", 0.0)
-        # the paper trains on whatever T holds: pairs with both values that the agent did not train itself
-        t = time.perf_counter()
-        from ..learn.datasets import Dataset
-
-        ds = Dataset(run_dir)
-        c = ds.counts()
-        ds.close()
-        from ..pddl import Pair
-
-        rest = [Pair(tt, p) for tt, p, _ in c if c.get((tt, p, True)) and c.get((tt, p, False))
-                and not model_path(run_dir, Pair(tt, p)).exists()]
-        if rest:
-            train_run(run_dir, ccfg, pairs=sorted(set(rest), key=str), workers=1)
-        times["train_rest"] = time.perf_counter() - t
-        t = time.perf_counter()
-        ev = evaluate_run(run_dir, gt, variant=cell.variant)
-        times["evaluate"] = time.perf_counter() - t
+        detector = cfg.detectors.get(cell.variant, VARIANTS.get(cell.variant, "gt"))
+        rc = _run_config(cfg, cell.scene, detector, cell.seed)
+        r = run_scene(rc, cdir.root, gt=root / cell.scene / "G", gt_poses=cfg.gt_poses, gt_seed=cfg.gt_seed,
+                      variant=cell.variant, progress=(lambda st, p: progress(cell.key, p) if st == "agent" else None)
+                      if progress else None)
+        times, ev = r["seconds"], r["evaluation"]
+        evaluation = RunDir(r["run"]).evaluation
     times["total"] = time.perf_counter() - t0
-    done = {"cell": asdict(cell), "key": cell.key, "seconds": times, "evaluation": str(cdir / ("run/evaluation.json"
-            if cell.kind == "agent" else "evaluation.json")), "weighted": ev["weighted"]}
-    (cdir / "done.json").write_text(json.dumps(done, indent=1))
-    (cdir / "failed.json").unlink(missing_ok=True)
+    done = {"cell": asdict(cell), "key": cell.key, "seconds": times, "evaluation": str(evaluation),
+            "weighted": ev["weighted"]}
+    write_json(cdir.done, done)
+    (cdir.root / "failed.json").unlink(missing_ok=True)
     return done
 
 

@@ -21,7 +21,10 @@ __all__ = ["TorchTrainer", "train_run", "load_crops", "model_path"]
 
 
 def model_path(run_dir: Path, pair: Pair) -> Path:
-    return Path(run_dir) / "models" / f"{pair.type}-{pair.prop}.pt"
+    """Where rho[t,p] of a run is saved (the run directory owns the name)."""
+    from ..rundir import RunDir
+
+    return RunDir(run_dir).model(pair.type, pair.prop)
 
 
 def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:

@@ -28,8 +28,8 @@ from .ast import (
 )
 from .pairs import Pair
 
-__all__ = ["CompiledDomain", "PlanStep", "compile_learning_domain", "check_learnability",
-           "ENCODINGS", "EXPLORED_FOR_MODES"]
+__all__ = ["CompiledDomain", "PlanStep", "BaseEffects", "compile_learning_domain", "check_learnability",
+           "ENCODINGS", "EXPLORED_FOR_MODES", "LEARNING_ACTIONS"]
 
 ENCODINGS = ("fast", "paper")
 EXPLORED_FOR_MODES = ("pair", "type")
@@ -51,6 +51,21 @@ class PlanStep:
 
     def __str__(self) -> str:
         return f"({' '.join((self.name, *self.args))})"
+
+
+@dataclass(frozen=True)
+class BaseEffects:
+    """What a base action does to the object that is its first argument, read from its effects.
+
+    ``sets`` lists the (property, value) pairs it makes hold for the pairs' properties; ``proximity``
+    says it makes the proximity predicate (``close_to`` or the name the user gave) hold. The agent's
+    executor needs nothing else to know how to use a base action: a proximity action is carried out
+    by navigation, any other through the environment's binding.
+    """
+
+    name: str
+    sets: tuple[tuple[str, bool], ...]
+    proximity: bool
 
 
 @dataclass
@@ -83,7 +98,32 @@ class CompiledDomain:
         return rev.get(const) or self.value_names().get(const) or const
 
     def value(self, prop: str, positive: bool) -> str:
+        """The constant of a property's value (``p_dirty`` / ``p_not_dirty`` in the fast encoding)."""
         return self.value_const[(prop, positive)]
+
+    def derived_predicates(self) -> set[str]:
+        """Predicates the problem builder computes from the state; never part of the agent's state."""
+        if self.encoding != "fast":
+            return set()
+        return {"all_viewed", "done"} | {f"free_{p}" for p in self.exclusive}
+
+    def base_effects(self) -> dict[str, BaseEffects]:
+        """Base action name -> what it does to its first argument (see :class:`BaseEffects`)."""
+        props = set(self.properties)
+        out = {}
+        for a in self.base.actions.values():
+            first = a.params[0].name if a.params else None
+            sets: list[tuple[str, bool]] = []
+            prox = False
+            for lit in effect_literals(a.effect):
+                if first is None or lit.atom.args != (first,):
+                    continue
+                if lit.atom.pred == self.close_to and lit.positive:
+                    prox = True
+                elif lit.atom.pred in props and (lit.atom.pred, lit.positive) not in sets:
+                    sets.append((lit.atom.pred, lit.positive))
+            out[a.name] = BaseEffects(a.name, tuple(sets), prox)
+        return out
 
     # problems ----------------------------------------------------------------------------
     def derived_facts(self, facts: Iterable[Fact]) -> set[Fact]:
@@ -288,8 +328,10 @@ def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["
         raise ConfigError("no (type, property) pairs given (--pairs)")
     cp = base.predicates.get(close_to)
     if cp is None or cp.arity != 1:
-        raise PDDLError(f"the base domain needs a unary predicate {close_to!r} for observe's "
-                        f"precondition (or pass close_to=NAME)", base.source)
+        unary = sorted(n for n, pd in base.predicates.items() if pd.arity == 1)
+        raise PDDLError(f"the base domain needs a unary proximity predicate {close_to!r} for observe's "
+                        f"precondition; name yours with --close-to (close_to= in Python, [domain].close_to "
+                        f"in a config); its unary predicates: {', '.join(unary) or 'none'}", base.source)
     check_learnability(base, pairs)
 
     fast = encoding == "fast"

@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import UnknownNameError
+from ..registry import Registry
 from .geometry import box_of_mask
 
-__all__ = ["Detection", "Detector", "GroundTruthDetector", "make_detector", "detector_names"]
+__all__ = ["Detection", "Detector", "GroundTruthDetector", "make_detector", "detector_names", "DETECTORS",
+           "register_detector"]
 
 
 @dataclass
@@ -29,6 +30,8 @@ class Detection:
 
 
 class Detector(ABC):
+    """Frame -> detections. Register your own with :func:`register_detector` to use it by name."""
+
     name = "detector"
 
     @abstractmethod
@@ -60,27 +63,39 @@ class GroundTruthDetector(Detector):
         return out
 
 
-_DETECTORS = {"gt": "palop.perception.detector:GroundTruthDetector",
-              "noisy": "palop.perception.noisy:NoisyDetector",
-              "learned": "palop.perception.learned:LearnedDetector"}
+DETECTORS: Registry[Detector] = Registry("detector", "--detector")
+
+
+def register_detector(name: str, factory, doc: str = "", replace: bool = False) -> None:
+    """Register a Detector class or factory (``"module:Class"`` or the object); ``--detector NAME[:ARG]``
+    then makes it, passing ARG as ``arg=`` when given."""
+    DETECTORS.register(name, factory, doc, replace=replace)
+
+
+register_detector("gt", "palop.perception.detector:GroundTruthDetector",
+                  "the simulator's instance segmentation (the paper's GTD)")
+register_detector("noisy", "palop.perception.noisy:NoisyDetector",
+                  "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..")
+register_detector("learned", "palop.perception.learned:LearnedDetector",
+                  "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]")
 
 
 def detector_names() -> list[str]:
-    return sorted(_DETECTORS)
+    """The registered detector names."""
+    return DETECTORS.names()
 
 
 def make_detector(spec: str, **kw) -> Detector:
-    """A detector from its spec: ``gt``, ``noisy:0.2`` / ``noisy:miss=0.2,fp=0.1``, ``learned[:WEIGHTS]``."""
-    import importlib
-
+    """A detector from its spec: ``gt``, ``noisy:0.2`` / ``noisy:miss=0.2,fp=0.1``, ``learned[:WEIGHTS]``,
+    or a registered ``NAME[:ARG]``."""
     name, _, arg = spec.partition(":")
-    if name not in _DETECTORS:
-        raise UnknownNameError("detector (--detector)", name, list(_DETECTORS))
-    mod, cls = _DETECTORS[name].split(":")
+    factory = DETECTORS.entry(name).load()
     if name == "noisy" and arg:
         from .noisy import parse_noise
 
         kw = {**parse_noise(arg), **kw}
     elif name == "learned" and arg:
         kw = {"weights": arg, **kw}
-    return getattr(importlib.import_module(mod), cls)(**kw)
+    elif arg:
+        kw = {"arg": arg, **kw}
+    return factory(**kw)

@@ -1,0 +1,201 @@
+"""The executor: one routine per kind of symbolic action, each carried out as low-level operations.
+
+* a base action that makes the proximity predicate true (household's ``go_close_to``, grid's
+  ``approach``): navigation to a pose near the object, facing it;
+* any other base action: face the object, send the environment's bound low-level action at the
+  object's screen point; what it does to properties comes from the compiled domain;
+* ``observe(o, t, v)``: visit viewpoints around the object and label crops;
+* ``explore_for(t, v)``: frontier exploration until a new object of type t is found;
+* ``train(t, p, not_p)``: the trainer fits rho[t,p].
+
+Routines return an outcome string for the trace; the loop (``loop.py``) decides what follows.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import PalopError
+from ..pddl import Pair
+from ..pddl.compiler import LEARNING_ACTIONS
+
+if TYPE_CHECKING:
+    from .loop import Agent
+
+__all__ = ["Executor", "OutOfBudget"]
+
+
+class OutOfBudget(Exception):
+    """The iteration budget is spent (raised inside a low-level loop, caught by the main loop)."""
+
+
+class Executor:
+    """Carries out the plan's actions for an :class:`~palop.agent.loop.Agent`."""
+
+    def __init__(self, agent: Agent) -> None:
+        self.a = agent
+        self.effects = agent.c.base_effects()
+        self.binding = dict(getattr(agent.env, "binding", {}) or {})
+        self.fail_count: dict[str, int] = {}
+        self.tentative: str | None = None  # the object of an action whose effect is not yet confirmed
+
+    def object_arg(self, name: str) -> bool:
+        """True when the action's first argument is an object of the problem (not a type constant)."""
+        return name == "observe" or name in self.effects
+
+    def execute(self, name: str, args: tuple[str, ...]) -> str:
+        """Carry out one mapped-back plan step; returns its outcome for the trace."""
+        k = self.a.k
+        if args and self.object_arg(name):
+            args = (k.resolve(args[0]), *args[1:])
+            if args[0] not in k.objects:
+                return f"skipped ({args[0]} is no longer an object)"
+        if name == "observe":
+            return self.observe(args[0], args[1], args[2])
+        if name == "explore_for":
+            return self.explore_for(args[0], args[1])
+        if name == "train":
+            return self.train(args[0], args[1])
+        eff = self.effects.get(name)
+        if eff is None:
+            raise PalopError(f"the executor has no routine for {name!r} (learning actions: {', '.join(LEARNING_ACTIONS)})")
+        if eff.proximity:
+            return self.go_near(args[0])
+        if name not in self.binding:
+            raise PalopError(f"base action {name!r} has no low-level action in the environment's binding "
+                             f"({', '.join(sorted(self.binding)) or 'empty'}); add it to {type(self.a.env).__name__}.binding")
+        self.tentative = args[0]  # until the environment confirms the effect, frames of it are not labelled
+        try:
+            return self.object_action(name, args[0])
+        finally:
+            self.tentative = None
+
+    def fail(self, const: str, why: str) -> str:
+        """Count a failure on an object; after ``max_failures`` the object is given up."""
+        n = self.fail_count.get(const, 0) + 1
+        self.fail_count[const] = n
+        self.a.count(why.split(":")[0])
+        if n >= self.a.cfg.max_failures:
+            self.a.k.ignore(const)
+            return f"failed ({why}); gave up on {const}"
+        return f"failed ({why})"
+
+    # --- base actions -------------------------------------------------------------------------------
+    def go_near(self, const: str) -> str:
+        k, nav = self.a.k, self.a.nav
+        k.clear_near()
+        if nav.approach(const) and nav.distance(const) <= self.a.cfg.close_distance:
+            const = k.resolve(const)
+            k.set_near(const)
+            return "reached"
+        return self.fail(const, "unreachable")
+
+    def object_action(self, name: str, const: str) -> str:
+        # the schema's effects are already in the state (Algorithm 1 applies them before executing)
+        k, nav = self.a.k, self.a.nav
+        sets = self.effects[name].sets
+        s = self.a.sensed(const) if nav.face(const) else None
+        if s is None and nav.approach(const):
+            s = self.a.sensed(const)
+        if s is None:
+            self._undo(const, sets)
+            return self.fail(const, "not visible")
+        ys, xs = np.nonzero(s.detection.mask)
+        i = int(np.argmin((ys - ys.mean()) ** 2 + (xs - xs.mean()) ** 2))  # a mask pixel near its centre
+        h, w = s.detection.mask.shape
+        obs = self.a.op({**self.binding[name], "x": (xs[i] + 0.5) / w, "y": (ys[i] + 0.5) / h})
+        if obs.success:
+            for prop, value in sets:
+                k.set_by_action(const, prop, value)
+            return "done"
+        if "already" in obs.error:  # the effect held already: the value is now known
+            for prop, value in sets:
+                k.set_by_action(const, prop, value)
+            return "already (" + obs.error.split("already", 1)[1].strip() + ")"
+        self._undo(const, sets)
+        return self.fail(const, obs.error)
+
+    def _undo(self, const: str, sets) -> None:
+        for prop, _ in sets:
+            self.a.k.revert(const, prop)
+        self.a.k.state.discard((self.a.c.close_to, const))
+
+    # --- learning actions ---------------------------------------------------------------------------
+    def observe(self, const: str, type_name: str, value: str) -> str:
+        a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
+        prop = value[4:] if value.startswith("not_") else value
+        end = a.iteration + cfg.observe_budget
+        got = 0
+        positive = not value.startswith("not_")
+
+        def enough() -> bool:
+            return a.ds.count(type_name, prop, positive) >= cfg.sufficient
+
+        picks = nav.viewpoints(const, cfg.observe_views)
+        if not picks:
+            return self.fail(const, "no viewpoint")
+        for node in picks:
+            if a.iteration >= end or enough():  # passive labels may have made T[t,v] sufficient on the way
+                break
+            if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
+                continue
+            if nav.face(const):
+                for j in range(cfg.observe_frames):  # the object centred, then turned to either side
+                    if j:
+                        if enough():
+                            break
+                        a.op("RotateLeft" if j % 2 else "RotateRight")
+                        if j % 2 == 0:  # back past the centre to the other side
+                            a.op("RotateRight")
+                    s = a.sensed(const)
+                    if s is not None:
+                        a.label(s, "observe", [prop])  # saved already if passive labelling saw this frame
+                        got += 1
+        k.clear_near()
+        const = k.resolve(const)
+        if const in k.objects and nav.distance(const) <= cfg.close_distance:
+            k.set_near(const)
+        return f"{got} views"
+
+    def explore_for(self, type_name: str, value: str) -> str:
+        a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
+        k.clear_near()
+        if a.map_explored:
+            return "explored (map complete)"
+        before = {o for o, t in k.objects.items() if t == type_name}
+        end = a.iteration + cfg.explore_budget
+
+        def found() -> bool:
+            return any(t == type_name and o not in before for o, t in k.objects.items())
+
+        while a.iteration < end:
+            if found():
+                k.unset_explored(type_name)
+                return "found a new " + type_name
+            goal = nav.frontier_goals()
+            if not goal:
+                a.map_explored = True
+                return "explored (map complete)"
+            if not nav.navigate(goal, min(cfg.nav_budget, end - a.iteration), stop=found):
+                nav.block(goal)
+                continue
+            nav.visited.add((float(a.obs.pose[0]), float(a.obs.pose[1])))
+            if not found():
+                nav.scan()
+        if found():
+            k.unset_explored(type_name)
+            return "found a new " + type_name
+        return "explored (budget spent)"
+
+    def train(self, type_name: str, value: str) -> str:
+        a = self.a
+        prop = value[4:] if value.startswith("not_") else value
+        pair = Pair(type_name, prop)
+        t0 = time.perf_counter()
+        info = a.trainer.train(pair, a.ds, a.run_dir)
+        a.n.train_seconds += time.perf_counter() - t0
+        a.trained[str(pair)] = info
+        return "trained" if info.get("trained") else f"recorded ({getattr(a.trainer, 'name', 'trainer')})"

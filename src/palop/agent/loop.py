@@ -1,0 +1,358 @@
+"""Algorithm 1: extend the domain, plan, pop an action, apply its schema effects, execute it, sense, replan.
+
+The agent stands on the Environment interface only. Its parts: :class:`Knowledge` (the symbolic
+state, objects, merges), :class:`Navigator` (map, lattice, frontiers), :class:`Executor` (one
+routine per learning action; base actions through the environment's binding). Each high-level
+action of a plan is executed as low-level operations (each one environment step, one iteration of
+the budget); sensing after each one updates the map, the anchors and the dataset (labels from the
+agent's own actions), and after each high-level action puts the true values back into the state
+(sufficient_obs from the real counts, explored_for only after real exploration, property values
+from "already ..." answers), and the agent replans.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from ..config import AgentConfig
+from ..learn.datasets import Dataset
+from ..pddl import Pair, compile_learning_domain
+from ..pddl.ast import Domain
+from ..pddl.semantics import Universe, apply_action
+from ..perception import Anchorer, Detector
+from ..planning import Plan, make_planner
+from .executor import Executor, OutOfBudget
+from .knowledge import Knowledge
+from .navigation import Navigator
+
+__all__ = ["Agent", "Trainer", "RecordingTrainer", "OutOfBudget"]
+
+
+class Trainer(Protocol):
+    """The Train action's hand-over point: fit rho[t,p] on T[t,p] and say what was done."""
+
+    name: str
+
+    def train(self, pair: Pair, dataset: Dataset, run_dir: Path) -> dict:
+        """Train the pair's classifier; the dict has at least ``trained`` (bool)."""
+        ...
+
+
+class RecordingTrainer:
+    """A Trainer that records what would be trained, and trains nothing."""
+
+    name = "record"
+
+    def train(self, pair: Pair, dataset: Dataset, run_dir: Path) -> dict:
+        return {"pair": str(pair), "trained": False, "positives": dataset.count(pair.type, pair.prop, True),
+                "negatives": dataset.count(pair.type, pair.prop, False)}
+
+
+@dataclass
+class _Counters:
+    iteration: int = 0
+    plans: int = 0
+    plan_seconds: float = 0.0
+    train_seconds: float = 0.0
+    actions: dict[str, int] = field(default_factory=dict)
+    failures: dict[str, int] = field(default_factory=dict)
+
+
+class Agent:
+    """One episode of Algorithm 1 on one environment.
+
+    Args:
+        env: any :class:`~palop.envs.Environment` (its ``binding`` carries out base actions).
+        base_domain: the base domain; it is compiled here for ``pairs``.
+        close_to: the base domain's proximity predicate.
+        audit: ``audit(obs, detection, prop) -> bool | None``, the true value for the label audit.
+        trace: a writable text file for the trace (one JSON object a line).
+    """
+
+    def __init__(self, env, base_domain: Domain, pairs: list[Pair], config: AgentConfig, run_dir: Path,
+                 run_name: str, dataset: Dataset, detector: Detector, trainer: Trainer | None = None,
+                 segment: int = 0, start_iteration: int = 0, scene: str | None = None,
+                 close_to: str = "close_to", encoding: str = "fast", explored_for: str = "pair",
+                 progress: Callable[[dict], None] | None = None, audit: Callable | None = None,
+                 trace: Any = None) -> None:
+        config = config.resolve(getattr(env, "agent_settings", {}))
+        config.validate()
+        self.env, self.cfg, self.run_dir, self.run = env, config, Path(run_dir), run_name
+        self.scene = scene
+        self.pairs = list(pairs)
+        self.c = compile_learning_domain(base_domain, self.pairs, encoding=encoding,  # type: ignore[arg-type]
+                                         explored_for=explored_for, close_to=close_to)  # type: ignore[arg-type]
+        self.aux = set(self.c.added.get("auxiliary_actions", []))
+        self.derived = self.c.derived_predicates()
+        self.planner = make_planner(config.planner)
+        self.detector = detector
+        self.trainer: Trainer = trainer or RecordingTrainer()
+        self.ds = dataset
+        self.segment = segment
+        self.progress = progress
+        self.audit = audit
+        self.types = {p.type for p in self.pairs}
+        self.props_of: dict[str, list[str]] = {}
+        for p in self.pairs:
+            self.props_of.setdefault(p.type, []).append(p.prop)
+        self.anchorer = Anchorer(min_sightings=config.min_sightings)
+        self.k = Knowledge(self.c, alias=self.anchorer.alias)
+        self.x = Executor(self)
+        self.n = _Counters(iteration=start_iteration)
+        self.budget_end = start_iteration + config.iterations
+        self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing
+        self.last_label_pose: dict[tuple[str, str], tuple] = {}
+        self.map_explored = False
+        self.last_crop: dict[str, tuple[int, np.ndarray]] = {}
+        self.beliefs: dict[str, float] = {}
+        self.trained: dict[str, dict] = {}
+        self.obs: Any = None
+        self.nav: Navigator | None = None  # type: ignore[assignment]
+        self.sightings: list = []
+        self.trace_fh = trace if trace is not None else open(self.run_dir / "trace.jsonl", "a", buffering=1)
+
+    # --- the Body the navigator moves -----------------------------------------------------------
+    @property
+    def iteration(self) -> int:
+        return self.n.iteration
+
+    def op(self, action: dict | str):
+        """One low-level operation: one environment step, one iteration."""
+        if self.n.iteration >= self.budget_end:
+            raise OutOfBudget()
+        self.obs = self.env.step(action)
+        self.n.iteration += 1
+        self.sense(self.obs)
+        return self.obs
+
+    def sensed(self, const: str):
+        const = self.k.resolve(const)
+        return next((s for s in self.sightings if s.anchor.name == const), None)
+
+    def anchor(self, const: str):
+        return self.anchorer.by_name(const)
+
+    def count(self, what: str) -> None:
+        self.n.failures[what] = self.n.failures.get(what, 0) + 1
+
+    # --- the control loop -------------------------------------------------------------------------
+    def pair_done(self, p: Pair) -> bool:
+        return self.k.pair_done(p.type, p.prop)
+
+    def run_loop(self) -> dict:
+        """Run until the goal holds, the budget is spent, or the planner gives up; returns the summary."""
+        t0 = time.perf_counter()
+        self.obs = self.env.reset(seed=self.cfg.seed + 1000 * self.segment, scene=self.scene)
+        self.nav = Navigator(self, self.obs.pose[:2], self.obs.pose[2], self.cfg.nav_budget, self.cfg.map_radius)
+        self.sense(self.obs)
+        stop = "budget"
+        try:
+            self.nav.scan()
+            self.nav.visited.add((float(self.obs.pose[0]), float(self.obs.pose[1])))
+            while True:
+                if all(self.pair_done(p) for p in self.pairs):
+                    stop = "goal"
+                    break
+                if self.n.iteration >= self.budget_end:
+                    break
+                self.k.sanitize()
+                prob = self.c.problem(self.k.objects, self.k.state)
+                t = time.perf_counter()
+                r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
+                self.n.plan_seconds += time.perf_counter() - t
+                self.n.plans += 1
+                if not isinstance(r, Plan):
+                    stop = f"planner: {r}"
+                    self._trace({"event": "no_plan", "result": str(r)})
+                    break
+                self.step_plan(r)
+        except OutOfBudget:
+            stop = "budget"
+        summary = self.summary(stop, time.perf_counter() - t0)
+        self._save_map()
+        self._trace({"event": "end", **summary})
+        return summary
+
+    def _save_map(self) -> None:
+        m = self.nav.map
+        conf = [a for a in self.anchorer.anchors if a.name in self.k.objects]
+        np.savez_compressed(self.run_dir / f"map-{self.segment}.npz", grid=m.grid, res=m.res, x0=m.x0, y0=m.y0,
+                            path=np.array(self.nav.path), anchor_names=np.array([a.name for a in conf]),
+                            anchor_pos=np.array([a.position for a in conf]).reshape(-1, 3))
+
+    def step_plan(self, r: Plan) -> None:
+        """Pop the plan's first real action (auxiliary steps before it are applied symbolically)."""
+        k = self.k
+        before = set(k.state)
+        u = Universe(self.c.domain, self.c.problem(k.objects, k.state).objects)
+        op = None
+        s = frozenset(k.state | self.c.derived_facts(k.state))
+        for name, args in r.steps:
+            s = apply_action(self.c.domain.actions[name], tuple(args), s, u)
+            if name not in self.aux:
+                op = (name, tuple(args))
+                break
+        k.state = {f for f in s if f[0] not in self.derived}
+        if op is None:  # only auxiliary steps: the goal holds once they are applied
+            return
+        step = self.c.map_plan([op])[0]
+        it0, n0 = self.n.iteration, len(self.ds)
+        outcome = self.x.execute(step.name, step.args)
+        self.n.actions[step.name] = self.n.actions.get(step.name, 0) + 1
+        outcome = self._guard_loop(step, outcome, len(self.ds) - n0)
+        self._sense_symbolic()
+        added, removed = sorted(k.state - before), sorted(before - k.state)
+        self._trace({"event": "action", "iteration": self.n.iteration, "ops": self.n.iteration - it0,
+                     "plan": [str(x) for x in self.c.map_plan(r.steps)][:12], "plan_length": len(r.steps),
+                     "action": str(step), "outcome": outcome, "added": [" ".join(f) for f in added],
+                     "removed": [" ".join(f) for f in removed], "samples_added": len(self.ds) - n0,
+                     "pose": [round(float(v), 3) for v in self.obs.pose]})
+        if self.progress:
+            self.progress({"iteration": self.n.iteration, "budget": self.budget_end, "action": str(step),
+                           "outcome": outcome, "samples": len(self.ds), "objects": len(k.objects),
+                           "done": sum(self.pair_done(p) for p in self.pairs), "pairs": len(self.pairs)})
+
+    def _guard_loop(self, step, outcome: str, samples: int) -> str:
+        """The same action on the same object, again and again, with nothing learned: give the object up.
+
+        With a learned detector the state can be undone between two plans (a duplicate anchor of
+        the object merges into it, which makes its values unknown again), and the plan starts with
+        the same action each time; without this guard that loop spends the whole budget.
+        """
+        key = str(step)
+        n = self.repeat[1] + 1 if key == self.repeat[0] and samples == 0 else (1 if samples == 0 else 0)
+        self.repeat = (key, n)
+        const = self.k.resolve(step.args[0]) if step.args else None
+        if n < self.cfg.max_repeats or not self.x.object_arg(step.name) or const not in self.k.objects:
+            return outcome
+        self.repeat = ("", 0)
+        self.count("loop")
+        self.k.ignore(const)
+        return f"{outcome}; {n} times in a row without a sample: gave up on {const}"
+
+    def _trace(self, rec: dict) -> None:
+        rec = {"segment": self.segment, "time": round(time.time(), 3), **rec}
+        self.trace_fh.write(json.dumps(rec) + "\n")
+
+    def close(self) -> None:
+        """Close the trace file."""
+        if self.trace_fh and not self.trace_fh.closed:
+            self.trace_fh.close()
+
+    # --- sensing ----------------------------------------------------------------------------------
+    def sense(self, obs) -> None:
+        """After each operation: map, detections, anchors, objects, crops, passive labels."""
+        k = self.k
+        self.nav.sense(obs)
+        dets = [d for d in self.detector.detect(obs) if d.type in self.types]
+        self.sightings, new = self.anchorer.update(dets, obs, self.n.iteration)
+        for keep, drop in self.anchorer.merged:
+            t = self.anchorer.by_name(keep.name).type
+            if k.merge(keep.name, drop.name, self.n.iteration, keep_type=t):
+                self.count("merge reset")
+            self.last_crop.pop(drop.name, None)
+        for a in self.anchorer.dropped:  # confirmed once, but not there when looked at again
+            if a.name in k.objects:
+                self.count("anchor dropped")
+                k.ignore(a.name)
+                k.ignored.discard(a.name)
+        for a in new:
+            k.add_object(a.name, a.type)
+        for s in self.sightings:
+            if s.anchor.name in k.objects:
+                x0, y0, x1, y1 = _expand(s.detection.box, obs.rgb.shape, 0.1)
+                self.last_crop[s.anchor.name] = (self.n.iteration, obs.rgb[y0:y1, x0:x1].copy())
+        if self.cfg.passive_labels:
+            for s in self.sightings:
+                self.label(s, "passive")
+
+    def label(self, s, source: str, props: list[str] | None = None) -> int:
+        """Save crops of a sighted object for each property whose value the agent knows."""
+        a, k = s.anchor, self.k
+        if a.name not in k.objects or a.name in k.ignored or a.name == self.x.tentative:
+            return 0
+        pose = tuple(round(float(v), 3) for v in self.obs.pose)
+        added = 0
+        for prop in props or self.props_of.get(a.type, []):
+            val = k.known_value(a.name, prop)
+            if val is None:
+                continue
+            key = (a.name, prop)
+            if source == "passive" and self.last_label_pose.get(key) == (pose, val):
+                continue  # the same view of the same state: not a new sample
+            self.last_label_pose[key] = (pose, val)
+            d = s.detection
+            x0, y0, x1, y1 = _expand(d.box, self.obs.rgb.shape, 0.1)
+            crop = self.obs.rgb[y0:y1, x0:x1]
+            truth = self.audit(self.obs, d, prop) if self.audit else None
+            sid = self.ds.add(run=self.run, scene=self.scene or "", segment=self.segment, step=self.n.iteration,
+                              const=a.name, type=a.type, prop=prop, positive=val, crop=crop, box=(x0, y0, x1, y1),
+                              pose=pose, detector=self.detector.name, source=source, truth=truth)
+            added += sid is not None
+        return added
+
+    def _sense_symbolic(self) -> None:
+        """After a high-level action: the real counts decide sufficient_obs.
+
+        explored_for(t, v) records that exploring could not make T[t,v] sufficient; when later
+        sightings make it sufficient after all (labels come from every frame), the atom is withdrawn
+        and the pair is open again, so the agent goes on to collect the other value and train.
+        """
+        for p in self.pairs:
+            for pos in (True, False):
+                self.k.set_sufficient(p.type, p.prop, pos, self.ds.count(p.type, p.prop, pos) >= self.cfg.sufficient)
+        self._believe()
+
+    def _believe(self) -> None:
+        """Learned classifiers in sensing: for an object whose value the agent does not know, a trained
+        rho[t,p] sets its belief p(o) from the latest crop (not known(o, .), so it never labels data)."""
+        models = getattr(self.trainer, "models", {})
+        for p in self.pairs:
+            clf = models.get(f"{p.type}:{p.prop}")
+            if clf is None:
+                continue
+            for o, t in self.k.objects.items():
+                if t != p.type or self.k.known_value(o, p.prop) is not None or o not in self.last_crop:
+                    continue
+                if (o, p.prop) in self.k.acted:
+                    continue  # the agent set this value itself: what it did outranks what it sees
+                it, crop = self.last_crop[o]
+                if it < self.n.iteration - 50:
+                    continue  # not seen lately
+                q = float(clf.predict_proba([crop], keys=[f"live:{o}:{it}"])[0])
+                self.beliefs[f"{o}:{p.prop}"] = q
+                self.k.believe(o, p.prop, q > clf.cfg.threshold)
+
+    # --- the summary ------------------------------------------------------------------------------
+    def summary(self, stop: str, seconds: float) -> dict:
+        """What the episode did: counts, objects, pairs, the label audit, the config."""
+        counts = {}
+        for p in self.pairs:
+            pos, neg = self.ds.count(p.type, p.prop, True), self.ds.count(p.type, p.prop, False)
+            if pos or neg:
+                counts[str(p)] = {"positive": pos, "negative": neg}
+        ok, audited = self.ds.label_accuracy()
+        return {"stop": stop, "iterations": self.n.iteration, "seconds": round(seconds, 2), "plans": self.n.plans,
+                "plan_seconds": round(self.n.plan_seconds, 3),
+                "train_seconds": round(self.n.train_seconds, 3), "beliefs": len(self.beliefs), "actions": self.n.actions,
+                "failures": self.n.failures, "objects": dict(sorted(self.k.objects.items())),
+                "ignored": sorted(self.k.ignored), "merged": len(self.k.merges), "samples": len(self.ds),
+                "pairs": counts, "pairs_done": sum(self.pair_done(p) for p in self.pairs),
+                "learned": sorted(str(p) for p in self.pairs if self.k.learned(p.type, p.prop)),
+                "map_known": round(self.nav.map.known_fraction(), 4), "map_explored": self.map_explored,
+                "label_accuracy": (ok / audited) if audited else None, "labels_audited": audited,
+                "trained": self.trained, "config": asdict(self.cfg)}
+
+
+def _expand(box, shape, margin: float) -> tuple[int, int, int, int]:
+    x0, y0, x1, y1 = box
+    mw, mh = (x1 - x0) * margin, (y1 - y0) * margin
+    h, w = shape[:2]
+    return (max(int(x0 - mw), 0), max(int(y0 - mh), 0), min(int(math.ceil(x1 + mw)), w), min(int(math.ceil(y1 + mh)), h))

@@ -1,0 +1,116 @@
+"""One scene end to end: the ground-truth set G, the agent's run, training what is left, evaluation.
+
+``palop demo``, every cell of ``palop experiment run`` and every level of the noise sweep call
+:func:`run_scene`; nothing else orchestrates these stages. Each stage is skipped when its output
+exists already, so a killed pipeline picks up where it stopped.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Callable
+
+from .config import RunConfig
+from .rundir import RunDir, write_json
+
+__all__ = ["run_scene", "ground_truth_set", "train_rest"]
+
+GT_COMPLETE = "complete"
+
+
+def ground_truth_set(config: RunConfig, out: Path, poses: int, seed: int,
+                     progress: Callable[[int, int, int], None] | None = None) -> Path:
+    """A scene's G in ``out``, collected once; safe when several processes ask for it at once.
+
+    It is collected in a hidden temporary folder and renamed into place when complete.
+    """
+    from .evaluate.groundtruth import collect_gt
+
+    out = Path(out)
+    if (out / GT_COMPLETE).exists():
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}-{os.getpid()}-{time.time_ns()}"
+    try:
+        settings = dict(config.env.settings)
+        size = {k: settings.pop(k) for k in ("width", "height") if k in settings}
+        fov = settings.pop("fieldOfView", 90.0)
+        collect_gt(config.env.scene or "", tmp, poses=poses, seed=seed, progress=progress, env=config.env.name,
+                   settings=settings, fov=fov, **size)
+        (tmp / GT_COMPLETE).write_text("")
+        try:
+            os.rename(tmp, out)
+        except OSError:  # another process made it first
+            pass
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] | None = None) -> list[dict]:
+    """Train every pair with both values in T that the agent did not train itself (the paper trains on
+    whatever T holds at the end)."""
+    from .learn.classifiers import ClassifierConfig
+    from .learn.datasets import Dataset
+    from .learn.train import train_run
+    from .pddl import Pair
+
+    rd = RunDir(run_dir)
+    ds = Dataset(rd.root)
+    try:
+        c = ds.counts()
+    finally:
+        ds.close()
+    rest = sorted({Pair(t, p) for t, p, _ in c if c.get((t, p, True)) and c.get((t, p, False))
+                   and not rd.model(t, p).exists()}, key=str)
+    if not rest:
+        return []
+    return train_run(rd.root, ClassifierConfig(kind=classifier), pairs=rest, workers=1, progress=progress)
+
+
+def run_scene(config: RunConfig, out: Path, gt: Path | None = None, gt_poses: int = 300, gt_seed: int = 7,
+              variant: str | None = None, progress: Callable[[str, dict], None] | None = None) -> dict:
+    """Run the whole pipeline for one scene; returns {summary, evaluation, seconds, run}.
+
+    Args:
+        config: the run's config tree (environment, scene, domain, agent, detector, classifier).
+        out: the pipeline's directory: ``out/run`` is the run directory, ``out/G`` the ground-truth set
+            unless ``gt`` names a shared one.
+        variant: the name the evaluation records (default: from the detector).
+        progress: ``progress(stage, info)`` with stage in gt, agent, train, evaluate.
+    """
+    from .agent.run import run_agent
+    from .evaluate.evaluation import evaluate_run
+
+    out = Path(out)
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
+    g = ground_truth_set(config, gt or out / "G", gt_poses, gt_seed,
+                         progress=(lambda k, n, c: progress("gt", {"done": k, "total": n, "crops": c}))
+                         if progress else None)
+    times["collect_gt"] = time.perf_counter() - t0
+    rd = RunDir(out / "run")
+    t = time.perf_counter()
+    if rd.summary.exists():
+        summary = rd.read_json(rd.summary)
+    else:
+        summary = run_agent(config, rd.root, resume=rd.is_run(),
+                            progress=(lambda p: progress("agent", p)) if progress else None)
+    times["agent"] = time.perf_counter() - t
+    times["agent_training"] = float(summary.get("train_seconds", 0.0))
+    t = time.perf_counter()
+    if config.classifier != "none":
+        train_rest(rd.root, config.classifier, progress=(lambda r: progress("train", r)) if progress else None)
+    times["train_rest"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ev = evaluate_run(rd.root, g, variant=variant)
+    if progress:
+        progress("evaluate", ev)
+    times["evaluate"] = time.perf_counter() - t
+    times["total"] = time.perf_counter() - t0
+    result = {"run": str(rd.root), "gt": str(g), "seconds": times, "weighted": ev["weighted"]}
+    write_json(rd.done, result)
+    return {"summary": summary, "evaluation": ev, "seconds": times, "run": rd.root, "gt": g}

@@ -1,0 +1,85 @@
+"""One small registry for the parts a user can swap: environments, detectors, classifiers, planners.
+
+An entry is a name, an entry point (``"module:attribute"``, imported only when the entry is made, or
+the object itself) and a one-line description. ``make`` calls the entry with keyword arguments; an
+unknown name raises :class:`~palop.errors.UnknownNameError` with "did you mean" suggestions. The CLI
+takes its choices and its listings (``palop envs``, ``palop detectors``, ...) from here, so a part
+registered by a user shows up and works everywhere a built-in one does.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any, Callable, Generic, TypeVar
+
+from .errors import ConfigError, UnknownNameError
+
+__all__ = ["Registry", "Entry"]
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One registered part: its name, where it comes from, what it is."""
+
+    name: str
+    target: str | Callable[..., Any]
+    doc: str = ""
+
+    def load(self) -> Callable[..., Any]:
+        """The callable behind the entry, importing its module if it was given by name."""
+        if not isinstance(self.target, str):
+            return self.target
+        mod, _, attr = self.target.partition(":")
+        if not attr:
+            raise ConfigError(f"entry point {self.target!r} of {self.name!r} must be 'module:attribute'")
+        return getattr(importlib.import_module(mod), attr)
+
+
+class Registry(Generic[T]):
+    """Names to factories of one kind of part (``kind`` and ``flag`` make the error messages)."""
+
+    def __init__(self, kind: str, flag: str | None = None) -> None:
+        self.kind = kind
+        self.flag = flag
+        self._entries: dict[str, Entry] = {}
+
+    def register(self, name: str, target: str | Callable[..., T], doc: str = "", replace: bool = False) -> None:
+        """Add ``name``; ``target`` is ``"module:attribute"`` (imported lazily) or a callable.
+
+        Raises:
+            ConfigError: the name is taken (pass ``replace=True`` to override it on purpose).
+        """
+        if not name or any(c.isspace() or c in ":,/" for c in name):
+            raise ConfigError(f"{self.kind} name {name!r} must be one word without ':', ',' or '/'")
+        if name in self._entries and not replace:
+            raise ConfigError(f"{self.kind} {name!r} is registered already (replace=True to override it)")
+        self._entries[name] = Entry(name, target, doc)
+
+    def unregister(self, name: str) -> None:
+        """Remove ``name`` (tests and plug-ins that clean up after themselves)."""
+        self._entries.pop(name, None)
+
+    def entry(self, name: str) -> Entry:
+        """The entry of ``name``, or an UnknownNameError that suggests close names."""
+        if name not in self._entries:
+            label = f"{self.kind} ({self.flag})" if self.flag else self.kind
+            raise UnknownNameError(label, name, list(self._entries))
+        return self._entries[name]
+
+    def make(self, name: str, **kwargs: Any) -> T:
+        """Build the part registered as ``name`` with ``kwargs``."""
+        return self.entry(name).load()(**kwargs)
+
+    def names(self) -> list[str]:
+        """Registered names, sorted."""
+        return sorted(self._entries)
+
+    def docs(self) -> dict[str, str]:
+        """Name -> one-line description, in registration order."""
+        return {n: e.doc for n, e in self._entries.items()}
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries

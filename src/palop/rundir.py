@@ -1,0 +1,142 @@
+"""A run directory and every file name in it; no other module spells them.
+
+A run directory holds one agent run on one scene::
+
+    config.json      the resolved RunConfig (``palop.config``), written before the run starts
+    trace.jsonl      one JSON object a line: start, each action (plan, outcome, state change), end
+    dataset.sqlite   the index of T[t,p] (``palop.learn.datasets``), crops under images/
+    models/          TYPE-PROP.pt (weights only) and TYPE-PROP.json (how it was trained)
+    map-K.npz        the occupancy map, path and anchors at the end of segment K
+    summary.json     what the run did (counts, objects, pairs, label audit)
+    evaluation.json  precision, recall, F1 per pair on a ground-truth set
+    report.html      the run's report
+    done.json        a pipeline step (an experiment cell) finished
+
+It is never overwritten: a run continues with ``--resume`` or goes to another directory.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+__all__ = ["RunDir", "write_json"]
+
+
+def write_json(path: Path, data: Any, indent: int = 1) -> None:
+    """Write JSON atomically (a temporary file renamed over the target)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=indent, default=str))
+    os.replace(tmp, path)
+
+
+class RunDir:
+    """The files of one run directory (see the module docstring)."""
+
+    CONFIG, TRACE, SUMMARY, DONE = "config.json", "trace.jsonl", "summary.json", "done.json"
+    EVALUATION, REPORT, MODELS, DATASET = "evaluation.json", "report.html", "models", "dataset.sqlite"
+
+    def __init__(self, root: Path | str) -> None:
+        self.root = Path(root)
+
+    def __fspath__(self) -> str:
+        return str(self.root)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.root)!r})"
+
+    # --- paths ------------------------------------------------------------------------------------
+    @property
+    def config(self) -> Path:
+        return self.root / self.CONFIG
+
+    @property
+    def trace(self) -> Path:
+        return self.root / self.TRACE
+
+    @property
+    def summary(self) -> Path:
+        return self.root / self.SUMMARY
+
+    @property
+    def done(self) -> Path:
+        return self.root / self.DONE
+
+    @property
+    def evaluation(self) -> Path:
+        return self.root / self.EVALUATION
+
+    @property
+    def report(self) -> Path:
+        return self.root / self.REPORT
+
+    @property
+    def models(self) -> Path:
+        return self.root / self.MODELS
+
+    @property
+    def dataset(self) -> Path:
+        return self.root / self.DATASET
+
+    def model(self, type_name: str, prop: str) -> Path:
+        """The weights file of rho[type, prop]."""
+        return self.models / f"{type_name}-{prop}.pt"
+
+    def map(self, segment: int) -> Path:
+        return self.root / f"map-{segment}.npz"
+
+    def maps(self) -> list[Path]:
+        return sorted(self.root.glob("map-*.npz"))
+
+    # --- state ------------------------------------------------------------------------------------
+    def is_run(self) -> bool:
+        """True when the directory holds a run (its config was written)."""
+        return self.config.exists()
+
+    def is_empty(self) -> bool:
+        return not self.root.exists() or not any(self.root.iterdir())
+
+    def read_json(self, path: Path) -> dict:
+        """A JSON file of the run, or ConfigError naming it when it is missing or cut."""
+        try:
+            return json.loads(Path(path).read_text())
+        except FileNotFoundError as e:
+            raise ConfigError(f"{path} is missing: is {self.root} a finished palop run?") from e
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"{path} is not valid JSON ({e.msg} at line {e.lineno}); the file is damaged") from e
+
+    def read_config(self) -> dict:
+        return self.read_json(self.config)
+
+    def write_config(self, data: dict) -> None:
+        write_json(self.config, data, indent=2)
+
+    def write_summary(self, data: dict) -> None:
+        write_json(self.summary, data, indent=2)
+
+    def detector(self) -> str:
+        """The run's detector spec (from config.json; older runs kept it in the agent table)."""
+        if not self.config.exists():
+            return "gt"
+        cfg = self.read_config()
+        run = cfg.get("run", cfg)
+        return str(run.get("detector") or cfg.get("agent", {}).get("detector") or "gt")
+
+    def segments(self) -> tuple[int, int]:
+        """(segments started so far, iterations done) from the trace; lines cut by a kill are skipped."""
+        segs, its = 0, 0
+        if self.trace.exists():
+            for line in self.trace.read_text().splitlines():
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                if rec.get("event") == "start":
+                    segs += 1
+                its = max(its, int(rec.get("iteration", rec.get("iterations", 0)) or 0))
+        return segs, its
