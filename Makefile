@@ -4,13 +4,13 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow bench-quick setup clean
+.PHONY: run test test-slow lint bench-quick setup clean
 
 $(STAMP): pyproject.toml scripts/setup-system.sh
 	bash scripts/setup-system.sh
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[all,test]'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -18,11 +18,19 @@ setup: $(STAMP)
 run: $(STAMP)
 	$(BIN)/palop demo
 
-test: $(STAMP)
+# lint, format check and type check over src/, then the fast tests (exit 5, no test collected, is a pass
+# only here: the fast suite may be filtered by the caller)
+test: $(STAMP) lint
 	$(BIN)/python -m pytest -q; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
+lint: $(STAMP)
+	$(BIN)/ruff check src
+	$(BIN)/ruff format --check src
+	$(BIN)/mypy src
+
+# the long integration tests; selecting none is a failure (exit 5 stays 5)
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
+	$(BIN)/python -m pytest -q -m slow
 
 bench-quick: $(STAMP)
 	$(BIN)/python benchmarks/planning.py --quick

@@ -24,7 +24,8 @@ from palop.sim.gl import choose_backend  # noqa: E402
 
 choose_backend()
 
-from palop.agent import AgentConfig, run_agent  # noqa: E402
+from palop.agent import run_agent  # noqa: E402
+from palop.config import AgentConfig, EnvConfig, RunConfig  # noqa: E402
 from palop.agent.run import load_pairs  # noqa: E402
 from palop.sim import generate_scene, scene_names, scene_split  # noqa: E402
 
@@ -39,7 +40,7 @@ def main() -> None:
     tests = [n for n in scene_names() if scene_split(n) == "test"]
     scenes = a.scenes.split(",") if a.scenes else (["bathroom_25"] if a.quick else tests)
     iterations = a.iterations or (600 if a.quick else 2000)
-    pairs = load_pairs("all")
+    pairs = load_pairs("all", "household")
     rows = []
     work = Path(tempfile.mkdtemp(prefix="palop-bench-agent-"))
     print(f"{'scene':15s} {'iters':>5s} {'s':>6s} {'present':>7s} {'both':>5s} {'learned':>7s} {'samples':>7s} {'label acc':>9s}")
@@ -48,7 +49,8 @@ def main() -> None:
             present = {o.type for o in generate_scene(sc).objects}
             ps = [p for p in pairs if p.type in present]
             t = time.perf_counter()
-            s = run_agent(AgentConfig(scene=sc, iterations=iterations), work / sc, pairs)
+            s = run_agent(RunConfig(env=EnvConfig("household", sc), agent=AgentConfig(iterations=iterations),
+                                    classifier="none"), work / sc, pairs)
             wall = time.perf_counter() - t
             both = [k for k, c in s["pairs"].items() if c["positive"] and c["negative"]]
             ok = round(s["label_accuracy"] * s["labels_audited"]) if s["label_accuracy"] is not None else 0

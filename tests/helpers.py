@@ -48,3 +48,12 @@ def random_state(c, n_objects: int, seed: int):
                 if val:
                     facts.add((p.prop, o))
     return objs, facts
+
+
+def run_config(scene="bathroom_25", iterations=500, pairs="all", env="household", classifier="none", detector="gt",
+               **agent):
+    """A RunConfig for tests: record-only training unless a classifier is named."""
+    from palop.config import AgentConfig, DomainConfig, EnvConfig, RunConfig
+
+    return RunConfig(env=EnvConfig(env, scene), domain=DomainConfig(pairs=pairs),
+                     agent=AgentConfig(iterations=iterations, **agent), detector=detector, classifier=classifier)

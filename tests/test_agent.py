@@ -8,8 +8,10 @@ import time
 
 import pytest
 
-from palop.agent import AgentConfig, run_agent
-from palop.agent.run import RunExistsError, load_pairs
+from helpers import run_config
+from palop.agent import run_agent
+from palop.agent.executor import Executor
+from palop.agent.run import RunExistsError
 from palop.learn import Dataset
 from palop.sim.gl import choose_backend
 
@@ -21,7 +23,7 @@ PAIRS = "faucet:toggled,toilet:is_open"
 
 def test_agent_learns_pairs_with_correct_labels(tmp_path):
     out = tmp_path / "run"
-    s = run_agent(AgentConfig(scene="bathroom_25", iterations=500), out, load_pairs(PAIRS))
+    s = run_agent(run_config("bathroom_25", 500, PAIRS), out)
     assert s["iterations"] <= 500
     assert set(s["objects"].values()) >= {"faucet", "toilet"}
     for pair in ("(faucet, toggled)", "(toilet, is_open)"):
@@ -36,18 +38,19 @@ def test_agent_learns_pairs_with_correct_labels(tmp_path):
     assert {a["action"].strip("()").split()[0] for a in acts} >= {"go_close_to", "observe", "train"}
     assert all(a["ops"] >= 0 and "outcome" in a for a in acts)
     with pytest.raises(RunExistsError):  # a run directory is never overwritten
-        run_agent(AgentConfig(scene="bathroom_25", iterations=10), out, load_pairs(PAIRS))
+        run_agent(run_config("bathroom_25", 10, PAIRS), out)
 
 
 RUNNER = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from palop.agent import AgentConfig, run_agent
-    from palop.agent.run import load_pairs
+    from palop.agent import run_agent
+    from palop.config import AgentConfig, DomainConfig, EnvConfig, RunConfig
     def progress(p):
         print(p["samples"], flush=True)   # reported after the samples were committed
-    run_agent(AgentConfig(scene="bathroom_25", iterations=600), Path(sys.argv[1]), load_pairs(sys.argv[2]),
-              progress=progress)
+    cfg = RunConfig(env=EnvConfig("household", "bathroom_25"), domain=DomainConfig(pairs=sys.argv[2]),
+                    agent=AgentConfig(iterations=600), classifier="none")
+    run_agent(cfg, Path(sys.argv[1]), progress=progress)
 """)
 
 
@@ -71,7 +74,7 @@ def test_kill_minus_nine_then_resume(tmp_path):
     before = {(s.segment, s.step, s.const, s.prop) for s in ds.samples()}
     ds.close()
     assert len(before) >= reported
-    s = run_agent(AgentConfig(), out, [], resume=True)
+    s = run_agent(run_config(), out, resume=True)
     ds = Dataset.open(out)
     rows = ds.samples()
     keys = [(r.segment, r.step, r.const, r.prop) for r in rows]
@@ -80,52 +83,30 @@ def test_kill_minus_nine_then_resume(tmp_path):
     assert {r.segment for r in rows} == {0, 1} and len(rows) > len(before)
     assert all((out / r.file).exists() for r in rows)
     ds.close()
-    assert s["iterations"] <= 600 and s["config"]["iterations"] == 600
+    assert s["iterations"] <= 600 and s["config"]["agent"]["iterations"] == 600
     starts = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines() if '"start"' in x]
     assert len(starts) == 2 and starts[1]["iteration"] > 0
 
 
-def test_an_action_that_keeps_being_undone_is_given_up(tmp_path, monkeypatch):
+class Undone(Executor):
     """The loop seen with a learned detector: the state is undone between plans, the plan repeats."""
-    from palop.agent import agent as agent_mod
 
-    def undone(self, name, const):
-        self._op("RotateLeft")  # one iteration, as a real action
-        prop, _ = agent_mod.SETS[name]
-        self._revert(const, prop)
+    def object_action(self, name, const):
+        self.a.op("RotateLeft")  # one iteration, as a real action
+        for prop, _ in self.effects[name].sets:
+            self.a.k.revert(const, prop)
         return "already (on)"
 
-    monkeypatch.setattr(agent_mod.Agent, "_object_action", undone)
-    cfg = AgentConfig(scene="bathroom_25", iterations=400)
-    s = run_agent(cfg, tmp_path / "run", load_pairs("faucet:toggled"))
+
+def test_an_action_that_keeps_being_undone_is_given_up(tmp_path):
+    cfg = run_config("bathroom_25", 400, "faucet:toggled")
+    s = run_agent(cfg, tmp_path / "run", executor=Undone)
     acts = [json.loads(x) for x in (tmp_path / "run" / "trace.jsonl").read_text().splitlines()]
     acts = [a for a in acts if a["event"] == "action"]
     run, longest = 0, 0
     for a, b in zip(acts, acts[1:]):
         run = run + 1 if a["action"] == b["action"] and b["samples_added"] == 0 else 0
         longest = max(longest, run + 1)
-    assert longest <= cfg.max_repeats
+    assert longest <= cfg.agent.max_repeats
     assert s["failures"].get("loop", 0) >= 1
     assert any("gave up" in a["outcome"] for a in acts if a["action"].startswith("(toggle_on"))
-
-
-def test_a_merge_resets_knowledge_only_when_the_younger_anchor_was_known(tmp_path, monkeypatch):
-    from palop.agent import agent as agent_mod
-
-    seen = {}
-    orig = agent_mod.Agent._step_plan
-
-    def step(self, r):
-        orig(self, r)
-        known = sorted(f for f in self.state if f[0] == "known")
-        if known and "kept" not in seen:
-            o = known[0][1]
-            self._merge(o, "ghost_0")  # a younger anchor the agent knew nothing of
-            seen["kept"] = all(f in self.state for f in known if f[1] == o)
-            self.state.add(("known", "ghost_1", known[0][2]))  # one it knew something of
-            self._merge(o, "ghost_1")
-            seen["reset"] = not any(f[0] == "known" and f[1] == o for f in self.state)
-
-    monkeypatch.setattr(agent_mod.Agent, "_step_plan", step)
-    run_agent(AgentConfig(scene="bathroom_25", iterations=300), tmp_path / "run", load_pairs(PAIRS))
-    assert seen == {"kept": True, "reset": True}

@@ -13,7 +13,7 @@ import importlib
 from dataclasses import dataclass
 from typing import Any, Callable, Generic, TypeVar
 
-from .errors import ConfigError, UnknownNameError
+from .errors import ConfigError, MissingDependencyError, UnknownNameError
 
 __all__ = ["Registry", "Entry"]
 
@@ -27,15 +27,27 @@ class Entry:
     name: str
     target: str | Callable[..., Any]
     doc: str = ""
+    extra: str | None = None  # the install extra its imports need (named in the error when missing)
 
     def load(self) -> Callable[..., Any]:
-        """The callable behind the entry, importing its module if it was given by name."""
+        """The callable behind the entry, importing its module if it was given by name.
+
+        Raises:
+            MissingDependencyError: the module needs a package that is not installed.
+        """
         if not isinstance(self.target, str):
             return self.target
         mod, _, attr = self.target.partition(":")
         if not attr:
             raise ConfigError(f"entry point {self.target!r} of {self.name!r} must be 'module:attribute'")
-        return getattr(importlib.import_module(mod), attr)
+        try:
+            module = importlib.import_module(mod)
+        except ImportError as e:
+            if isinstance(e, MissingDependencyError) or not self.extra:
+                raise
+            raise MissingDependencyError(f"{self.name!r} needs the '{self.extra}' extra, which is not installed "
+                                         f"({e}): pip install 'palop[{self.extra}]'") from e
+        return getattr(module, attr)
 
 
 class Registry(Generic[T]):
@@ -46,7 +58,8 @@ class Registry(Generic[T]):
         self.flag = flag
         self._entries: dict[str, Entry] = {}
 
-    def register(self, name: str, target: str | Callable[..., T], doc: str = "", replace: bool = False) -> None:
+    def register(self, name: str, target: str | Callable[..., T], doc: str = "", replace: bool = False,
+                 extra: str | None = None) -> None:
         """Add ``name``; ``target`` is ``"module:attribute"`` (imported lazily) or a callable.
 
         Raises:
@@ -56,7 +69,7 @@ class Registry(Generic[T]):
             raise ConfigError(f"{self.kind} name {name!r} must be one word without ':', ',' or '/'")
         if name in self._entries and not replace:
             raise ConfigError(f"{self.kind} {name!r} is registered already (replace=True to override it)")
-        self._entries[name] = Entry(name, target, doc)
+        self._entries[name] = Entry(name, target, doc, extra)
 
     def unregister(self, name: str) -> None:
         """Remove ``name`` (tests and plug-ins that clean up after themselves)."""

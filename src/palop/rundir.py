@@ -127,6 +127,15 @@ class RunDir:
         run = cfg.get("run", cfg)
         return str(run.get("detector") or cfg.get("agent", {}).get("detector") or "gt")
 
+    def scene(self) -> str | None:
+        """The run's scene (from config.json; older runs kept it in the agent table)."""
+        if not self.config.exists():
+            return None
+        cfg = self.read_config()
+        if "run" in cfg:
+            return cfg["run"].get("env", {}).get("scene")
+        return cfg.get("agent", {}).get("scene")
+
     def segments(self) -> tuple[int, int]:
         """(segments started so far, iterations done) from the trace; lines cut by a kill are skipped."""
         segs, its = 0, 0

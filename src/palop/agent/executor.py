@@ -1,6 +1,6 @@
 """The executor: one routine per kind of symbolic action, each carried out as low-level operations.
 
-* a base action that makes the proximity predicate true (household's ``go_close_to``, grid's
+* a base action that makes the proximity predicate true (``go_close_to``, grid's
   ``approach``): navigation to a pose near the object, facing it;
 * any other base action: face the object, send the environment's bound low-level action at the
   object's screen point; what it does to properties comes from the compiled domain;

@@ -74,6 +74,7 @@ class Agent:
         close_to: the base domain's proximity predicate.
         audit: ``audit(obs, detection, prop) -> bool | None``, the true value for the label audit.
         trace: a writable text file for the trace (one JSON object a line).
+        executor: the Executor class (a seam: a subclass changes how actions are carried out).
     """
 
     def __init__(self, env, base_domain: Domain, pairs: list[Pair], config: AgentConfig, run_dir: Path,
@@ -81,7 +82,7 @@ class Agent:
                  segment: int = 0, start_iteration: int = 0, scene: str | None = None,
                  close_to: str = "close_to", encoding: str = "fast", explored_for: str = "pair",
                  progress: Callable[[dict], None] | None = None, audit: Callable | None = None,
-                 trace: Any = None) -> None:
+                 trace: Any = None, executor: type[Executor] = Executor) -> None:
         config = config.resolve(getattr(env, "agent_settings", {}))
         config.validate()
         self.env, self.cfg, self.run_dir, self.run = env, config, Path(run_dir), run_name
@@ -104,7 +105,7 @@ class Agent:
             self.props_of.setdefault(p.type, []).append(p.prop)
         self.anchorer = Anchorer(min_sightings=config.min_sightings)
         self.k = Knowledge(self.c, alias=self.anchorer.alias)
-        self.x = Executor(self)
+        self.x = executor(self)
         self.n = _Counters(iteration=start_iteration)
         self.budget_end = start_iteration + config.iterations
         self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing

@@ -40,7 +40,7 @@ def resolve_domain(cfg: RunConfig, env_domain: str | None = None) -> tuple[Domai
     return read_domain(name), cfg.domain.close_to or "close_to", None
 
 
-def load_pairs(spec: str | None, domain: str | Path | None = "household") -> list[Pair]:
+def load_pairs(spec: str | None, domain: str | Path | None = None) -> list[Pair]:
     """Pairs from 'all' (the shipped domain's file), a pairs file, or inline ``TYPE:PROP,TYPE:PROP``.
 
     ``domain`` is a shipped domain's name or its pairs file; inline pairs must be among its pairs.
@@ -97,6 +97,13 @@ def make_trainer(classifier: str) -> Trainer | None:
     """The Train action's trainer for a classifier kind ('none': record only)."""
     if classifier in (None, "none"):
         return None
+    from ..errors import MissingDependencyError
+
+    try:
+        import torch  # noqa: F401  (checked now, not at the first Train action)
+    except ImportError as e:
+        raise MissingDependencyError(f"classifier {classifier!r} needs PyTorch, which is not installed: "
+                                     "pip install 'palop[learn]' (or --classifier none)") from e
     from ..learn.classifiers import ClassifierConfig
     from ..learn.train import TorchTrainer
 
@@ -112,12 +119,13 @@ def _saved(rd: RunDir) -> tuple[RunConfig, list[Pair]]:
 
 
 def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, progress=None, resume: bool = False,
-              trainer: Trainer | None = None, env: Any = None, detector: Any = None) -> dict:
+              trainer: Trainer | None = None, env: Any = None, detector: Any = None,
+              executor: Any = None, domain: Domain | None = None) -> dict:
     """Run the agent as ``config`` says; writes config, trace, dataset, models and summary in ``out``.
 
-    ``pairs`` overrides ``config.domain.pairs``; ``env`` and ``detector`` may be objects (then the
-    config's names are only recorded). On ``resume`` the saved config wins and the run goes on for the
-    iterations it has left.
+    ``pairs`` overrides ``config.domain.pairs``; ``env``, ``detector`` and ``domain`` may be objects
+    (then the config's names are only recorded). On ``resume`` the saved config wins and the run goes on for the
+    iterations it has left. ``executor`` is an Executor subclass (a seam for tests and extensions).
     """
     rd = RunDir(out)
     if resume:
@@ -138,7 +146,10 @@ def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, pro
         config = replace(config, agent=config.agent.resolve(getattr(env, "agent_settings", {})),
                          env=replace(config.env, scene=config.env.scene or getattr(env, "scene", None)))
         config.validate()
-        base, close_to, shipped_pairs = resolve_domain(config, getattr(env, "domain", None))
+        if domain is not None:  # a parsed Domain object: its proximity predicate as configured
+            base, close_to, shipped_pairs = domain, config.domain.close_to or "close_to", None
+        else:
+            base, close_to, shipped_pairs = resolve_domain(config, getattr(env, "domain", None))
         if pairs is None:
             pairs = load_pairs(config.domain.pairs, shipped_pairs)
         if detector is None:
@@ -160,7 +171,7 @@ def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, pro
             agent = Agent(env, base, pairs, replace(config.agent, iterations=remaining), rd.root, rd.root.name, ds,
                           detector, trainer=trainer, segment=segment, start_iteration=done, scene=config.env.scene,
                           close_to=close_to, encoding=config.domain.encoding, explored_for=config.domain.explored_for,
-                          progress=progress, audit=sim_audit(env))
+                          progress=progress, audit=sim_audit(env), **({"executor": executor} if executor else {}))
             agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
             summary = agent.run_loop()
             summary["config"] = config.to_dict()

@@ -44,7 +44,9 @@ def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: P
     T, G = Dataset(run_dir), Dataset(gt_dir)
     try:
         check_disjoint(G, T)
-        variant = variant or variant_of(RunDir(run_dir).detector())
+        rd = RunDir(run_dir)
+        detector = rd.detector()
+        variant = variant or variant_of(detector)
         gcounts, tcounts = G.counts(), T.counts()
         pairs = sorted({(t, p) for t, p, _ in gcounts})
         caches: dict[int, FeatureCache] = {}
@@ -73,8 +75,8 @@ def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: P
         by_prop: dict[str, dict] = {}
         for k, r in rows.items():
             by_prop.setdefault(k.split(":")[1], {})[k] = r
-        res = {"variant": variant, "scene": agent.get("scene") or (G.samples()[0].scene if len(G) else None),
-               "run": str(run_dir), "gt": str(gt_dir), "classifier": kind, "detector": agent.get("detector"),
+        res = {"variant": variant, "scene": rd.scene() or (G.samples()[0].scene if len(G) else None),
+               "run": str(run_dir), "gt": str(gt_dir), "classifier": kind, "detector": detector,
                "pairs": rows, "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())}
                | {"all": weighted_average(rows)}}
         _write(out or run_dir / "evaluation.json", res)

@@ -76,8 +76,8 @@ register_detector("gt", "palop.perception.detector:GroundTruthDetector",
                   "the simulator's instance segmentation (the paper's GTD)")
 register_detector("noisy", "palop.perception.noisy:NoisyDetector",
                   "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..")
-register_detector("learned", "palop.perception.learned:LearnedDetector",
-                  "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]")
+DETECTORS.register("learned", "palop.perception.learned:LearnedDetector",
+                   "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]", extra="learn")
 
 
 def detector_names() -> list[str]:

@@ -1,0 +1,203 @@
+"""The grid world and the domain-generic agent on it: seconds, no MuJoCo, no torch."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from helpers import run_config
+from palop.agent import Knowledge, run_agent
+from palop.cli import app
+from palop.domains import domain_path, pairs_path
+from palop.envs import check_env, make
+from palop.envs.gridworld import OBJECT_ACTIONS, generate_layout
+from palop.errors import ConfigError, PalopError, UnknownNameError
+from palop.pddl import compile_learning_domain, read_domain, read_pairs
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+
+def test_grid_passes_the_environment_checker():
+    check_env(make("grid", scene="grid_3"))
+
+
+def test_layouts_are_deterministic_for_any_index():
+    a, b = generate_layout("grid_12345"), generate_layout("grid_12345")
+    assert [(o.id, o.x, o.y, o.props) for o in a.objects] == [(o.id, o.x, o.y, o.props) for o in b.objects]
+    assert {o.type for o in a.objects} == {"lamp", "crate", "vase"}
+    with pytest.raises(UnknownNameError, match="grid scene"):
+        generate_layout("kitchen_25")
+
+
+def test_every_property_shows_in_the_pixels_and_comes_back():
+    env = make("grid", scene="grid_0")
+    env.reset(seed=0)
+    for o in env.world.objects:
+        for prop in o.props:
+            env.world.pose[:] = (o.x - 1.0, o.y, 0.0, 30.0)
+            if not env.world.free(o.x - 1.0, o.y):
+                env.world.pose[:] = (o.x + 1.0, o.y, 180.0, 30.0)
+            before = env.world.render()
+            mask = before.instance == env.world.by_id[o.id]
+            assert mask.sum() > 50, (o.id, prop)
+            o.props[prop] = not o.props[prop]
+            after = env.world.render()
+            changed = (after.rgb != before.rgb).any(-1)
+            assert changed.sum() > 20, (o.id, prop)
+            o.props[prop] = not o.props[prop]
+            assert (env.world.render().rgb == before.rgb).all()
+
+
+def test_object_actions_fail_as_observations():
+    env = make("grid", scene="grid_0")
+    env.reset(seed=0)
+    o = env.step({"action": "SwitchOn", "x": 0.5, "y": 0.5})
+    assert o.success is False and o.error
+    with pytest.raises(ConfigError, match="needs an objectId"):
+        env.step("Paint")
+    assert {b["action"] for b in env.binding.values()} == set(OBJECT_ACTIONS)
+
+
+def test_the_same_agent_learns_the_grid_pairs_with_correct_labels(tmp_path):
+    s = run_agent(run_config("grid_0", 400, env="grid"), tmp_path / "run")
+    assert len(s["learned"]) >= 3, s["learned"]
+    assert s["label_accuracy"] == 1.0 and s["labels_audited"] == s["samples"] > 50
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert cfg["close_to"] == "near" and cfg["run"]["agent"]["sufficient"] == 20  # the grid's recommendation
+    acts = {json.loads(x).get("action", "").strip("()").split(" ")[0]
+            for x in (tmp_path / "run" / "trace.jsonl").read_text().splitlines()}
+    assert {"approach", "observe", "train"} <= acts and acts & {"switch_on", "unlatch", "paint"}
+
+
+def test_no_household_name_in_the_agent():
+    for f in (ROOT / "src" / "palop" / "agent").glob("*.py"):
+        hits = re.findall(r"OpenObject|toggle_on|is_open|household", f.read_text(), flags=re.I)
+        assert not hits, (f.name, hits)
+
+
+def test_a_base_action_without_a_binding_is_a_clear_error(tmp_path):
+    from palop.envs.grid import GridEnv
+
+    class Unbound(GridEnv):
+        binding = {"switch_on": {"action": "SwitchOn"}}
+
+    with pytest.raises(PalopError, match="binding"):
+        run_agent(run_config("grid_0", 300, "crate:opened", env="grid"), tmp_path / "run", env=Unbound("grid_0"))
+
+
+def test_knowledge_merges_reset_only_what_the_younger_anchor_knew():
+    c = compile_learning_domain(read_domain(domain_path("grid")), read_pairs(pairs_path("grid")), close_to="near")
+    k = Knowledge(c)
+    k.add_object("crate_0", "crate")
+    k.add_object("crate_1", "crate")
+    k.set_by_action("crate_0", "opened", True)
+    assert not k.merge("crate_0", "ghost_0", 10, keep_type="crate")  # a younger anchor it knew nothing of
+    assert k.known_value("crate_0", "opened") is True
+    k.state.add(("known", "crate_1", c.value("painted", True)))
+    assert k.merge("crate_0", "crate_1", 11, keep_type="crate")  # one it knew something of
+    assert k.known_value("crate_0", "opened") is None and "crate_1" not in k.objects
+    k.set_near("crate_0")
+    assert k.near("crate_0") and ("near", "crate_0") in k.state
+    assert not k.believe("crate_0", "opened", True) or ("opened", "crate_0") in k.state
+
+
+def test_extend_takes_the_proximity_predicate(tmp_path):
+    dom = tmp_path / "lamps.pddl"
+    dom.write_text(domain_path("grid").read_text().replace("(domain grid)", "(domain lamps)"))
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text("lamp lit\n")
+    r = runner.invoke(app, ["extend", str(dom), "--pairs", str(pairs), "-o", str(tmp_path / "a")])
+    assert r.exit_code == 1 and "--close-to" in r.output and "near" in r.output
+    r = runner.invoke(app, ["extend", str(dom), "--pairs", str(pairs), "--close-to", "near", "-o", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    assert "(near ?o)" in (tmp_path / "b" / "domain.pddl").read_text()
+    r = runner.invoke(app, ["extend", "grid", "-o", str(tmp_path / "c")])  # shipped: its own predicate
+    assert r.exit_code == 0, r.output
+
+
+def test_cli_lists_parts_and_shows_brackets():
+    r = runner.invoke(app, ["envs"])
+    assert r.exit_code == 0 and "grid" in r.output and "household" in r.output
+    r = runner.invoke(app, ["detectors"])
+    assert r.exit_code == 0 and "noisy" in r.output
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0 and re.match(r"palop \d+\.\d+", r.output)
+    r = runner.invoke(app, ["collect-gt", "--help"])
+    assert "G[t,p]" in r.output
+    r = runner.invoke(app, ["run", "--env", "gird", "--iterations", "5"])
+    assert r.exit_code == 1 and "did you mean 'grid'" in r.output and "Traceback" not in r.output
+
+
+def test_registries_take_user_parts(tmp_path):
+    from palop.envs.grid import GridEnv
+    from palop.envs.registry import ENVIRONMENTS
+    from palop.perception.detector import DETECTORS, GroundTruthDetector, make_detector
+
+    class Picky(GroundTruthDetector):
+        name = "picky"
+
+        def __init__(self, arg="20"):
+            super().__init__(min_pixels=int(arg))
+
+    DETECTORS.register("picky", Picky, "ground truth, big objects only")
+    ENVIRONMENTS.register("grid-small", lambda **kw: GridEnv(width=64, height=64, **kw), "64 px grid")
+    try:
+        assert make_detector("picky:80").min_pixels == 80
+        s = run_agent(run_config("grid_2", 150, "lamp:lit", env="grid-small", detector="picky:30"), tmp_path / "r")
+        assert s["iterations"] <= 150 and s["label_accuracy"] in (None, 1.0)
+        with pytest.raises(ConfigError, match="registered already"):
+            DETECTORS.register("picky", Picky)
+    finally:
+        DETECTORS.unregister("picky")
+        ENVIRONMENTS.unregister("grid-small")
+
+
+def test_readme_example_runs(tmp_path):
+    """The README's "bring your own domain and environment" example, as a newcomer would run it."""
+    text = (ROOT / "README.md").read_text()
+    example = (ROOT / "docs" / "examples" / "my_lamps.py").read_text()
+    assert example.strip() in text, "README must show docs/examples/my_lamps.py as it is"
+    assert len(example.strip().splitlines()) < 40
+    r = subprocess.run([sys.executable, str(ROOT / "docs" / "examples" / "my_lamps.py")], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "(lamp, glowing)" in r.stdout and "label accuracy 1.0" in r.stdout
+
+
+BLOCK = """
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in ("torch", "torchvision", "mujoco"):
+            raise ImportError(f"{name} is blocked (core install)")
+sys.meta_path.insert(0, Block())
+"""
+
+
+def test_the_core_needs_neither_torch_nor_mujoco(tmp_path):
+    code = BLOCK + f"""
+from typer.testing import CliRunner
+from palop.cli import app
+r = CliRunner().invoke(app, ["extend", "household", "-o", {str(tmp_path / 'x')!r}])
+assert r.exit_code == 0, r.output
+r = CliRunner().invoke(app, ["run", "--env", "grid", "--iterations", "120", "--classifier", "none",
+                             "--out", {str(tmp_path / 'run')!r}])
+assert r.exit_code == 0, r.output
+r = CliRunner().invoke(app, ["run", "--env", "grid", "--iterations", "20", "--out", {str(tmp_path / 'run2')!r}])
+assert r.exit_code == 1 and "pip install" in r.output, r.output
+print("ok")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "ok" in r.stdout, r.stdout + r.stderr
+
+
+def test_grid_observations_have_the_household_layout():
+    env = make("grid", scene="grid_1")
+    o = env.reset(seed=1)
+    assert o.rgb.shape == (128, 128, 3) and o.depth.dtype == np.float32 and (o.depth > 0).all()
