@@ -32,7 +32,8 @@ def speed(weights: Path, data: Path, frames: int) -> dict:
     """
     import torch
 
-    from palop.perception.learned import CocoDataset, LearnedDetector, load_detector
+    from palop.perception.learned import LearnedDetector, load_detector
+    from palop.learn.detection import CocoDataset
 
     score = LearnedDetector(weights).score
     models = {"fused": load_detector(weights)[0], "plain": load_detector(weights, fuse=False)[0]}
@@ -71,7 +72,8 @@ def compare_archs(data: Path, frames: int = 16, steps: int = 3) -> list[dict]:
     """Untrained variants: frames a second (2 threads) and training images a second (batch 8, 2 threads)."""
     import torch
 
-    from palop.perception.learned import CocoDataset, build_detector
+    from palop.perception.learned import build_detector
+    from palop.learn.detection import CocoDataset
 
     torch.set_num_threads(2)
     ds = CocoDataset(data)
@@ -124,7 +126,8 @@ def main() -> None:
                           p2_train_ips=f"{p2['train_images_per_s']:.1f}", p3_train_ips=f"{p3['train_images_per_s']:.1f}"))
         return
     from palop.errors import PalopError
-    from palop.perception.learned import default_weights, evaluate_detector
+    from palop.perception.learned import default_weights
+    from palop.learn.detection import evaluate_detector
 
     a.weights = a.weights or default_weights()
     try:

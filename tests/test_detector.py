@@ -7,8 +7,8 @@ torch = pytest.importorskip("torch")
 
 def test_detection_data_loader_and_one_training_step(tmp_path):
     from palop.errors import ConfigError
-    from palop.perception.learned import (CocoDataset, LearnedDetector, collect_detection_data,
-                                          evaluate_detector, train_detector)
+    from palop.perception.learned import LearnedDetector
+    from palop.learn.detection import CocoDataset, collect_detection_data, evaluate_detector, train_detector
 
     r = collect_detection_data("train", tmp_path / "d", frames_per_scene=3, scenes=["kitchen_00"], size=96)
     assert r["images"] == 3 and r["annotations"] > 3
@@ -35,7 +35,7 @@ def test_detection_data_loader_and_one_training_step(tmp_path):
 
 
 def test_average_precision_known_values():
-    from palop.perception.learned import average_precision
+    from palop.learn.detection import average_precision
 
     gts = {0: np.array([[0, 0, 10, 10], [20, 20, 30, 30]], float)}
     perfect = [(0, 0.9, np.array([0, 0, 10, 10.0])), (0, 0.8, np.array([20, 20, 30, 30.0]))]
@@ -47,7 +47,8 @@ def test_average_precision_known_values():
 
 def test_architectures_round_trip_and_two_folders(tmp_path):
     from palop.errors import ConfigError
-    from palop.perception.learned import ARCHS, _lr_at, build_detector, collect_detection_data, load_detector, train_detector
+    from palop.perception.learned import ARCHS, build_detector, load_detector
+    from palop.learn.detection import _lr_at, collect_detection_data, train_detector
 
     for k, split in (("a", "train"), ("b", "val")):
         collect_detection_data(split, tmp_path / k, frames_per_scene=1, scenes=["bathroom_00"], size=96, seed=len(k))
@@ -91,7 +92,7 @@ def test_saved_weights_hold_only_the_trained_part_and_load_the_same_model(tmp_pa
 
 
 def test_best_threshold_known_values():
-    from palop.perception.learned import best_threshold
+    from palop.learn.detection import best_threshold
 
     r = best_threshold(np.array([0.9, 0.3, 0.8, 0.2]), np.array([1, 0, 1, 1.0]), 4)
     # by falling score: 0.9 tp, 0.8 tp, 0.3 fp, 0.2 tp -> F1 at 0.8: P 1, R 0.5 (0.667); at 0.2: P 0.75, R 0.75
@@ -116,7 +117,8 @@ def test_folding_the_backbone_batch_norms_keeps_the_outputs(tmp_path):
 def test_the_shipped_weights_find_objects_in_a_validation_scene():
     from palop.envs import make
     from palop.perception.detector import GroundTruthDetector
-    from palop.perception.learned import PACKAGED_WEIGHTS, LearnedDetector, _iou
+    from palop.perception.learned import PACKAGED_WEIGHTS, LearnedDetector
+    from palop.learn.detection import _iou
 
     det = LearnedDetector(PACKAGED_WEIGHTS)
     assert 0.05 < det.score < 0.95  # the F1-best threshold kept with the weights

@@ -21,9 +21,18 @@ from .pddl import Pair
 __all__ = ["learn_properties"]
 
 
-def learn_properties(domain: Any, pairs: str | list[Pair] | list[tuple[str, str]], env: Any, out: str | Path,
-                     detector: Any = "gt", classifier: Any = DEFAULT_CLASSIFIER, close_to: str | None = None,
-                     scene: str | None = None, progress: Any = None, **agent: Any) -> dict:
+def learn_properties(
+    domain: Any,
+    pairs: str | list[Pair] | list[tuple[str, str]],
+    env: Any,
+    out: str | Path,
+    detector: Any = "gt",
+    classifier: Any = DEFAULT_CLASSIFIER,
+    close_to: str | None = None,
+    scene: str | None = None,
+    progress: Any = None,
+    **agent: Any,
+) -> dict:
     """Run the agent (Algorithm 1) and return its summary; the run directory is ``out``.
 
     ``agent`` holds :class:`~palop.config.AgentConfig` fields (``iterations=400``, ``sufficient=20``).
@@ -38,15 +47,27 @@ def learn_properties(domain: Any, pairs: str | list[Pair] | list[tuple[str, str]
     pair_list = None
     if not isinstance(pairs, str):
         pair_list = [p if isinstance(p, Pair) else Pair(*p) for p in pairs]
-    cfg = RunConfig(env=EnvConfig(env if isinstance(env, str) else type(env).__name__, scene),
-                    domain=DomainConfig(None if dom_obj is not None else str(domain),
-                                        pairs if isinstance(pairs, str) else "all", close_to),
-                    agent=AgentConfig(**agent), detector=detector if isinstance(detector, str) else "gt",
-                    classifier=classifier if isinstance(classifier, str) else "none")
+    cfg = RunConfig(
+        env=EnvConfig(env if isinstance(env, str) else type(env).__name__, scene),
+        domain=DomainConfig(
+            None if dom_obj is not None else str(domain), pairs if isinstance(pairs, str) else "all", close_to
+        ),
+        agent=AgentConfig(**agent),
+        detector=detector if isinstance(detector, str) else "gt",
+        classifier=classifier if isinstance(classifier, str) else "none",
+    )
     if env_obj is not None:
         from .envs.registry import ENVIRONMENTS
 
         if cfg.env.name not in ENVIRONMENTS:  # recorded in config.json; resuming needs it registered
             ENVIRONMENTS.register(cfg.env.name, type(env_obj), "registered by learn_properties")
-    return run_agent(cfg, Path(out), pairs=pair_list, progress=progress, trainer=trainer, env=env_obj,
-                     detector=det_obj, domain=dom_obj)
+    return run_agent(
+        cfg,
+        Path(out),
+        pairs=pair_list,
+        progress=progress,
+        trainer=trainer,
+        env=env_obj,
+        detector=det_obj,
+        domain=dom_obj,
+    )

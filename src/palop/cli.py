@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Optional
+from typing import NoReturn
 
 import typer
 
@@ -12,8 +12,12 @@ from .config import DEFAULT_CLASSIFIER, DEFAULT_ITERATIONS
 from .errors import PalopError
 
 # rich markup off: help texts hold brackets such as G[t,p] and rho[t,p], which rich would swallow
-app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
-                  help="palop: plan and act to learn object properties.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    help="palop: plan and act to learn object properties.",
+)
 
 
 def _version(value: bool) -> None:
@@ -25,8 +29,11 @@ def _version(value: bool) -> None:
 
 
 @app.callback()
-def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                       help="print palop's version and exit")) -> None:
+def _main(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="print palop's version and exit"
+    ),
+) -> None:
     """palop: plan and act to learn object properties."""
 
 
@@ -37,12 +44,12 @@ def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("._") or "run"
 
 
-def _fail(e: Exception, code: int = 1) -> None:
+def _fail(e: Exception, code: int = 1) -> NoReturn:
     typer.echo(f"error: {e}", err=True)
     raise typer.Exit(code)
 
 
-def _pairs(domain, pairs: Optional[str]):
+def _pairs(domain, pairs: str | None):
     from .domains import SHIPPED, pairs_path
     from .pddl import read_pairs
 
@@ -70,15 +77,19 @@ def domains() -> None:
 
 
 @app.command()
-def extend(domain: str = typer.Argument(..., help="base domain file, or a shipped domain's name"),
-           pairs: Optional[str] = typer.Option(None, "--pairs", help="pairs file (TYPE PROPERTY a line), or 'all'"),
-           out: Path = typer.Option(..., "-o", "--out", help="directory to write the learning domain to"),
-           encoding: str = typer.Option("fast", "--encoding", help="fast (planner-friendly) or paper"),
-           explored_for: str = typer.Option("pair", "--explored-for", help="pair (default) or type (the paper's)"),
-           close_to: Optional[str] = typer.Option(None, "--close-to",
-                                                  help="the base domain's unary proximity predicate that observe "
-                                                       "requires (default: the shipped domain's, else close_to)"),
-           ) -> None:
+def extend(
+    domain: str = typer.Argument(..., help="base domain file, or a shipped domain's name"),
+    pairs: str | None = typer.Option(None, "--pairs", help="pairs file (TYPE PROPERTY a line), or 'all'"),
+    out: Path = typer.Option(..., "-o", "--out", help="directory to write the learning domain to"),
+    encoding: str = typer.Option("fast", "--encoding", help="fast (planner-friendly) or paper"),
+    explored_for: str = typer.Option("pair", "--explored-for", help="pair (default) or type (the paper's)"),
+    close_to: str | None = typer.Option(
+        None,
+        "--close-to",
+        help="the base domain's unary proximity predicate that observe "
+        "requires (default: the shipped domain's, else close_to)",
+    ),
+) -> None:
     """Compile a base domain into the learning domain and write it to DIR/domain.pddl.
 
     --pairs defaults to the shipped domain's pairs file ('all'); a domain palop does not ship needs one.
@@ -90,8 +101,13 @@ def extend(domain: str = typer.Argument(..., help="base domain file, or a shippe
         base = _domain_arg(domain)
         if close_to is None:
             close_to = SHIPPED[domain].close_to if domain in SHIPPED and not Path(domain).exists() else "close_to"
-        c = compile_learning_domain(base, _pairs(base, pairs), encoding=encoding,  # type: ignore[arg-type]
-                                    explored_for=explored_for, close_to=close_to)  # type: ignore[arg-type]
+        c = compile_learning_domain(
+            base,
+            _pairs(base, pairs),
+            encoding=encoding,  # type: ignore[arg-type]
+            explored_for=explored_for,
+            close_to=close_to,
+        )  # type: ignore[arg-type]
         out.mkdir(parents=True, exist_ok=True)
         (out / "domain.pddl").write_text(write_domain(c.domain))
     except PalopError as e:
@@ -102,14 +118,15 @@ def extend(domain: str = typer.Argument(..., help="base domain file, or a shippe
 
 
 @app.command()
-def plan(domain: Path = typer.Argument(..., exists=True, dir_okay=False, help="domain file"),
-         problem: Path = typer.Argument(..., exists=True, dir_okay=False, help="problem file"),
-         planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
-         timeout: float = typer.Option(60.0, "--timeout", min=0.01, help="time limit in seconds"),
-         ) -> None:
+def plan(
+    domain: Path = typer.Argument(..., exists=True, dir_okay=False, help="domain file"),
+    problem: Path = typer.Argument(..., exists=True, dir_okay=False, help="problem file"),
+    planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
+    timeout: float = typer.Option(60.0, "--timeout", min=0.01, help="time limit in seconds"),
+) -> None:
     """Plan for a PDDL problem and print the validated plan."""
-    from .planning import Plan, Timeout, make_planner, validate_plan
     from .pddl import read_domain, read_problem
+    from .planning import Plan, Timeout, make_planner, validate_plan
 
     try:
         d = read_domain(domain)
@@ -139,13 +156,19 @@ def planners() -> None:
 
 
 @app.command()
-def demo(scene: Optional[str] = typer.Option(None, "--scene", help="scene (default: bathroom_25, a test scene; grid_0 on grid)"),
-         env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
-         iterations: int = typer.Option(DEFAULT_ITERATIONS, "--iterations", min=1, help="the agent's budget of low-level operations"),
-         out: Optional[Path] = typer.Option(None, "--out", help="demo directory (default runs/demo-SCENE-TIME)"),
-         symbolic: bool = typer.Option(False, "--symbolic", help="only the symbolic demo: compile, plan, print"),
-         objects: int = typer.Option(3, "--objects", min=1, help="objects a type in the symbolic demo"),
-         planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)")) -> None:
+def demo(
+    scene: str | None = typer.Option(
+        None, "--scene", help="scene (default: bathroom_25, a test scene; grid_0 on grid)"
+    ),
+    env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
+    iterations: int = typer.Option(
+        DEFAULT_ITERATIONS, "--iterations", min=1, help="the agent's budget of low-level operations"
+    ),
+    out: Path | None = typer.Option(None, "--out", help="demo directory (default runs/demo-SCENE-TIME)"),
+    symbolic: bool = typer.Option(False, "--symbolic", help="only the symbolic demo: compile, plan, print"),
+    objects: int = typer.Option(3, "--objects", min=1, help="objects a type in the symbolic demo"),
+    planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
+) -> None:
     """The demo `make run` shows: on one test scene the agent learns, trains, is evaluated, and a report is written."""
     if symbolic:
         from .demo import symbolic_demo
@@ -170,19 +193,29 @@ def demo(scene: Optional[str] = typer.Option(None, "--scene", help="scene (defau
     cfg = RunConfig(env=EnvConfig(env, scene), agent=AgentConfig(iterations=iterations, planner=planner))
     try:
         cfg.validate()
-        with Progress(TextColumn("[bold]{task.description:28s}"), BarColumn(), MofNCompleteColumn(),
-                      TimeElapsedColumn(), TextColumn("{task.fields[info]}")) as bar:
-            tasks = {"gt": bar.add_task("1/4 ground truth G", total=300, info=""),
-                     "agent": bar.add_task("2/4 the agent", total=iterations, info=""),
-                     "train": bar.add_task("3/4 train what is left", total=None, info=""),
-                     "evaluate": bar.add_task("4/4 evaluate", total=1, info="")}
+        with Progress(
+            TextColumn("[bold]{task.description:28s}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.fields[info]}"),
+        ) as bar:
+            tasks = {
+                "gt": bar.add_task("1/4 ground truth G", total=300, info=""),
+                "agent": bar.add_task("2/4 the agent", total=iterations, info=""),
+                "train": bar.add_task("3/4 train what is left", total=None, info=""),
+                "evaluate": bar.add_task("4/4 evaluate", total=1, info=""),
+            }
 
             def progress(stage: str, p: dict) -> None:
                 if stage == "gt":
                     bar.update(tasks["gt"], completed=p["done"], info=f"{p['crops']} crops")
                 elif stage == "agent":
-                    bar.update(tasks["agent"], completed=p["iteration"],
-                               info=f"{p['action'][:30]:30s} samples {p['samples']:5d} pairs done {p['done']}/{p['pairs']}")
+                    bar.update(
+                        tasks["agent"],
+                        completed=p["iteration"],
+                        info=f"{p['action'][:30]:30s} samples {p['samples']:5d} pairs done {p['done']}/{p['pairs']}",
+                    )
                 elif stage == "train":
                     bar.update(tasks["train"], info=p["pair"])
                 else:
@@ -223,7 +256,7 @@ app.add_typer(sim_app, name="sim")
 
 
 @sim_app.command("scenes")
-def sim_scenes(split: Optional[str] = typer.Option(None, "--split", help="train, val or test")) -> None:
+def sim_scenes(split: str | None = typer.Option(None, "--split", help="train, val or test")) -> None:
     """List the 120 scenes with their split, size and object count."""
     from .sim import generate_scene, scene_names, scene_split
 
@@ -238,10 +271,14 @@ def sim_scenes(split: Optional[str] = typer.Option(None, "--split", help="train,
 
 
 @sim_app.command("render")
-def sim_render(scene: str = typer.Argument(..., help="scene name, e.g. kitchen_25 (see `palop sim scenes`)"),
-               out: Path = typer.Option(Path("scene.png"), "-o", "--out"),
-               width: int = typer.Option(640, "--width"), height: int = typer.Option(480, "--height"),
-               fov: float = typer.Option(90.0, "--fov"), seed: int = typer.Option(0, "--seed")) -> None:
+def sim_render(
+    scene: str = typer.Argument(..., help="scene name, e.g. kitchen_25 (see `palop sim scenes`)"),
+    out: Path = typer.Option(Path("scene.png"), "-o", "--out"),
+    width: int = typer.Option(640, "--width"),
+    height: int = typer.Option(480, "--height"),
+    fov: float = typer.Option(90.0, "--fov"),
+    seed: int = typer.Option(0, "--seed"),
+) -> None:
     """Render one view of a scene to a PNG."""
     from .sim.gallery import render_scene
 
@@ -253,8 +290,10 @@ def sim_render(scene: str = typer.Argument(..., help="scene name, e.g. kitchen_2
 
 
 @sim_app.command("gallery")
-def sim_gallery(out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-o", "--out"),
-                tile: int = typer.Option(112, "--tile", min=32)) -> None:
+def sim_gallery(
+    out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-o", "--out"),
+    tile: int = typer.Option(112, "--tile", min=32),
+) -> None:
     """One image: a test scene of each room kind and every (type, property) pair, false | true."""
     from .sim.gallery import gallery
 
@@ -267,42 +306,75 @@ def sim_gallery(out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-
 
 
 @app.command()
-def run(scene: Optional[str] = typer.Option(None, "--scene", help="scene name (default: the environment's; see `palop sim scenes`)"),
-        env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
-        domain: Optional[str] = typer.Option(None, "--domain", help="base domain: a shipped name or a PDDL file (default: the environment's)"),
-        close_to: Optional[str] = typer.Option(None, "--close-to", help="the domain's proximity predicate (default: the shipped domain's, else close_to)"),
-        pairs: str = typer.Option("all", "--pairs", help="pairs file (TYPE PROPERTY a line), TYPE:PROP,..., or 'all'"),
-        iterations: int = typer.Option(DEFAULT_ITERATIONS, "--iterations", min=1, help="low-level operations the run may spend"),
-        detector: str = typer.Option("gt", "--detector", help="gt, noisy:RATE (noisy:miss=..,fp=..,confuse=..,jitter=..), learned[:WEIGHTS]; see `palop detectors`"),
-        out: Optional[Path] = typer.Option(None, "--out", help="run directory (default runs/SCENE-DETECTOR)"),
-        resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
-        seed: int = typer.Option(0, "--seed", min=0, help="the episode's seed (the agent's start pose)"),
-        sufficient: Optional[int] = typer.Option(None, "--sufficient", min=1,
-                                                 help="samples of (t, v) that suffice (default: the environment's recommendation, else 50)"),
-        planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
-        classifier: str = typer.Option(DEFAULT_CLASSIFIER, "--classifier",
-                                       help="what the Train action trains (see `palop classifiers`), or none")) -> None:
+def run(
+    scene: str | None = typer.Option(
+        None, "--scene", help="scene name (default: the environment's; see `palop sim scenes`)"
+    ),
+    env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
+    domain: str | None = typer.Option(
+        None, "--domain", help="base domain: a shipped name or a PDDL file (default: the environment's)"
+    ),
+    close_to: str | None = typer.Option(
+        None, "--close-to", help="the domain's proximity predicate (default: the shipped domain's, else close_to)"
+    ),
+    pairs: str = typer.Option("all", "--pairs", help="pairs file (TYPE PROPERTY a line), TYPE:PROP,..., or 'all'"),
+    iterations: int = typer.Option(
+        DEFAULT_ITERATIONS, "--iterations", min=1, help="low-level operations the run may spend"
+    ),
+    detector: str = typer.Option(
+        "gt",
+        "--detector",
+        help="gt, noisy:RATE (noisy:miss=..,fp=..,confuse=..,jitter=..), learned[:WEIGHTS]; see `palop detectors`",
+    ),
+    out: Path | None = typer.Option(None, "--out", help="run directory (default runs/SCENE-DETECTOR)"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run in --out"),
+    seed: int = typer.Option(0, "--seed", min=0, help="the episode's seed (the agent's start pose)"),
+    sufficient: int | None = typer.Option(
+        None,
+        "--sufficient",
+        min=1,
+        help="samples of (t, v) that suffice (default: the environment's recommendation, else 50)",
+    ),
+    planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
+    classifier: str = typer.Option(
+        DEFAULT_CLASSIFIER, "--classifier", help="what the Train action trains (see `palop classifiers`), or none"
+    ),
+) -> None:
     """Run the agent (Algorithm 1) on a scene: plan, act, collect labelled crops, train."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .agent import run_agent
     from .config import AgentConfig, DomainConfig, EnvConfig, RunConfig
 
-    cfg = RunConfig(env=EnvConfig(env, scene), domain=DomainConfig(domain, pairs, close_to),
-                    agent=AgentConfig(iterations=iterations, seed=seed, sufficient=sufficient, planner=planner),
-                    detector=detector, classifier=classifier)
+    cfg = RunConfig(
+        env=EnvConfig(env, scene),
+        domain=DomainConfig(domain, pairs, close_to),
+        agent=AgentConfig(iterations=iterations, seed=seed, sufficient=sufficient, planner=planner),
+        detector=detector,
+        classifier=classifier,
+    )
     out = out or Path("runs") / _safe(f"{scene or env}-{detector}")
     try:
         if not resume:
             cfg.validate()
-        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                      TextColumn("{task.fields[info]}"), transient=False) as bar:
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.fields[info]}"),
+            transient=False,
+        ) as bar:
             task = bar.add_task("iterations", total=iterations, info="")
 
             def progress(p: dict) -> None:
-                bar.update(task, completed=p["iteration"], total=p["budget"],
-                           info=f"{p['action'][:34]:34s} {p['outcome'][:22]:22s} samples {p['samples']:5d} "
-                                f"objects {p['objects']:3d} pairs done {p['done']}/{p['pairs']}")
+                bar.update(
+                    task,
+                    completed=p["iteration"],
+                    total=p["budget"],
+                    info=f"{p['action'][:34]:34s} {p['outcome'][:22]:22s} samples {p['samples']:5d} "
+                    f"objects {p['objects']:3d} pairs done {p['done']}/{p['pairs']}",
+                )
 
             summary = run_agent(cfg, out, progress=progress, resume=resume)
     except PalopError as e:
@@ -311,11 +383,15 @@ def run(scene: Optional[str] = typer.Option(None, "--scene", help="scene name (d
 
 
 def _print_summary(s: dict, out: Path) -> None:
-    typer.echo(f"run {out}: stopped on {s['stop']} after {s['iterations']} iterations, {s['seconds']:.1f} s "
-               f"({s['plans']} plans, {s['plan_seconds']:.2f} s planning)")
+    typer.echo(
+        f"run {out}: stopped on {s['stop']} after {s['iterations']} iterations, {s['seconds']:.1f} s "
+        f"({s['plans']} plans, {s['plan_seconds']:.2f} s planning)"
+    )
     acc = s.get("label_accuracy")
-    typer.echo(f"  objects anchored: {len(s['objects'])}; samples saved: {s['samples']}"
-               + (f"; label accuracy (audit) {acc * 100:.2f}% of {s['labels_audited']}" if acc is not None else ""))
+    typer.echo(
+        f"  objects anchored: {len(s['objects'])}; samples saved: {s['samples']}"
+        + (f"; label accuracy (audit) {acc * 100:.2f}% of {s['labels_audited']}" if acc is not None else "")
+    )
     typer.echo(f"  pairs done {s['pairs_done']}, learned {len(s['learned'])}")
     for pair, c in sorted(s["pairs"].items()):
         typer.echo(f"    {pair:28s} +{c['positive']:5d}  -{c['negative']:5d}")
@@ -332,15 +408,19 @@ def trace(run_dir: Path = typer.Argument(..., help="run directory")) -> None:
         _fail(e)
     typer.echo(f"{run_dir}: {t['segments']} segment(s)")
     for name, outcomes in sorted(t["actions"].items()):
-        typer.echo(f"  {name:12s} " + ", ".join(f"{k} x{v}" for k, v in sorted(outcomes.items(), key=lambda kv: -kv[1])))
+        typer.echo(
+            f"  {name:12s} " + ", ".join(f"{k} x{v}" for k, v in sorted(outcomes.items(), key=lambda kv: -kv[1]))
+        )
     so = t["samples_over_iterations"]
     if so:
         marks = [so[int(i * (len(so) - 1) / 4)] for i in range(5)]
         typer.echo("  samples by iteration: " + ", ".join(f"{it}: {n}" for it, n in marks))
     if t["end"]:
-        e = t["end"]
-        typer.echo(f"  end: {e['stop']} at iteration {e['iterations']}, {e['samples']} samples, "
-                   f"{len(e['learned'])} pairs learned")
+        end = t["end"]
+        typer.echo(
+            f"  end: {end['stop']} at iteration {end['iterations']}, {end['samples']} samples, "
+            f"{len(end['learned'])} pairs learned"
+        )
 
 
 dataset_app = typer.Typer(no_args_is_help=True, help="A run's dataset T[t,p]: counts, export.")
@@ -348,9 +428,11 @@ app.add_typer(dataset_app, name="dataset")
 
 
 @dataset_app.command("export")
-def dataset_export(run_dir: Path = typer.Argument(..., help="run directory"),
-                   imagefolder: Path = typer.Option(..., "--imagefolder", help="output directory (ImageFolder layout)"),
-                   link: bool = typer.Option(False, "--link", help="hard-link instead of copying")) -> None:
+def dataset_export(
+    run_dir: Path = typer.Argument(..., help="run directory"),
+    imagefolder: Path = typer.Option(..., "--imagefolder", help="output directory (ImageFolder layout)"),
+    link: bool = typer.Option(False, "--link", help="hard-link instead of copying"),
+) -> None:
     """Export a run's crops as DIR/TYPE-PROP/VALUE/*.png."""
     from .learn import Dataset
 
@@ -379,16 +461,21 @@ def dataset_stats(run_dir: Path = typer.Argument(..., help="run directory")) -> 
         for t, p in sorted({(t, p) for t, p, _ in c}):
             typer.echo(f"{t:14s} {p:8s} +{c.get((t, p, True), 0):5d} -{c.get((t, p, False), 0):5d}")
         ok, n = ds.label_accuracy()
-        typer.echo(f"total {len(ds)}; labels matching the simulator: {ok}/{n}" + (f" ({ok / n * 100:.2f}%)" if n else ""))
+        typer.echo(
+            f"total {len(ds)}; labels matching the simulator: {ok}/{n}" + (f" ({ok / n * 100:.2f}%)" if n else "")
+        )
     finally:
         ds.close()
 
 
 @app.command("collect-gt")
-def collect_gt_cmd(scene: str = typer.Option(..., "--scene", help="scene name"),
-                   out: Path = typer.Option(..., "--out", help="directory for the ground-truth set"),
-                   poses: int = typer.Option(600, "--poses", min=1, help="random poses to take"),
-                   seed: int = typer.Option(7, "--seed", help="a different seed gives a disjoint set")) -> None:
+def collect_gt_cmd(
+    scene: str = typer.Option(..., "--scene", help="scene name"),
+    out: Path = typer.Option(..., "--out", help="directory for the ground-truth set"),
+    poses: int = typer.Option(600, "--poses", min=1, help="random poses to take"),
+    seed: int = typer.Option(7, "--seed", help="a different seed gives a disjoint set"),
+    env: str = typer.Option("household", "--env", help="a simulator environment (see `palop envs`)"),
+) -> None:
     """Collect a ground-truth set G[t,p] of a scene: random poses, labels from the simulator."""
     from rich.progress import Progress
 
@@ -397,8 +484,14 @@ def collect_gt_cmd(scene: str = typer.Option(..., "--scene", help="scene name"),
     try:
         with Progress() as bar:
             task = bar.add_task("poses", total=poses)
-            counts = collect_gt(scene, out, poses=poses, seed=seed,
-                                progress=lambda k, n, s: bar.update(task, completed=k, description=f"poses ({s} crops)"))
+            counts = collect_gt(
+                scene,
+                out,
+                poses=poses,
+                seed=seed,
+                env=env,
+                progress=lambda k, n, s: bar.update(task, completed=k, description=f"poses ({s} crops)"),
+            )
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {out}: {sum(counts.values())} samples over {len({k.rsplit(':', 1)[0] for k in counts})} pairs")
@@ -414,29 +507,46 @@ def classifiers() -> None:
 
 
 @app.command()
-def train(run_dir: Path = typer.Argument(..., help="run directory (or a ground-truth set, for the baseline)"),
-          classifier: str = typer.Option(DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"),
-          epochs: int = typer.Option(10, "--epochs", min=1), lr: float = typer.Option(1e-4, "--lr"),
-          input_size: int = typer.Option(96, "--input-size"),
-          workers: Optional[int] = typer.Option(None, "--workers", help="parallel trainings (default: 2 on 2+ cores)")) -> None:
+def train(
+    run_dir: Path = typer.Argument(..., help="run directory (or a ground-truth set, for the baseline)"),
+    classifier: str = typer.Option(
+        DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"
+    ),
+    epochs: int = typer.Option(10, "--epochs", min=1),
+    lr: float = typer.Option(1e-4, "--lr"),
+    input_size: int = typer.Option(96, "--input-size"),
+    workers: int | None = typer.Option(None, "--workers", help="parallel trainings (default: 2 on 2+ cores)"),
+) -> None:
     """Train rho[t,p] for every pair with both values in the run's T; models go to RUN/models."""
     from .learn.classifiers import ClassifierConfig
     from .learn.train import train_run
 
     try:
         cfg = ClassifierConfig(kind=classifier, epochs=epochs, lr=lr, input_size=input_size)
-        res = train_run(run_dir, cfg, workers=workers, progress=lambda r: typer.echo(
-            f"  {r['pair']:28s} +{r['positives']:5d} -{r['negatives']:5d} "
-            + (f"trained in {r['seconds']:.1f} s, last loss {r['history'][-1]['loss']:.3f}" if r.get("trained") else r.get("reason", ""))))
+        res = train_run(
+            run_dir,
+            cfg,
+            workers=workers,
+            progress=lambda r: typer.echo(
+                f"  {r['pair']:28s} +{r['positives']:5d} -{r['negatives']:5d} "
+                + (
+                    f"trained in {r['seconds']:.1f} s, last loss {r['history'][-1]['loss']:.3f}"
+                    if r.get("trained")
+                    else r.get("reason", "")
+                )
+            ),
+        )
     except PalopError as e:
         _fail(e)
     typer.echo(f"trained {sum(r.get('trained', False) for r in res)} classifiers in {run_dir / 'models'}")
 
 
 @app.command()
-def evaluate(run_dir: Path = typer.Argument(..., help="run directory with trained models"),
-             gt: Path = typer.Option(..., "--gt", help="ground-truth set of the same scene (palop collect-gt)"),
-             variant: Optional[str] = typer.Option(None, "--variant", help="nd, gtd or offline (default: from the detector)")) -> None:
+def evaluate(
+    run_dir: Path = typer.Argument(..., help="run directory with trained models"),
+    gt: Path = typer.Option(..., "--gt", help="ground-truth set of the same scene (palop collect-gt)"),
+    variant: str | None = typer.Option(None, "--variant", help="nd, gtd or offline (default: from the detector)"),
+) -> None:
     """Precision, recall, F1 per pair on G; writes RUN/evaluation.json and prints the table."""
     from .evaluate.evaluation import evaluate_run
     from .evaluate.table import build_table, render_table
@@ -450,9 +560,13 @@ def evaluate(run_dir: Path = typer.Argument(..., help="run directory with traine
 
 
 @app.command()
-def baseline(train_gt: Path = typer.Argument(..., help="a second ground-truth set of the scene (another --seed)"),
-             gt: Path = typer.Option(..., "--gt", help="the ground-truth set to evaluate on"),
-             classifier: str = typer.Option(DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)")) -> None:
+def baseline(
+    train_gt: Path = typer.Argument(..., help="a second ground-truth set of the scene (another --seed)"),
+    gt: Path = typer.Option(..., "--gt", help="the ground-truth set to evaluate on"),
+    classifier: str = typer.Option(
+        DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"
+    ),
+) -> None:
     """The offline baseline: train on one ground-truth set, evaluate on another."""
     from .evaluate.evaluation import offline_baseline
     from .learn.classifiers import ClassifierConfig
@@ -462,15 +576,20 @@ def baseline(train_gt: Path = typer.Argument(..., help="a second ground-truth se
     except PalopError as e:
         _fail(e)
     w = res["weighted"]["all"]
-    typer.echo(f"offline baseline: weighted precision {w['precision']:.3f}, recall {w['recall']:.3f} over {w['pairs']} pairs"
-               if w["pairs"] else "offline baseline: no pair with both values")
+    typer.echo(
+        f"offline baseline: weighted precision {w['precision']:.3f}, recall {w['recall']:.3f} over {w['pairs']} pairs"
+        if w["pairs"]
+        else "offline baseline: no pair with both values"
+    )
 
 
 @app.command()
-def table(results: list[Path] = typer.Argument(..., help="evaluation.json files or directories holding them"),
-          fmt: str = typer.Option("md", "--format", help="md, latex or csv"),
-          with_paper: bool = typer.Option(False, "--with-paper", help="the paper's Table 2 numbers beside palop's"),
-          out: Optional[Path] = typer.Option(None, "-o", "--out")) -> None:
+def table(
+    results: list[Path] = typer.Argument(..., help="evaluation.json files or directories holding them"),
+    fmt: str = typer.Option("md", "--format", help="md, latex or csv"),
+    with_paper: bool = typer.Option(False, "--with-paper", help="the paper's Table 2 numbers beside palop's"),
+    out: Path | None = typer.Option(None, "-o", "--out"),
+) -> None:
     """The paper's Table 2 from evaluation results (ND, GTD, offline), averaged over scenes."""
     from .evaluate.table import build_table, load_results, render_table
 
@@ -486,9 +605,11 @@ def table(results: list[Path] = typer.Argument(..., help="evaluation.json files 
 
 
 @app.command()
-def report(run_dir: Path = typer.Argument(..., help="run directory"),
-           out: Optional[Path] = typer.Option(None, "-o", "--out", help="HTML file (default RUN/report.html)"),
-           screenshot: Optional[Path] = typer.Option(None, "--screenshot", help="also save a PNG (headless Chromium)")) -> None:
+def report(
+    run_dir: Path = typer.Argument(..., help="run directory"),
+    out: Path | None = typer.Option(None, "-o", "--out", help="HTML file (default RUN/report.html)"),
+    screenshot: Path | None = typer.Option(None, "--screenshot", help="also save a PNG (headless Chromium)"),
+) -> None:
     """Write the run's HTML report: table, crops, labels over iterations, training curves, map and path."""
     from .evaluate.report import screenshot as shot
     from .evaluate.report import write_report
@@ -507,56 +628,78 @@ app.add_typer(detector_app, name="detector")
 
 
 @detector_app.command("collect")
-def detector_collect(split: str = typer.Option("train", "--split", help="train, val or test"),
-                     out: Optional[Path] = typer.Option(None, "--out", help="default data/detection/SPLIT"),
-                     frames: int = typer.Option(50, "--frames", min=1, help="frames a scene"),
-                     seed: int = typer.Option(0, "--seed")) -> None:
+def detector_collect(
+    split: str = typer.Option("train", "--split", help="train, val or test"),
+    out: Path | None = typer.Option(None, "--out", help="default data/detection/SPLIT"),
+    frames: int = typer.Option(50, "--frames", min=1, help="frames a scene"),
+    seed: int = typer.Option(0, "--seed"),
+) -> None:
     """Images with boxes and types from the simulator's masks, as COCO JSON."""
     from rich.progress import Progress
 
-    from .perception.learned import collect_detection_data
+    from .learn.detection import collect_detection_data
 
     out = out or Path("data/detection") / split
     try:
         with Progress() as bar:
             task = bar.add_task(f"{split} frames", total=None)
-            r = collect_detection_data(split, out, frames, seed=seed,
-                                       progress=lambda k, n: bar.update(task, completed=k, total=n))
+            r = collect_detection_data(
+                split, out, frames, seed=seed, progress=lambda k, n: bar.update(task, completed=k, total=n)
+            )
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {out}: {r['images']} images, {r['annotations']} boxes, {r['scenes']} scenes")
 
 
 @detector_app.command("train")
-def detector_train(data: list[Path] = typer.Option([Path("data/detection/train")], "--data",
-                                                   help="a COCO folder; repeat to train on several"),
-                   out: Path = typer.Option(Path("models/detector/detector.pt"), "--out"),
-                   epochs: int = typer.Option(10, "--epochs", min=1), batch_size: int = typer.Option(8, "--batch-size", min=1),
-                   lr: float = typer.Option(1e-3, "--lr"), threads: int = typer.Option(2, "--threads", min=1),
-                   max_minutes: Optional[float] = typer.Option(None, "--max-minutes",
-                                                               help="train this long (the schedule anneals over it)"),
-                   arch: str = typer.Option("p2", "--arch", help="p2 (strides 4-32) or p3 (strides 8-32)")) -> None:
+def detector_train(
+    data: list[Path] = typer.Option(
+        [Path("data/detection/train")], "--data", help="a COCO folder; repeat to train on several"
+    ),
+    out: Path = typer.Option(Path("models/detector/detector.pt"), "--out"),
+    epochs: int = typer.Option(10, "--epochs", min=1),
+    batch_size: int = typer.Option(8, "--batch-size", min=1),
+    lr: float = typer.Option(1e-3, "--lr"),
+    threads: int = typer.Option(2, "--threads", min=1),
+    max_minutes: float | None = typer.Option(
+        None, "--max-minutes", help="train this long (the schedule anneals over it)"
+    ),
+    arch: str = typer.Option("p2", "--arch", help="p2 (strides 4-32) or p3 (strides 8-32)"),
+) -> None:
     """Train the detector (FCOS on EfficientNet-Lite0) on a COCO folder."""
-    from .perception.learned import train_detector
+    from .learn.detection import train_detector
 
     try:
-        meta = train_detector(data, out, epochs, batch_size, lr, threads,
-                              max_seconds=max_minutes * 60 if max_minutes else None, arch=arch,
-                              progress=lambda r: typer.echo(f"  epoch {r['epoch']}: loss {r['loss']:.3f}, "
-                                                            f"{r['images_per_s']:.1f} images/s"))
+        meta = train_detector(
+            data,
+            out,
+            epochs,
+            batch_size,
+            lr,
+            threads,
+            max_seconds=max_minutes * 60 if max_minutes else None,
+            arch=arch,
+            progress=lambda r: typer.echo(
+                f"  epoch {r['epoch']}: loss {r['loss']:.3f}, {r['images_per_s']:.1f} images/s"
+            ),
+        )
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {out} ({meta['seconds'] / 60:.1f} min, {meta['epochs_run']} epochs)")
 
 
 @detector_app.command("eval")
-def detector_eval(weights: Optional[Path] = typer.Option(None, "--weights",
-                                                         help="default models/detector/detector.pt, else palop's packaged weights"),
-                  data: Path = typer.Option(Path("data/detection/val"), "--data"),
-                  quick: bool = typer.Option(False, "--quick", help="the first 100 images"),
-                  threads: int = typer.Option(2, "--threads", min=1)) -> None:
+def detector_eval(
+    weights: Path | None = typer.Option(
+        None, "--weights", help="default models/detector/detector.pt, else palop's packaged weights"
+    ),
+    data: Path = typer.Option(Path("data/detection/val"), "--data"),
+    quick: bool = typer.Option(False, "--quick", help="the first 100 images"),
+    threads: int = typer.Option(2, "--threads", min=1),
+) -> None:
     """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
-    from .perception.learned import default_weights, evaluate_detector, record_eval
+    from .learn.detection import evaluate_detector, record_eval
+    from .perception.learned import default_weights
 
     weights = weights or default_weights()
     try:
@@ -566,8 +709,10 @@ def detector_eval(weights: Optional[Path] = typer.Option(None, "--weights",
     for t, v in sorted(r["per_type"].items()):
         typer.echo(f"  {t:14s} AP50 {v['ap50']:.3f}  recall {v['recall']:.3f}  ({v['instances']} boxes)")
     th = r["best_f1_threshold"]
-    typer.echo(f"  best F1 {th['f1']:.3f} at score {th['score']:.2f} (precision {th['precision']:.3f}, "
-               f"recall {th['recall']:.3f}): the agent's default threshold for these weights")
+    typer.echo(
+        f"  best F1 {th['f1']:.3f} at score {th['score']:.2f} (precision {th['precision']:.3f}, "
+        f"recall {th['recall']:.3f}): the agent's default threshold for these weights"
+    )
     if not quick:
         where = record_eval(weights, r, data)
         typer.echo(f"  kept in {where}" if where else f"  (could not write beside {weights})")
@@ -579,11 +724,13 @@ app.add_typer(experiment_app, name="experiment")
 
 
 @experiment_app.command("run")
-def experiment_run(config: Path = typer.Argument(..., help="experiment config (TOML), e.g. experiments/smoke.toml"),
-                   executor: str = typer.Option("local", "--executor", help="local (process pool) or ray"),
-                   address: Optional[str] = typer.Option(None, "--address", help="Ray cluster address"),
-                   workers: Optional[int] = typer.Option(None, "--workers", help="parallel cells (default: the cores)"),
-                   out: Optional[Path] = typer.Option(None, "--out", help="override [experiment].out")) -> None:
+def experiment_run(
+    config: Path = typer.Argument(..., help="experiment config (TOML), e.g. experiments/smoke.toml"),
+    executor: str = typer.Option("local", "--executor", help="local (process pool) or ray"),
+    address: str | None = typer.Option(None, "--address", help="Ray cluster address"),
+    workers: int | None = typer.Option(None, "--workers", help="parallel cells (default: the cores)"),
+    out: Path | None = typer.Option(None, "--out", help="override [experiment].out"),
+) -> None:
     """Run every cell (scene x variant x seed, and the baseline) not yet done, then aggregate."""
     from rich.progress import Progress
 
@@ -601,24 +748,34 @@ def experiment_run(config: Path = typer.Argument(..., help="experiment config (T
 
             def progress(r: dict) -> None:
                 bar.advance(task)
-                bar.console.print(f"  {r['key']}: " + (f"failed: {r['error']}" if "error" in r else
-                                  f"done in {r['seconds']['total']:.0f} s, weighted P "
-                                  f"{_f2(r['weighted']['all']['precision'])} R {_f2(r['weighted']['all']['recall'])}"))
+                bar.console.print(
+                    f"  {r['key']}: "
+                    + (
+                        f"failed: {r['error']}"
+                        if "error" in r
+                        else f"done in {r['seconds']['total']:.0f} s, weighted P "
+                        f"{_f2(r['weighted']['all']['precision'])} R {_f2(r['weighted']['all']['recall'])}"
+                    )
+                )
 
             agg = run_experiment(cfg, executor, workers, address, progress)
     except PalopError as e:
         _fail(e)
-    typer.echo(f"{agg['done']}/{agg['cells']} cells done, {len(agg['failed'])} failed; "
-               f"table: {Path(cfg.out) / 'table.md'}; data: {Path(cfg.out) / 'aggregate.json'}")
+    typer.echo(
+        f"{agg['done']}/{agg['cells']} cells done, {len(agg['failed'])} failed; "
+        f"table: {Path(cfg.out) / 'table.md'}; data: {Path(cfg.out) / 'aggregate.json'}"
+    )
     for f in agg["failed"]:
         typer.echo(f"  failed {f['key']}: {f['error']}")
 
 
 @experiment_app.command("noise-sweep")
-def experiment_noise_sweep(scene: str = typer.Option("bathroom_25", "--scene"),
-                           levels: str = typer.Option("0,0.1,0.2,0.3,0.5", "--levels", help="noise levels, comma-separated"),
-                           iterations: int = typer.Option(2000, "--iterations", min=1),
-                           out: Path = typer.Option(Path("runs/noise-sweep"), "--out")) -> None:
+def experiment_noise_sweep(
+    scene: str = typer.Option("bathroom_25", "--scene"),
+    levels: str = typer.Option("0,0.1,0.2,0.3,0.5", "--levels", help="noise levels, comma-separated"),
+    iterations: int = typer.Option(2000, "--iterations", min=1),
+    out: Path = typer.Option(Path("runs/noise-sweep"), "--out"),
+) -> None:
     """Weighted precision and recall against detector noise (JSON, then sweep.png)."""
     from .experiments.noise import noise_sweep
 

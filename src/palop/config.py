@@ -14,12 +14,20 @@ from typing import Any, get_type_hints
 
 from .errors import ConfigError
 
-__all__ = ["AgentConfig", "EnvConfig", "DomainConfig", "RunConfig", "from_dict", "DEFAULT_CLASSIFIER",
-           "DEFAULT_ITERATIONS", "DEFAULT_SUFFICIENT"]
+__all__ = [
+    "AgentConfig",
+    "EnvConfig",
+    "DomainConfig",
+    "RunConfig",
+    "from_dict",
+    "DEFAULT_CLASSIFIER",
+    "DEFAULT_ITERATIONS",
+    "DEFAULT_SUFFICIENT",
+]
 
 DEFAULT_CLASSIFIER = "efficientnet-lite0-linear"
 DEFAULT_ITERATIONS = 2000  # the paper's budget a run
-DEFAULT_SUFFICIENT = 50    # samples of (t, v) that suffice, unless the environment recommends another
+DEFAULT_SUFFICIENT = 50  # samples of (t, v) that suffice, unless the environment recommends another
 
 
 @dataclass
@@ -31,17 +39,17 @@ class AgentConfig:
     planner: str = "palop"
     plan_timeout: float = 20.0
     sufficient: int | None = None  # samples of (t, v) that make sufficient_obs(t, v) true; None: see resolve()
-    min_sightings: int = 3        # sightings before an anchor enters the problem
-    close_distance: float = 1.3   # the proximity predicate holds within this of the object's centre, metres
-    observe_views: int = 8        # viewpoints an observe(o, t, v) visits
-    observe_frames: int = 3       # frames at each viewpoint: centred, turned 30 degrees left and right
-    observe_budget: int = 120     # low-level operations an observe may spend
-    explore_budget: int = 250     # low-level operations an explore_for may spend
-    nav_budget: int = 80          # low-level operations one navigation may spend
-    map_radius: float = 0.15      # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
-    passive_labels: bool = True   # label every frame in which an object of known value is seen
-    max_failures: int = 3         # failed actions on an object before the agent gives it up
-    max_repeats: int = 4          # the same action on an object this often in a row, no sample added: a loop
+    min_sightings: int = 3  # sightings before an anchor enters the problem
+    close_distance: float = 1.3  # the proximity predicate holds within this of the object's centre, metres
+    observe_views: int = 8  # viewpoints an observe(o, t, v) visits
+    observe_frames: int = 3  # frames at each viewpoint: centred, turned 30 degrees left and right
+    observe_budget: int = 120  # low-level operations an observe may spend
+    explore_budget: int = 250  # low-level operations an explore_for may spend
+    nav_budget: int = 80  # low-level operations one navigation may spend
+    map_radius: float = 0.15  # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
+    passive_labels: bool = True  # label every frame in which an object of known value is seen
+    max_failures: int = 3  # failed actions on an object before the agent gives it up
+    max_repeats: int = 4  # the same action on an object this often in a row, no sample added: a loop
 
     def resolve(self, recommended: dict[str, Any] | None = None) -> AgentConfig:
         """Fill what is unset: the environment's recommendation (``Environment.agent_settings``), else
@@ -49,22 +57,28 @@ class AgentConfig:
         from dataclasses import replace
 
         rec = recommended or {}
-        return replace(self, sufficient=self.sufficient if self.sufficient is not None
-                       else int(rec.get("sufficient", DEFAULT_SUFFICIENT)))
+        return replace(
+            self,
+            sufficient=self.sufficient
+            if self.sufficient is not None
+            else int(rec.get("sufficient", DEFAULT_SUFFICIENT)),
+        )
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad value and its flag."""
         if self.sufficient is not None and self.sufficient < 1:
             raise ConfigError(f"sufficient must be at least 1, got {self.sufficient} (--sufficient)")
-        for name, low, flag in (("iterations", 1, "--iterations"),
-                                ("observe_views", 1, "[run.agent] observe_views"),
-                                ("observe_frames", 1, "[run.agent] observe_frames"),
-                                ("min_sightings", 1, "[run.agent] min_sightings"),
-                                ("max_failures", 1, "[run.agent] max_failures"),
-                                ("max_repeats", 2, "[run.agent] max_repeats"),
-                                ("observe_budget", 1, "[run.agent] observe_budget"),
-                                ("explore_budget", 1, "[run.agent] explore_budget"),
-                                ("nav_budget", 1, "[run.agent] nav_budget")):
+        for name, low, flag in (
+            ("iterations", 1, "--iterations"),
+            ("observe_views", 1, "[run.agent] observe_views"),
+            ("observe_frames", 1, "[run.agent] observe_frames"),
+            ("min_sightings", 1, "[run.agent] min_sightings"),
+            ("max_failures", 1, "[run.agent] max_failures"),
+            ("max_repeats", 2, "[run.agent] max_repeats"),
+            ("observe_budget", 1, "[run.agent] observe_budget"),
+            ("explore_budget", 1, "[run.agent] explore_budget"),
+            ("nav_budget", 1, "[run.agent] nav_budget"),
+        ):
             if getattr(self, name) < low:
                 raise ConfigError(f"{name} must be at least {low}, got {getattr(self, name)} ({flag})")
         if self.seed < 0:
@@ -78,7 +92,7 @@ class EnvConfig:
     """Which environment (a registered name), which scene, and the environment's own settings."""
 
     name: str = "household"
-    scene: str | None = None                              # None: the environment's default scene
+    scene: str | None = None  # None: the environment's default scene
     settings: dict[str, Any] = field(default_factory=dict)  # e.g. width, height, fieldOfView
 
     def validate(self) -> None:
@@ -93,9 +107,9 @@ class EnvConfig:
 class DomainConfig:
     """The base domain (a shipped name or a PDDL file), its pairs, and how it is compiled."""
 
-    name: str | None = None        # None: the environment's domain (household for household, ...)
-    pairs: str = "all"             # 'all', a pairs file, or TYPE:PROP,TYPE:PROP
-    close_to: str | None = None    # the proximity predicate; None: the shipped domain's, else close_to
+    name: str | None = None  # None: the environment's domain (household for household, ...)
+    pairs: str = "all"  # 'all', a pairs file, or TYPE:PROP,TYPE:PROP
+    close_to: str | None = None  # the proximity predicate; None: the shipped domain's, else close_to
     encoding: str = "fast"
     explored_for: str = "pair"
 
@@ -113,8 +127,8 @@ class RunConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     domain: DomainConfig = field(default_factory=DomainConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
-    detector: str = "gt"                     # a detector spec: gt, noisy:RATE, learned[:WEIGHTS], or registered
-    classifier: str = DEFAULT_CLASSIFIER     # what the Train action trains; 'none' records only
+    detector: str = "gt"  # a detector spec: gt, noisy:RATE, learned[:WEIGHTS], or registered
+    classifier: str = DEFAULT_CLASSIFIER  # what the Train action trains; 'none' records only
 
     def validate(self) -> None:
         """Validate every table; unknown registry names get "did you mean"."""
@@ -147,8 +161,11 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "config") -> Any:
         import difflib
 
         hint = difflib.get_close_matches(unknown[0], list(names), n=1)
-        raise ConfigError(f"{where}: unknown key {unknown[0]!r}" + (f" (did you mean {hint[0]!r}?)" if hint else "")
-                          + f"; keys: {', '.join(names)}")
+        raise ConfigError(
+            f"{where}: unknown key {unknown[0]!r}"
+            + (f" (did you mean {hint[0]!r}?)" if hint else "")
+            + f"; keys: {', '.join(names)}"
+        )
     kw: dict[str, Any] = {}
     for k, v in data.items():
         t = hints[k]
@@ -177,7 +194,13 @@ def _check_type(v: Any, t: Any, where: str) -> Any:
     if origin is int and isinstance(v, bool):
         raise ConfigError(f"{where} must be an integer, got {v!r}")
     if isinstance(origin, type) and not isinstance(v, origin):
-        want = {int: "an integer", float: "a number", str: "a string", bool: "true or false",
-                dict: "a table", list: "a list"}.get(origin, origin.__name__)
+        want = {
+            int: "an integer",
+            float: "a number",
+            str: "a string",
+            bool: "true or false",
+            dict: "a table",
+            list: "a list",
+        }.get(origin, origin.__name__)
         raise ConfigError(f"{where} must be {want}, got {v!r}")
     return v

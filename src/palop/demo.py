@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from .domains import domain_path, pairs_path
 from .pddl import Pair, compile_learning_domain, read_domain, read_pairs
@@ -13,8 +13,11 @@ __all__ = ["symbolic_demo"]
 
 def symbolic_demo(objects_per_type: int = 1, planner: str = "palop", echo: Callable[[str], None] = print) -> Plan:
     base = read_domain(domain_path("household"))
-    pairs = [p for p in read_pairs(pairs_path("household"))
-             if p in {Pair("television", "toggled"), Pair("cup", "dirty"), Pair("fridge", "is_open")}]
+    pairs = [
+        p
+        for p in read_pairs(pairs_path("household"))
+        if p in {Pair("television", "toggled"), Pair("cup", "dirty"), Pair("fridge", "is_open")}
+    ]
     c = compile_learning_domain(base, pairs)
     echo(f"compiled {base.name} for {len(pairs)} pairs: " + ", ".join(str(p) for p in pairs))
     objs = {f"{p.type}{i}": p.type for p in pairs for i in range(objects_per_type)}

@@ -26,8 +26,9 @@ class PalopError(Exception):
 class PDDLError(PalopError):
     """Malformed or inconsistent PDDL, located by file, line and column."""
 
-    def __init__(self, message: str, file: str | None = None, line: int | None = None,
-                 column: int | None = None) -> None:
+    def __init__(
+        self, message: str, file: str | None = None, line: int | None = None, column: int | None = None
+    ) -> None:
         self.message = message
         self.file = file
         self.line = line
@@ -64,7 +65,9 @@ class NameClashError(PalopError):
         lines = [f"  {kind} '{name}'" for kind, name in clashes]
         super().__init__(
             "the learning extension would add names that the base domain already uses:\n"
-            + "\n".join(lines) + "\nrename them in the base domain")
+            + "\n".join(lines)
+            + "\nrename them in the base domain"
+        )
 
 
 class UnsupportedFeatureError(PalopError):

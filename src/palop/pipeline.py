@@ -10,8 +10,8 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from .config import RunConfig
 from .rundir import RunDir, write_json
@@ -21,8 +21,9 @@ __all__ = ["run_scene", "ground_truth_set", "train_rest"]
 GT_COMPLETE = "complete"
 
 
-def ground_truth_set(config: RunConfig, out: Path, poses: int, seed: int,
-                     progress: Callable[[int, int, int], None] | None = None) -> Path:
+def ground_truth_set(
+    config: RunConfig, out: Path, poses: int, seed: int, progress: Callable[[int, int, int], None] | None = None
+) -> Path:
     """A scene's G in ``out``, collected once; safe when several processes ask for it at once.
 
     It is collected in a hidden temporary folder and renamed into place when complete.
@@ -35,11 +36,15 @@ def ground_truth_set(config: RunConfig, out: Path, poses: int, seed: int,
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}-{os.getpid()}-{time.time_ns()}"
     try:
-        settings = dict(config.env.settings)
-        size = {k: settings.pop(k) for k in ("width", "height") if k in settings}
-        fov = settings.pop("fieldOfView", 90.0)
-        collect_gt(config.env.scene or "", tmp, poses=poses, seed=seed, progress=progress, env=config.env.name,
-                   settings=settings, fov=fov, **size)
+        collect_gt(
+            config.env.scene or "",
+            tmp,
+            poses=poses,
+            seed=seed,
+            progress=progress,
+            env=config.env.name,
+            settings=dict(config.env.settings),
+        )
         (tmp / GT_COMPLETE).write_text("")
         try:
             os.rename(tmp, out)
@@ -64,15 +69,24 @@ def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] 
         c = ds.counts()
     finally:
         ds.close()
-    rest = sorted({Pair(t, p) for t, p, _ in c if c.get((t, p, True)) and c.get((t, p, False))
-                   and not rd.model(t, p).exists()}, key=str)
+    rest = sorted(
+        {Pair(t, p) for t, p, _ in c if c.get((t, p, True)) and c.get((t, p, False)) and not rd.model(t, p).exists()},
+        key=str,
+    )
     if not rest:
         return []
     return train_run(rd.root, ClassifierConfig(kind=classifier), pairs=rest, workers=1, progress=progress)
 
 
-def run_scene(config: RunConfig, out: Path, gt: Path | None = None, gt_poses: int = 300, gt_seed: int = 7,
-              variant: str | None = None, progress: Callable[[str, dict], None] | None = None) -> dict:
+def run_scene(
+    config: RunConfig,
+    out: Path,
+    gt: Path | None = None,
+    gt_poses: int = 300,
+    gt_seed: int = 7,
+    variant: str | None = None,
+    progress: Callable[[str, dict], None] | None = None,
+) -> dict:
     """Run the whole pipeline for one scene; returns {summary, evaluation, seconds, run}.
 
     Args:
@@ -86,19 +100,32 @@ def run_scene(config: RunConfig, out: Path, gt: Path | None = None, gt_poses: in
     from .evaluate.evaluation import evaluate_run
 
     out = Path(out)
+    if config.env.scene is None:  # the environment's default scene, named in every file that follows
+        from dataclasses import replace
+
+        from .envs import make
+
+        env = make(config.env.name, **config.env.settings)
+        config = replace(config, env=replace(config.env, scene=getattr(env, "scene", None)))
+        env.close()
     times: dict[str, float] = {}
     t0 = time.perf_counter()
-    g = ground_truth_set(config, gt or out / "G", gt_poses, gt_seed,
-                         progress=(lambda k, n, c: progress("gt", {"done": k, "total": n, "crops": c}))
-                         if progress else None)
+    g = ground_truth_set(
+        config,
+        gt or out / "G",
+        gt_poses,
+        gt_seed,
+        progress=(lambda k, n, c: progress("gt", {"done": k, "total": n, "crops": c})) if progress else None,
+    )
     times["collect_gt"] = time.perf_counter() - t0
     rd = RunDir(out / "run")
     t = time.perf_counter()
     if rd.summary.exists():
         summary = rd.read_json(rd.summary)
     else:
-        summary = run_agent(config, rd.root, resume=rd.is_run(),
-                            progress=(lambda p: progress("agent", p)) if progress else None)
+        summary = run_agent(
+            config, rd.root, resume=rd.is_run(), progress=(lambda p: progress("agent", p)) if progress else None
+        )
     times["agent"] = time.perf_counter() - t
     times["agent_training"] = float(summary.get("train_seconds", 0.0))
     t = time.perf_counter()

@@ -10,8 +10,9 @@ registered by a user shows up and works everywhere a built-in one does.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 from .errors import ConfigError, MissingDependencyError, UnknownNameError
 
@@ -45,8 +46,10 @@ class Entry:
         except ImportError as e:
             if isinstance(e, MissingDependencyError) or not self.extra:
                 raise
-            raise MissingDependencyError(f"{self.name!r} needs the '{self.extra}' extra, which is not installed "
-                                         f"({e}): pip install 'palop[{self.extra}]'") from e
+            raise MissingDependencyError(
+                f"{self.name!r} needs the '{self.extra}' extra, which is not installed "
+                f"({e}): pip install 'palop[{self.extra}]'"
+            ) from e
         return getattr(module, attr)
 
 
@@ -58,8 +61,9 @@ class Registry(Generic[T]):
         self.flag = flag
         self._entries: dict[str, Entry] = {}
 
-    def register(self, name: str, target: str | Callable[..., T], doc: str = "", replace: bool = False,
-                 extra: str | None = None) -> None:
+    def register(
+        self, name: str, target: str | Callable[..., T], doc: str = "", replace: bool = False, extra: str | None = None
+    ) -> None:
         """Add ``name``; ``target`` is ``"module:attribute"`` (imported lazily) or a callable.
 
         Raises:

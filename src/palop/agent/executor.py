@@ -61,12 +61,16 @@ class Executor:
             return self.train(args[0], args[1])
         eff = self.effects.get(name)
         if eff is None:
-            raise PalopError(f"the executor has no routine for {name!r} (learning actions: {', '.join(LEARNING_ACTIONS)})")
+            raise PalopError(
+                f"the executor has no routine for {name!r} (learning actions: {', '.join(LEARNING_ACTIONS)})"
+            )
         if eff.proximity:
             return self.go_near(args[0])
         if name not in self.binding:
-            raise PalopError(f"base action {name!r} has no low-level action in the environment's binding "
-                             f"({', '.join(sorted(self.binding)) or 'empty'}); add it to {type(self.a.env).__name__}.binding")
+            raise PalopError(
+                f"base action {name!r} has no low-level action in the environment's binding "
+                f"({', '.join(sorted(self.binding)) or 'empty'}); add it to {type(self.a.env).__name__}.binding"
+            )
         self.tentative = args[0]  # until the environment confirms the effect, frames of it are not labelled
         try:
             return self.object_action(name, args[0])
@@ -132,7 +136,7 @@ class Executor:
         positive = not value.startswith("not_")
 
         def enough() -> bool:
-            return a.ds.count(type_name, prop, positive) >= cfg.sufficient
+            return a.ds.count(type_name, prop, positive) >= a.sufficient
 
         picks = nav.viewpoints(const, cfg.observe_views)
         if not picks:

@@ -71,8 +71,9 @@ class Knowledge:
         """
         self.merges.append((keep, drop, iteration))
         props = self.properties
-        conflict = any(f[1] == drop for f in self.state if f[0] == "known" or f[0] in props) or \
-            any(k[0] == drop for k in self.acted)
+        conflict = any(f[1] == drop for f in self.state if f[0] == "known" or f[0] in props) or any(
+            k[0] == drop for k in self.acted
+        )
         if drop in self.objects:
             self.objects.pop(drop)
             self.state = {f for f in self.state if drop not in f[1:]}
@@ -80,8 +81,9 @@ class Knowledge:
                 self.add_object(keep, keep_type)
         if conflict:
             self.resets += 1
-            self.state = {f for f in self.state if not (f[0] == "known" and f[1] == keep)
-                          and not (f[0] in props and f[1] == keep)}
+            self.state = {
+                f for f in self.state if not (f[0] == "known" and f[1] == keep) and not (f[0] in props and f[1] == keep)
+            }
             self.acted = {k: v for k, v in self.acted.items() if k[0] != keep}
         self.acted = {k: v for k, v in self.acted.items() if k[0] != drop}
         return conflict

@@ -15,9 +15,10 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -51,8 +52,12 @@ class RecordingTrainer:
     name = "record"
 
     def train(self, pair: Pair, dataset: Dataset, run_dir: Path) -> dict:
-        return {"pair": str(pair), "trained": False, "positives": dataset.count(pair.type, pair.prop, True),
-                "negatives": dataset.count(pair.type, pair.prop, False)}
+        return {
+            "pair": str(pair),
+            "trained": False,
+            "positives": dataset.count(pair.type, pair.prop, True),
+            "negatives": dataset.count(pair.type, pair.prop, False),
+        }
 
 
 @dataclass
@@ -77,19 +82,42 @@ class Agent:
         executor: the Executor class (a seam: a subclass changes how actions are carried out).
     """
 
-    def __init__(self, env, base_domain: Domain, pairs: list[Pair], config: AgentConfig, run_dir: Path,
-                 run_name: str, dataset: Dataset, detector: Detector, trainer: Trainer | None = None,
-                 segment: int = 0, start_iteration: int = 0, scene: str | None = None,
-                 close_to: str = "close_to", encoding: str = "fast", explored_for: str = "pair",
-                 progress: Callable[[dict], None] | None = None, audit: Callable | None = None,
-                 trace: Any = None, executor: type[Executor] = Executor) -> None:
+    def __init__(
+        self,
+        env,
+        base_domain: Domain,
+        pairs: list[Pair],
+        config: AgentConfig,
+        run_dir: Path,
+        run_name: str,
+        dataset: Dataset,
+        detector: Detector,
+        trainer: Trainer | None = None,
+        segment: int = 0,
+        start_iteration: int = 0,
+        scene: str | None = None,
+        close_to: str = "close_to",
+        encoding: str = "fast",
+        explored_for: str = "pair",
+        progress: Callable[[dict], None] | None = None,
+        audit: Callable | None = None,
+        trace: Any = None,
+        executor: type[Executor] = Executor,
+    ) -> None:
         config = config.resolve(getattr(env, "agent_settings", {}))
         config.validate()
+        assert config.sufficient is not None  # resolve() fills it
+        self.sufficient: int = config.sufficient
         self.env, self.cfg, self.run_dir, self.run = env, config, Path(run_dir), run_name
         self.scene = scene
         self.pairs = list(pairs)
-        self.c = compile_learning_domain(base_domain, self.pairs, encoding=encoding,  # type: ignore[arg-type]
-                                         explored_for=explored_for, close_to=close_to)  # type: ignore[arg-type]
+        self.c = compile_learning_domain(
+            base_domain,
+            self.pairs,
+            encoding=encoding,  # type: ignore[arg-type]
+            explored_for=explored_for,
+            close_to=close_to,
+        )  # type: ignore[arg-type]
         self.aux = set(self.c.added.get("auxiliary_actions", []))
         self.derived = self.c.derived_predicates()
         self.planner = make_planner(config.planner)
@@ -115,7 +143,7 @@ class Agent:
         self.beliefs: dict[str, float] = {}
         self.trained: dict[str, dict] = {}
         self.obs: Any = None
-        self.nav: Navigator | None = None  # type: ignore[assignment]
+        self.nav: Navigator = None  # type: ignore[assignment]  # made by run_loop at the episode's start
         self.sightings: list = []
         self.trace_fh = trace if trace is not None else open(self.run_dir / "trace.jsonl", "a", buffering=1)
 
@@ -184,9 +212,16 @@ class Agent:
     def _save_map(self) -> None:
         m = self.nav.map
         conf = [a for a in self.anchorer.anchors if a.name in self.k.objects]
-        np.savez_compressed(self.run_dir / f"map-{self.segment}.npz", grid=m.grid, res=m.res, x0=m.x0, y0=m.y0,
-                            path=np.array(self.nav.path), anchor_names=np.array([a.name for a in conf]),
-                            anchor_pos=np.array([a.position for a in conf]).reshape(-1, 3))
+        np.savez_compressed(
+            self.run_dir / f"map-{self.segment}.npz",
+            grid=m.grid,
+            res=m.res,
+            x0=m.x0,
+            y0=m.y0,
+            path=np.array(self.nav.path),
+            anchor_names=np.array([a.name for a in conf]),
+            anchor_pos=np.array([a.position for a in conf]).reshape(-1, 3),
+        )
 
     def step_plan(self, r: Plan) -> None:
         """Pop the plan's first real action (auxiliary steps before it are applied symbolically)."""
@@ -210,15 +245,34 @@ class Agent:
         outcome = self._guard_loop(step, outcome, len(self.ds) - n0)
         self._sense_symbolic()
         added, removed = sorted(k.state - before), sorted(before - k.state)
-        self._trace({"event": "action", "iteration": self.n.iteration, "ops": self.n.iteration - it0,
-                     "plan": [str(x) for x in self.c.map_plan(r.steps)][:12], "plan_length": len(r.steps),
-                     "action": str(step), "outcome": outcome, "added": [" ".join(f) for f in added],
-                     "removed": [" ".join(f) for f in removed], "samples_added": len(self.ds) - n0,
-                     "pose": [round(float(v), 3) for v in self.obs.pose]})
+        self._trace(
+            {
+                "event": "action",
+                "iteration": self.n.iteration,
+                "ops": self.n.iteration - it0,
+                "plan": [str(x) for x in self.c.map_plan(r.steps)][:12],
+                "plan_length": len(r.steps),
+                "action": str(step),
+                "outcome": outcome,
+                "added": [" ".join(f) for f in added],
+                "removed": [" ".join(f) for f in removed],
+                "samples_added": len(self.ds) - n0,
+                "pose": [round(float(v), 3) for v in self.obs.pose],
+            }
+        )
         if self.progress:
-            self.progress({"iteration": self.n.iteration, "budget": self.budget_end, "action": str(step),
-                           "outcome": outcome, "samples": len(self.ds), "objects": len(k.objects),
-                           "done": sum(self.pair_done(p) for p in self.pairs), "pairs": len(self.pairs)})
+            self.progress(
+                {
+                    "iteration": self.n.iteration,
+                    "budget": self.budget_end,
+                    "action": str(step),
+                    "outcome": outcome,
+                    "samples": len(self.ds),
+                    "objects": len(k.objects),
+                    "done": sum(self.pair_done(p) for p in self.pairs),
+                    "pairs": len(self.pairs),
+                }
+            )
 
     def _guard_loop(self, step, outcome: str, samples: int) -> str:
         """The same action on the same object, again and again, with nothing learned: give the object up.
@@ -293,9 +347,22 @@ class Agent:
             x0, y0, x1, y1 = _expand(d.box, self.obs.rgb.shape, 0.1)
             crop = self.obs.rgb[y0:y1, x0:x1]
             truth = self.audit(self.obs, d, prop) if self.audit else None
-            sid = self.ds.add(run=self.run, scene=self.scene or "", segment=self.segment, step=self.n.iteration,
-                              const=a.name, type=a.type, prop=prop, positive=val, crop=crop, box=(x0, y0, x1, y1),
-                              pose=pose, detector=self.detector.name, source=source, truth=truth)
+            sid = self.ds.add(
+                run=self.run,
+                scene=self.scene or "",
+                segment=self.segment,
+                step=self.n.iteration,
+                const=a.name,
+                type=a.type,
+                prop=prop,
+                positive=val,
+                crop=crop,
+                box=(x0, y0, x1, y1),
+                pose=pose,
+                detector=self.detector.name,
+                source=source,
+                truth=truth,
+            )
             added += sid is not None
         return added
 
@@ -308,7 +375,7 @@ class Agent:
         """
         for p in self.pairs:
             for pos in (True, False):
-                self.k.set_sufficient(p.type, p.prop, pos, self.ds.count(p.type, p.prop, pos) >= self.cfg.sufficient)
+                self.k.set_sufficient(p.type, p.prop, pos, self.ds.count(p.type, p.prop, pos) >= self.sufficient)
         self._believe()
 
     def _believe(self) -> None:
@@ -340,20 +407,39 @@ class Agent:
             if pos or neg:
                 counts[str(p)] = {"positive": pos, "negative": neg}
         ok, audited = self.ds.label_accuracy()
-        return {"stop": stop, "iterations": self.n.iteration, "seconds": round(seconds, 2), "plans": self.n.plans,
-                "plan_seconds": round(self.n.plan_seconds, 3),
-                "train_seconds": round(self.n.train_seconds, 3), "beliefs": len(self.beliefs), "actions": self.n.actions,
-                "failures": self.n.failures, "objects": dict(sorted(self.k.objects.items())),
-                "ignored": sorted(self.k.ignored), "merged": len(self.k.merges), "samples": len(self.ds),
-                "pairs": counts, "pairs_done": sum(self.pair_done(p) for p in self.pairs),
-                "learned": sorted(str(p) for p in self.pairs if self.k.learned(p.type, p.prop)),
-                "map_known": round(self.nav.map.known_fraction(), 4), "map_explored": self.map_explored,
-                "label_accuracy": (ok / audited) if audited else None, "labels_audited": audited,
-                "trained": self.trained, "config": asdict(self.cfg)}
+        return {
+            "stop": stop,
+            "iterations": self.n.iteration,
+            "seconds": round(seconds, 2),
+            "plans": self.n.plans,
+            "plan_seconds": round(self.n.plan_seconds, 3),
+            "train_seconds": round(self.n.train_seconds, 3),
+            "beliefs": len(self.beliefs),
+            "actions": self.n.actions,
+            "failures": self.n.failures,
+            "objects": dict(sorted(self.k.objects.items())),
+            "ignored": sorted(self.k.ignored),
+            "merged": len(self.k.merges),
+            "samples": len(self.ds),
+            "pairs": counts,
+            "pairs_done": sum(self.pair_done(p) for p in self.pairs),
+            "learned": sorted(str(p) for p in self.pairs if self.k.learned(p.type, p.prop)),
+            "map_known": round(self.nav.map.known_fraction(), 4),
+            "map_explored": self.map_explored,
+            "label_accuracy": (ok / audited) if audited else None,
+            "labels_audited": audited,
+            "trained": self.trained,
+            "config": asdict(self.cfg),
+        }
 
 
 def _expand(box, shape, margin: float) -> tuple[int, int, int, int]:
     x0, y0, x1, y1 = box
     mw, mh = (x1 - x0) * margin, (y1 - y0) * margin
     h, w = shape[:2]
-    return (max(int(x0 - mw), 0), max(int(y0 - mh), 0), min(int(math.ceil(x1 + mw)), w), min(int(math.ceil(y1 + mh)), h))
+    return (
+        max(int(x0 - mw), 0),
+        max(int(y0 - mh), 0),
+        min(int(math.ceil(x1 + mw)), w),
+        min(int(math.ceil(y1 + mh)), h),
+    )

@@ -25,8 +25,16 @@ UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 class OccupancyMap:
     """A 2D grid around the start position: unknown, free (floor seen) or occupied (something 6 cm-1.9 m high)."""
 
-    def __init__(self, origin: tuple[float, float], size: float = 24.0, res: float = 0.05,
-                 floor: float = 0.06, top: float = 1.9, agent_radius: float = 0.2, stride: int = 3) -> None:
+    def __init__(
+        self,
+        origin: tuple[float, float],
+        size: float = 24.0,
+        res: float = 0.05,
+        floor: float = 0.06,
+        top: float = 1.9,
+        agent_radius: float = 0.2,
+        stride: int = 3,
+    ) -> None:
         self.res, self.n = res, int(size / res)
         self.x0, self.y0 = origin[0] - size / 2, origin[1] - size / 2
         self.grid = np.zeros((self.n, self.n), np.uint8)
@@ -93,8 +101,8 @@ class OccupancyMap:
                 for dj in range(-k, k + 1):
                     if di * di + dj * dj > k * k:
                         continue
-                    src = occ[max(di, 0):n + min(di, 0), max(dj, 0):n + min(dj, 0)]
-                    out[max(-di, 0):n + min(-di, 0), max(-dj, 0):n + min(-dj, 0)] |= src
+                    src = occ[max(di, 0) : n + min(di, 0), max(dj, 0) : n + min(dj, 0)]
+                    out[max(-di, 0) : n + min(-di, 0), max(-dj, 0) : n + min(-dj, 0)] |= src
             self._blocked = out
         return self._blocked
 
@@ -125,14 +133,18 @@ class Lattice:
     def world(self, node: tuple[int, int]) -> tuple[float, float]:
         a = math.radians(self.angle)
         i, j = node
-        return (self.origin[0] + self.step * (i * math.cos(a) - j * math.sin(a)),
-                self.origin[1] + self.step * (i * math.sin(a) + j * math.cos(a)))
+        return (
+            self.origin[0] + self.step * (i * math.cos(a) - j * math.sin(a)),
+            self.origin[1] + self.step * (i * math.sin(a) + j * math.cos(a)),
+        )
 
     def node(self, x: float, y: float) -> tuple[int, int]:
         a = math.radians(self.angle)
         dx, dy = x - self.origin[0], y - self.origin[1]
-        return (round((dx * math.cos(a) + dy * math.sin(a)) / self.step),
-                round((-dx * math.sin(a) + dy * math.cos(a)) / self.step))
+        return (
+            round((dx * math.cos(a) + dy * math.sin(a)) / self.step),
+            round((-dx * math.sin(a) + dy * math.cos(a)) / self.step),
+        )
 
     def aligned(self, yaw: float) -> bool:
         return abs(((yaw - self.angle) % 90 + 45) % 90 - 45) < 1e-6
@@ -148,8 +160,9 @@ class Lattice:
         i, j = m.cell(*self.world(node))
         return m.inside(i, j) and not m.blocked()[i, j]
 
-    def astar(self, m: OccupancyMap, start: tuple[int, int], goals: set[tuple[int, int]],
-              max_expansions: int = 20000) -> list[tuple[int, int]] | None:
+    def astar(
+        self, m: OccupancyMap, start: tuple[int, int], goals: set[tuple[int, int]], max_expansions: int = 20000
+    ) -> list[tuple[int, int]] | None:
         """Shortest 4-connected path from start to any goal; unknown cells cost a little more."""
         if not goals:
             return None
@@ -188,8 +201,9 @@ class Lattice:
                     heapq.heappush(openq, (ng + h(nb), ng, nb))
         return None
 
-    def nodes_near(self, m: OccupancyMap, x: float, y: float, rmin: float, rmax: float,
-                   known_free: bool = True) -> list[tuple[int, int]]:
+    def nodes_near(
+        self, m: OccupancyMap, x: float, y: float, rmin: float, rmax: float, known_free: bool = True
+    ) -> list[tuple[int, int]]:
         c = self.node(x, y)
         k = int(math.ceil(rmax / self.step)) + 1
         out = []

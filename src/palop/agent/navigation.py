@@ -9,7 +9,8 @@ lattice; it knows nothing of domains or properties.
 from __future__ import annotations
 
 import math
-from typing import Callable, Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -21,8 +22,15 @@ __all__ = ["Navigator", "Body"]
 class Body(Protocol):
     """What the navigator needs from the loop: one operation, the last observation, sightings."""
 
-    obs: object
-    iteration: int
+    @property
+    def obs(self) -> Any:
+        """The last observation."""
+        ...
+
+    @property
+    def iteration(self) -> int:
+        """Operations spent so far."""
+        ...
 
     def op(self, action: dict | str) -> object:
         """Execute one low-level operation (one iteration) and sense."""
@@ -44,8 +52,9 @@ class Body(Protocol):
 class Navigator:
     """The occupancy map, the lattice, and the routines that move the agent on them."""
 
-    def __init__(self, body: Body, origin: tuple[float, float], yaw: float, nav_budget: int,
-                 map_radius: float = 0.15) -> None:
+    def __init__(
+        self, body: Body, origin: tuple[float, float], yaw: float, nav_budget: int, map_radius: float = 0.15
+    ) -> None:
         self.body = body
         self.nav_budget = nav_budget
         self.map = OccupancyMap(origin, agent_radius=map_radius)
@@ -81,7 +90,7 @@ class Navigator:
     def align(self) -> None:
         """Turn to the nearest lattice heading (moves then stay on the lattice), camera 30 degrees down."""
         while not self.lattice.aligned(self.pose[2]):
-            d = ((self.pose[2] - self.lattice.angle) % 90)
+            d = (self.pose[2] - self.lattice.angle) % 90
             self.body.op("RotateRight" if d <= 45 else "RotateLeft")
         self.look(30.0)
 
@@ -191,7 +200,9 @@ class Navigator:
         for _ in range(tries):
             goals = set(self.lattice.nodes_near(self.map, pos[0], pos[1], rmin + 0.5 * ext, rmax + 0.5 * ext)) - tried
             if not goals:
-                goals = set(self.lattice.nodes_near(self.map, pos[0], pos[1], rmin, rmax + 0.6, known_free=False)) - tried
+                goals = (
+                    set(self.lattice.nodes_near(self.map, pos[0], pos[1], rmin, rmax + 0.6, known_free=False)) - tried
+                )
             if not goals:
                 return False
             if not self.navigate(goals, self.nav_budget):
@@ -224,9 +235,14 @@ class Navigator:
         # frontiers near a place already visited and scanned are ones that looking does not resolve
         # (under furniture, behind a wall): skip them
         vis = np.array(sorted(self.visited)) if self.visited else np.zeros((0, 2))
-        ok = {n for n in nodes if self.lattice.passable(self.map, n) and n != here
-              and ((n[0] + 1, n[1]), n) not in self.lattice.blocked_edges
-              and (len(vis) == 0 or np.hypot(*(vis - self.lattice.world(n)).T).min() > 0.55)}
+        ok = {
+            n
+            for n in nodes
+            if self.lattice.passable(self.map, n)
+            and n != here
+            and ((n[0] + 1, n[1]), n) not in self.lattice.blocked_edges
+            and (len(vis) == 0 or np.hypot(*(vis - self.lattice.world(n)).T).min() > 0.55)
+        }
         if not ok:
             return set()
         return set(sorted(ok, key=lambda n: abs(n[0] - here[0]) + abs(n[1] - here[1]))[:12])
@@ -234,4 +250,6 @@ class Navigator:
     def block(self, goals: set) -> None:
         """Unreachable frontier nodes: do not try them again."""
         for g in goals:
-            self.lattice.blocked_edges.update({((g[0] + d[0], g[1] + d[1]), g) for d in ((1, 0), (-1, 0), (0, 1), (0, -1))})
+            self.lattice.blocked_edges.update(
+                {((g[0] + d[0], g[1] + d[1]), g) for d in ((1, 0), (-1, 0), (0, 1), (0, -1))}
+            )

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from ..config import RunConfig, from_dict
 from ..errors import ConfigError, PalopError
@@ -14,8 +15,16 @@ from ..pddl.ast import Domain
 from ..rundir import RunDir
 from .loop import Agent, Trainer
 
-__all__ = ["run_agent", "resume_run", "trace_summary", "RunExistsError", "load_pairs", "sim_audit",
-           "resolve_domain", "make_trainer"]
+__all__ = [
+    "run_agent",
+    "resume_run",
+    "trace_summary",
+    "RunExistsError",
+    "load_pairs",
+    "sim_audit",
+    "resolve_domain",
+    "make_trainer",
+]
 
 
 class RunExistsError(PalopError):
@@ -102,8 +111,10 @@ def make_trainer(classifier: str) -> Trainer | None:
     try:
         import torch  # noqa: F401  (checked now, not at the first Train action)
     except ImportError as e:
-        raise MissingDependencyError(f"classifier {classifier!r} needs PyTorch, which is not installed: "
-                                     "pip install 'palop[learn]' (or --classifier none)") from e
+        raise MissingDependencyError(
+            f"classifier {classifier!r} needs PyTorch, which is not installed: "
+            "pip install 'palop[learn]' (or --classifier none)"
+        ) from e
     from ..learn.classifiers import ClassifierConfig
     from ..learn.train import TorchTrainer
 
@@ -118,9 +129,18 @@ def _saved(rd: RunDir) -> tuple[RunConfig, list[Pair]]:
     return cfg, [Pair(*p.split(":")) for p in raw["pairs"]]
 
 
-def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, progress=None, resume: bool = False,
-              trainer: Trainer | None = None, env: Any = None, detector: Any = None,
-              executor: Any = None, domain: Domain | None = None) -> dict:
+def run_agent(
+    config: RunConfig,
+    out: Path,
+    pairs: list[Pair] | None = None,
+    progress=None,
+    resume: bool = False,
+    trainer: Trainer | None = None,
+    env: Any = None,
+    detector: Any = None,
+    executor: Any = None,
+    domain: Domain | None = None,
+) -> dict:
     """Run the agent as ``config`` says; writes config, trace, dataset, models and summary in ``out``.
 
     ``pairs`` overrides ``config.domain.pairs``; ``env``, ``detector`` and ``domain`` may be objects
@@ -143,8 +163,11 @@ def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, pro
             kw["scene"] = config.env.scene
         env = make(config.env.name, **kw)
     try:
-        config = replace(config, agent=config.agent.resolve(getattr(env, "agent_settings", {})),
-                         env=replace(config.env, scene=config.env.scene or getattr(env, "scene", None)))
+        config = replace(
+            config,
+            agent=config.agent.resolve(getattr(env, "agent_settings", {})),
+            env=replace(config.env, scene=config.env.scene or getattr(env, "scene", None)),
+        )
         config.validate()
         if domain is not None:  # a parsed Domain object: its proximity predicate as configured
             base, close_to, shipped_pairs = domain, config.domain.close_to or "close_to", None
@@ -158,8 +181,14 @@ def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, pro
             detector = make_detector(config.detector)
         if not resume:
             rd.root.mkdir(parents=True, exist_ok=True)
-            rd.write_config({"run": config.to_dict(), "pairs": [f"{p.type}:{p.prop}" for p in pairs],
-                             "close_to": close_to, "domain_file": str(base.source or "")})
+            rd.write_config(
+                {
+                    "run": config.to_dict(),
+                    "pairs": [f"{p.type}:{p.prop}" for p in pairs],
+                    "close_to": close_to,
+                    "domain_file": str(base.source or ""),
+                }
+            )
         segment, done = rd.segments()
         remaining = config.agent.iterations - done
         if remaining <= 0:
@@ -168,10 +197,26 @@ def run_agent(config: RunConfig, out: Path, pairs: list[Pair] | None = None, pro
         ds = Dataset.open(rd.root)
         agent = None
         try:
-            agent = Agent(env, base, pairs, replace(config.agent, iterations=remaining), rd.root, rd.root.name, ds,
-                          detector, trainer=trainer, segment=segment, start_iteration=done, scene=config.env.scene,
-                          close_to=close_to, encoding=config.domain.encoding, explored_for=config.domain.explored_for,
-                          progress=progress, audit=sim_audit(env), **({"executor": executor} if executor else {}))
+            agent = Agent(
+                env,
+                base,
+                pairs,
+                replace(config.agent, iterations=remaining),
+                rd.root,
+                rd.root.name,
+                ds,
+                detector,
+                trainer=trainer,
+                segment=segment,
+                start_iteration=done,
+                scene=config.env.scene,
+                close_to=close_to,
+                encoding=config.domain.encoding,
+                explored_for=config.domain.explored_for,
+                progress=progress,
+                audit=sim_audit(env),
+                **({"executor": executor} if executor else {}),
+            )
             agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
             summary = agent.run_loop()
             summary["config"] = config.to_dict()
@@ -220,5 +265,9 @@ def trace_summary(run_dir: Path) -> dict:
             samples_over.append((r["iteration"], total))
         elif ev == "end":
             ends.append(r)
-    return {"segments": segs, "actions": actions, "samples_over_iterations": samples_over,
-            "end": ends[-1] if ends else None}
+    return {
+        "segments": segs,
+        "actions": actions,
+        "samples_over_iterations": samples_over,
+        "end": ends[-1] if ends else None,
+    }

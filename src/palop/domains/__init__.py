@@ -36,12 +36,21 @@ class ShippedDomain:
 
 
 SHIPPED: dict[str, ShippedDomain] = {
-    d.name: d for d in (
-        ShippedDomain("household", "household.pddl", "household-pairs.txt",
-                      "the embedded simulator's house: 32 object types, 4 properties, 38 pairs"),
-        ShippedDomain("grid", "grid.pddl", "grid-pairs.txt",
-                      "the grid world: 3 object types, 3 properties, 4 pairs; proximity predicate 'near'",
-                      close_to="near"),
+    d.name: d
+    for d in (
+        ShippedDomain(
+            "household",
+            "household.pddl",
+            "household-pairs.txt",
+            "the embedded simulator's house: 32 object types, 4 properties, 38 pairs",
+        ),
+        ShippedDomain(
+            "grid",
+            "grid.pddl",
+            "grid-pairs.txt",
+            "the grid world: 3 object types, 3 properties, 4 pairs; proximity predicate 'near'",
+            close_to="near",
+        ),
     )
 }
 

@@ -26,17 +26,52 @@ __all__ = ["AI2ThorEnv", "floorplans", "floorplan_split", "THOR_TYPES", "THOR_PR
 
 KIND_BASE = {"kitchen": 0, "livingroom": 200, "bedroom": 300, "bathroom": 400}
 # palop's type names are AI2-THOR's objectType lowercased
-THOR_TYPES = {"Bed": "bed", "Book": "book", "Bottle": "bottle", "Bowl": "bowl", "Box": "box", "Cabinet": "cabinet",
-              "Candle": "candle", "CellPhone": "cellphone", "Cloth": "cloth", "CoffeeMachine": "coffeemachine",
-              "Cup": "cup", "DeskLamp": "desklamp", "Desktop": "desktop", "Drawer": "drawer", "Faucet": "faucet",
-              "FloorLamp": "floorlamp", "Fridge": "fridge", "HousePlant": "houseplant", "Kettle": "kettle",
-              "Laptop": "laptop", "Microwave": "microwave", "Mirror": "mirror", "Mug": "mug", "Pan": "pan",
-              "Plate": "plate", "Pot": "pot", "ShowerCurtain": "showercurtain", "ShowerDoor": "showerdoor",
-              "ShowerHead": "showerhead", "Television": "television", "Toaster": "toaster", "Toilet": "toilet"}
+THOR_TYPES = {
+    "Bed": "bed",
+    "Book": "book",
+    "Bottle": "bottle",
+    "Bowl": "bowl",
+    "Box": "box",
+    "Cabinet": "cabinet",
+    "Candle": "candle",
+    "CellPhone": "cellphone",
+    "Cloth": "cloth",
+    "CoffeeMachine": "coffeemachine",
+    "Cup": "cup",
+    "DeskLamp": "desklamp",
+    "Desktop": "desktop",
+    "Drawer": "drawer",
+    "Faucet": "faucet",
+    "FloorLamp": "floorlamp",
+    "Fridge": "fridge",
+    "HousePlant": "houseplant",
+    "Kettle": "kettle",
+    "Laptop": "laptop",
+    "Microwave": "microwave",
+    "Mirror": "mirror",
+    "Mug": "mug",
+    "Pan": "pan",
+    "Plate": "plate",
+    "Pot": "pot",
+    "ShowerCurtain": "showercurtain",
+    "ShowerDoor": "showerdoor",
+    "ShowerHead": "showerhead",
+    "Television": "television",
+    "Toaster": "toaster",
+    "Toilet": "toilet",
+}
 THOR_PROPERTIES = {"is_open": "isOpen", "toggled": "isToggled", "dirty": "isDirty", "filled": "isFilledWithLiquid"}
 NAV = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Pass")
-OBJECT = ("OpenObject", "CloseObject", "ToggleObjectOn", "ToggleObjectOff", "DirtyObject", "CleanObject",
-          "FillObjectWithLiquid", "EmptyLiquidFromObject")
+OBJECT = (
+    "OpenObject",
+    "CloseObject",
+    "ToggleObjectOn",
+    "ToggleObjectOff",
+    "DirtyObject",
+    "CleanObject",
+    "FillObjectWithLiquid",
+    "EmptyLiquidFromObject",
+)
 
 
 def floorplans() -> list[str]:
@@ -46,7 +81,7 @@ def floorplans() -> list[str]:
 def floorplan_split(scene: str) -> str:
     if scene not in floorplans():
         raise UnknownNameError("iTHOR scene", scene, floorplans())
-    i = int(scene[len("FloorPlan"):]) % 100
+    i = int(scene[len("FloorPlan") :]) % 100
     return "train" if i <= 20 else "val" if i <= 25 else "test"
 
 
@@ -57,14 +92,31 @@ class AI2ThorEnv(Environment):
     binding = HOUSEHOLD_BINDING
     domain = "household"
 
-    def __init__(self, scene: str = "FloorPlan26", controller: Any = None, width: int = 224, height: int = 224,
-                 fieldOfView: float = 90.0, visibilityDistance: float = 1.5, gridSize: float = 0.25,
-                 rotateStepDegrees: float = 30.0, **settings) -> None:
+    def __init__(
+        self,
+        scene: str = "FloorPlan26",
+        controller: Any = None,
+        width: int = 224,
+        height: int = 224,
+        fieldOfView: float = 90.0,
+        visibilityDistance: float = 1.5,
+        gridSize: float = 0.25,
+        rotateStepDegrees: float = 30.0,
+        **settings,
+    ) -> None:
         floorplan_split(scene)
         self.scene = scene
-        self.settings = dict(width=width, height=height, fieldOfView=fieldOfView, visibilityDistance=visibilityDistance,
-                             gridSize=gridSize, rotateStepDegrees=rotateStepDegrees, renderDepthImage=True,
-                             renderInstanceSegmentation=True, **settings)
+        self.settings = dict(
+            width=width,
+            height=height,
+            fieldOfView=fieldOfView,
+            visibilityDistance=visibilityDistance,
+            gridSize=gridSize,
+            rotateStepDegrees=rotateStepDegrees,
+            renderDepthImage=True,
+            renderInstanceSegmentation=True,
+            **settings,
+        )
         self.controller = controller
         self._owned = controller is None
         self.event = None
@@ -82,7 +134,8 @@ class AI2ThorEnv(Environment):
         except Exception as e:  # noqa: BLE001 - ai2thor raises many kinds when Unity cannot start
             raise MissingDependencyError(
                 f"AI2-THOR could not start ({type(e).__name__}: {e}); it downloads a Unity build and needs a "
-                "display or a GPU. palop's own simulator runs anywhere: make('household')") from e
+                "display or a GPU. palop's own simulator runs anywhere: make('household')"
+            ) from e
         return self.controller
 
     # --- conversion -----------------------------------------------------------------------------
@@ -92,7 +145,9 @@ class AI2ThorEnv(Environment):
         f = (h / 2) / math.tan(math.radians(self.settings["fieldOfView"]) / 2)
         K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
         ag = md["agent"]
-        cam = md.get("cameraPosition", {"x": ag["position"]["x"], "y": ag["position"]["y"] + 0.675, "z": ag["position"]["z"]})
+        cam = md.get(
+            "cameraPosition", {"x": ag["position"]["x"], "y": ag["position"]["y"] + 0.675, "z": ag["position"]["z"]}
+        )
         yaw = (90.0 - float(ag["rotation"]["y"])) % 360
         hor = float(ag.get("cameraHorizon", 0.0))
         eye = np.array([cam["x"], cam["z"], cam["y"]])
@@ -115,9 +170,20 @@ class AI2ThorEnv(Environment):
                 if k is not None:
                     inst[np.all(seg == np.array(color, dtype=seg.dtype), axis=2)] = k
         depth = getattr(ev, "depth_frame", None)
-        return Observation(np.asarray(ev.frame, np.uint8), None if depth is None else np.asarray(depth, np.float32), inst,
-                           K, T, (float(ag["position"]["x"]), float(ag["position"]["z"]), yaw, hor), action,
-                           bool(md.get("lastActionSuccess", True)), md.get("errorMessage", "") or "", self._step, ids, types)
+        return Observation(
+            np.asarray(ev.frame, np.uint8),
+            None if depth is None else np.asarray(depth, np.float32),
+            inst,
+            K,
+            T,
+            (float(ag["position"]["x"]), float(ag["position"]["z"]), yaw, hor),
+            action,
+            bool(md.get("lastActionSuccess", True)),
+            md.get("errorMessage", "") or "",
+            self._step,
+            ids,
+            types,
+        )
 
     # --- the interface ---------------------------------------------------------------------------
     def reset(self, seed: int = 0, scene: str | None = None) -> Observation:
@@ -129,10 +195,12 @@ class AI2ThorEnv(Environment):
         self._step = 0
         # a random reachable start, as the paper's runs
         ev = c.step(action="GetReachablePositions")
-        pos = (ev.metadata.get("actionReturn") or [])
+        pos = ev.metadata.get("actionReturn") or []
         if pos:
             p = pos[int(np.random.default_rng(seed).integers(len(pos)))]
-            ev = c.step(action="Teleport", position=p, rotation={"x": 0, "y": float(30 * (seed % 12)), "z": 0}, horizon=0)
+            ev = c.step(
+                action="Teleport", position=p, rotation={"x": 0, "y": float(30 * (seed % 12)), "z": 0}, horizon=0
+            )
         self.event = ev
         return self._observe(ev, "Reset")
 
@@ -161,9 +229,16 @@ class AI2ThorEnv(Environment):
         for o in self.event.metadata.get("objects", []):
             t = THOR_TYPES.get(o["objectType"], o["objectType"].lower())
             p = o["position"]
-            out.append({"objectId": o["objectId"], "objectType": t, "position": [p["x"], p["z"], p["y"]],
-                        "properties": {k: bool(o.get(v)) for k, v in THOR_PROPERTIES.items() if v in o},
-                        "visible": bool(o.get("visible")), "distance": float(o.get("distance", 0.0))})
+            out.append(
+                {
+                    "objectId": o["objectId"],
+                    "objectType": t,
+                    "position": [p["x"], p["z"], p["y"]],
+                    "properties": {k: bool(o.get(v)) for k, v in THOR_PROPERTIES.items() if v in o},
+                    "visible": bool(o.get("visible")),
+                    "distance": float(o.get("distance", 0.0)),
+                }
+            )
         return out
 
     def close(self) -> None:

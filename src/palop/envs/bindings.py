@@ -12,9 +12,12 @@ from .base import Action
 __all__ = ["HOUSEHOLD_BINDING"]
 
 HOUSEHOLD_BINDING: dict[str, Action] = {
-    "open": {"action": "OpenObject"}, "close": {"action": "CloseObject"},
-    "toggle_on": {"action": "ToggleObjectOn"}, "toggle_off": {"action": "ToggleObjectOff"},
-    "dirty": {"action": "DirtyObject"}, "clean": {"action": "CleanObject"},
+    "open": {"action": "OpenObject"},
+    "close": {"action": "CloseObject"},
+    "toggle_on": {"action": "ToggleObjectOn"},
+    "toggle_off": {"action": "ToggleObjectOff"},
+    "dirty": {"action": "DirtyObject"},
+    "clean": {"action": "CleanObject"},
     # AI2-THOR's FillObjectWithLiquid fails without the liquid to fill with
     "fill": {"action": "FillObjectWithLiquid", "fillLiquid": "water"},
     "empty": {"action": "EmptyLiquidFromObject"},

@@ -17,24 +17,43 @@ from __future__ import annotations
 import shutil
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from ..errors import ConfigError, MissingDependencyError
-from .bindings import HOUSEHOLD_BINDING
 from .base import Action, Environment, Observation
+from .bindings import HOUSEHOLD_BINDING
 
-__all__ = ["CameraEnv", "FrameSource", "ScriptedPerson", "KeyboardPerson", "AnnotationDetector", "collect_with_person",
-           "REQUESTS"]
+__all__ = [
+    "CameraEnv",
+    "FrameSource",
+    "ScriptedPerson",
+    "KeyboardPerson",
+    "AnnotationDetector",
+    "collect_with_person",
+    "REQUESTS",
+]
 
-REQUESTS = {"OpenObject": "open", "CloseObject": "close", "ToggleObjectOn": "turn on", "ToggleObjectOff": "turn off",
-            "DirtyObject": "make dirty", "CleanObject": "clean", "FillObjectWithLiquid": "fill",
-            "EmptyLiquidFromObject": "empty", "MoveAhead": "move the camera a step ahead",
-            "MoveBack": "move the camera a step back", "MoveLeft": "move the camera a step left",
-            "MoveRight": "move the camera a step right", "RotateLeft": "turn the camera left",
-            "RotateRight": "turn the camera right", "LookUp": "tilt the camera up", "LookDown": "tilt the camera down"}
+REQUESTS = {
+    "OpenObject": "open",
+    "CloseObject": "close",
+    "ToggleObjectOn": "turn on",
+    "ToggleObjectOff": "turn off",
+    "DirtyObject": "make dirty",
+    "CleanObject": "clean",
+    "FillObjectWithLiquid": "fill",
+    "EmptyLiquidFromObject": "empty",
+    "MoveAhead": "move the camera a step ahead",
+    "MoveBack": "move the camera a step back",
+    "MoveLeft": "move the camera a step left",
+    "MoveRight": "move the camera a step right",
+    "RotateLeft": "turn the camera left",
+    "RotateRight": "turn the camera right",
+    "LookUp": "tilt the camera up",
+    "LookDown": "tilt the camera down",
+}
 
 
 class FrameSource:
@@ -50,8 +69,10 @@ class FrameSource:
             try:
                 import cv2
             except ImportError as e:
-                raise MissingDependencyError("a camera or a video file needs OpenCV: pip install opencv-python-headless") from e
-            self.cap = cv2.VideoCapture(int(source) if str(source).isdigit() else str(p))
+                raise MissingDependencyError(
+                    "a camera or a video file needs OpenCV: pip install opencv-python-headless"
+                ) from e
+            self.cap = cv2.VideoCapture(int(str(source)) if str(source).isdigit() else str(p))
             if not self.cap.isOpened():
                 raise ConfigError(f"cannot open camera or video {source!r}")
         elif p.is_dir():
@@ -75,6 +96,7 @@ class FrameSource:
             return np.asarray(Image.open(f).convert("RGB"))
         import cv2
 
+        assert self.cap is not None
         ok, frame = self.cap.read()
         if not ok:
             raise ConfigError(f"no frame from {self.source!r}")
@@ -138,7 +160,7 @@ class AnnotationDetector:
         out = []
         for t, x0, y0, x1, y1 in self.ann.get(self.source.name(), []):
             m = np.zeros((h, w), bool)
-            m[int(y0):int(y1), int(x0):int(x1)] = True
+            m[int(y0) : int(y1), int(x0) : int(x1)] = True
             out.append(Detection(t, (int(x0), int(y0), int(x1), int(y1)), m, 1.0, None))
         return out
 
@@ -150,7 +172,9 @@ class CameraEnv(Environment):
     binding = {k: {"action": v["action"]} for k, v in HOUSEHOLD_BINDING.items()}  # a person needs no liquid named
     domain = "household"
 
-    def __init__(self, source: str | int | Path = 0, person=None, fov: float = 60.0, names: dict[str, str] | None = None) -> None:
+    def __init__(
+        self, source: str | int | Path = 0, person=None, fov: float = 60.0, names: dict[str, str] | None = None
+    ) -> None:
         self.frames = FrameSource(source)
         self.person = person or KeyboardPerson()
         self.fov = fov
@@ -180,7 +204,16 @@ class CameraEnv(Environment):
         if name == "Pass":
             return self._obs(name, True, "")
         what = REQUESTS[name]
-        if name in ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown"):
+        if name in (
+            "MoveAhead",
+            "MoveBack",
+            "MoveLeft",
+            "MoveRight",
+            "RotateLeft",
+            "RotateRight",
+            "LookUp",
+            "LookDown",
+        ):
             text = f"Please {what}"
         else:
             oid = a.get("objectId")
@@ -198,8 +231,15 @@ class CameraEnv(Environment):
         self.frames.close()
 
 
-def collect_with_person(env: CameraEnv, detector, dataset, pairs: list[tuple[str, str, str]], per_value: int = 50,
-                        run: str = "person", progress: Callable[[str], None] | None = None) -> dict:
+def collect_with_person(
+    env: CameraEnv,
+    detector,
+    dataset,
+    pairs: list[tuple[str, str, str]],
+    per_value: int = 50,
+    run: str = "person",
+    progress: Callable[[str], None] | None = None,
+) -> dict:
     """The paper's real-world protocol. ``pairs``: (objectId, type, property). For each: ask the person to
     set the property, take ``per_value`` frames, label the crops of that type positive; ask them to
     unset it, take as many, label them negative. Returns counts per (objectId, property)."""
@@ -222,12 +262,23 @@ def collect_with_person(env: CameraEnv, detector, dataset, pairs: list[tuple[str
                 if dets:
                     d = max(dets, key=lambda d: d.score)
                     x0, y0, x1, y1 = d.box
-                    dataset.add(run=run, scene="real", segment=0, step=step, const=oid, type=t, prop=prop,
-                                positive=value, crop=obs.rgb[y0:y1, x0:x1], box=d.box, pose=(0, 0, 0, 0),
-                                detector=getattr(detector, "name", "detector"), source="person")
+                    dataset.add(
+                        run=run,
+                        scene="real",
+                        segment=0,
+                        step=step,
+                        const=oid,
+                        type=t,
+                        prop=prop,
+                        positive=value,
+                        crop=obs.rgb[y0:y1, x0:x1],
+                        box=d.box,
+                        pose=(0, 0, 0, 0),
+                        detector=getattr(detector, "name", "detector"),
+                        source="person",
+                    )
                     c["positive" if value else "negative"] += 1
                 obs = env.step("Pass")
             if progress:
                 progress(f"{oid} {prop}={value}: {c}")
     return counts
-

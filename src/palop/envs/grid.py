@@ -16,9 +16,14 @@ class GridEnv(Environment):
 
     actions = NAVIGATION + ("Teleport", "Pass") + tuple(OBJECT_ACTIONS)
     # the grid base domain's object actions (domains/grid.pddl) -> the world's own
-    binding = {"switch_on": {"action": "SwitchOn"}, "switch_off": {"action": "SwitchOff"},
-               "unlatch": {"action": "Unlatch"}, "latch": {"action": "Latch"},
-               "paint": {"action": "Paint"}, "scrub": {"action": "Scrub"}}
+    binding = {
+        "switch_on": {"action": "SwitchOn"},
+        "switch_off": {"action": "SwitchOff"},
+        "unlatch": {"action": "Unlatch"},
+        "latch": {"action": "Latch"},
+        "paint": {"action": "Paint"},
+        "scrub": {"action": "Scrub"},
+    }
     domain = "grid"
     # colours and shapes this plain are learned from a few crops: 20 a value keeps a run to a few hundred steps
     agent_settings = {"sufficient": 20}
@@ -49,8 +54,25 @@ class GridEnv(Environment):
         f = self.world.render()
         self._frame = f
         objs = self.world.objects
-        return Observation(f.rgb, f.depth, f.instance, f.K, f.cam_to_world, tuple(float(x) for x in self.world.pose),
-                           action, ok, err, self._step, [o.id for o in objs], [o.type for o in objs])
+        return Observation(
+            f.rgb,
+            f.depth,
+            f.instance,
+            f.K,
+            f.cam_to_world,
+            (
+                float(self.world.pose[0]),
+                float(self.world.pose[1]),
+                float(self.world.pose[2]),
+                float(self.world.pose[3]),
+            ),
+            action,
+            ok,
+            err,
+            self._step,
+            [o.id for o in objs],
+            [o.type for o in objs],
+        )
 
     def step(self, action: Action | str) -> Observation:
         if self.world is None:

@@ -22,15 +22,33 @@ import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
 
-__all__ = ["GridConfig", "GridWorld", "GridObject", "generate_layout", "PROPERTIES", "OBJECT_ACTIONS",
-           "grid_scene_names"]
+__all__ = [
+    "GridConfig",
+    "GridWorld",
+    "GridObject",
+    "generate_layout",
+    "PROPERTIES",
+    "OBJECT_ACTIONS",
+    "grid_scene_names",
+]
 
 PROPERTIES = {"lamp": ("lit",), "crate": ("opened", "painted"), "vase": ("painted",)}
-OBJECT_ACTIONS = {"SwitchOn": ("lit", True), "SwitchOff": ("lit", False), "Unlatch": ("opened", True),
-                  "Latch": ("opened", False), "Paint": ("painted", True), "Scrub": ("painted", False)}
-ALREADY = {("lit", True): "already on", ("lit", False): "already off", ("opened", True): "already open",
-           ("opened", False): "already latched", ("painted", True): "already painted",
-           ("painted", False): "already clean"}
+OBJECT_ACTIONS = {
+    "SwitchOn": ("lit", True),
+    "SwitchOff": ("lit", False),
+    "Unlatch": ("opened", True),
+    "Latch": ("opened", False),
+    "Paint": ("painted", True),
+    "Scrub": ("painted", False),
+}
+ALREADY = {
+    ("lit", True): "already on",
+    ("lit", False): "already off",
+    ("opened", True): "already open",
+    ("opened", False): "already latched",
+    ("painted", True): "already painted",
+    ("painted", False): "already clean",
+}
 HALF = {"lamp": 0.17, "crate": 0.27, "vase": 0.11}  # footprint half-widths, metres
 WALL_H = 2.4
 _SCENE = re.compile(r"grid_(\d{1,6})")
@@ -89,15 +107,17 @@ class GridObject:
 
         if self.type == "lamp":
             shade = (1.0, 0.86, 0.25) if self.props["lit"] else (0.30, 0.32, 0.42)
-            return [box(0.15, 0.15, 0.0, 0.05, (0.2, 0.2, 0.22)), box(0.03, 0.03, 0.05, 0.9, (0.25, 0.25, 0.27)),
-                    box(0.17, 0.17, 0.9, 1.12, shade, glow=self.props["lit"])]
+            return [
+                box(0.15, 0.15, 0.0, 0.05, (0.2, 0.2, 0.22)),
+                box(0.03, 0.03, 0.05, 0.9, (0.25, 0.25, 0.27)),
+                box(0.17, 0.17, 0.9, 1.12, shade, glow=self.props["lit"]),
+            ]
         if self.type == "crate":
             body = (0.78, 0.18, 0.16) if self.props["painted"] else (0.55, 0.38, 0.20)
             lid = tuple(0.75 * c for c in body)
             parts = [box(0.25, 0.25, 0.0, 0.4, body)]
             if self.props["opened"]:  # the lid stands at the back, the dark inside shows
-                parts += [box(0.21, 0.21, 0.4, 0.41, (0.07, 0.05, 0.04)),
-                          box(0.27, 0.025, 0.4, 0.9, lid, dy=0.245)]
+                parts += [box(0.21, 0.21, 0.4, 0.41, (0.07, 0.05, 0.04)), box(0.27, 0.025, 0.4, 0.9, lid, dy=0.245)]
             else:
                 parts.append(box(0.27, 0.27, 0.4, 0.45, lid))
             return parts  # type: ignore[return-value]
@@ -122,7 +142,9 @@ def generate_layout(scene: str) -> Layout:
         raise UnknownNameError("grid scene (--scene)", scene, grid_scene_names(5) + ["grid_K for any K"])
     rng = np.random.default_rng(int(m.group(1)) + 7919)
     w, d = (float(rng.integers(8, 13)) / 2 for _ in range(2))
-    cand = [(x, y) for x in np.arange(-w / 2 + 0.75, w / 2 - 0.7, 0.5) for y in np.arange(-d / 2 + 0.75, d / 2 - 0.7, 0.5)]
+    cand = [
+        (x, y) for x in np.arange(-w / 2 + 0.75, w / 2 - 0.7, 0.5) for y in np.arange(-d / 2 + 0.75, d / 2 - 0.7, 0.5)
+    ]
     order = rng.permutation(len(cand))
     types = ["lamp", "crate", "vase"] + [str(t) for t in rng.choice(["lamp", "crate", "vase"], int(rng.integers(1, 4)))]
     placed: list[tuple[float, float]] = []
@@ -169,13 +191,16 @@ class GridWorld:
         self.pose = np.zeros(4)  # x, y, yaw (deg), horizon (deg, down positive)
         w, d = self.layout.size
         t = 0.1
-        walls = [((-w / 2 - t, -d / 2 - t, 0), (w / 2 + t, -d / 2, WALL_H)),
-                 ((-w / 2 - t, d / 2, 0), (w / 2 + t, d / 2 + t, WALL_H)),
-                 ((-w / 2 - t, -d / 2, 0), (-w / 2, d / 2, WALL_H)),
-                 ((w / 2, -d / 2, 0), (w / 2 + t, d / 2, WALL_H))]
+        walls = [
+            ((-w / 2 - t, -d / 2 - t, 0), (w / 2 + t, -d / 2, WALL_H)),
+            ((-w / 2 - t, d / 2, 0), (w / 2 + t, d / 2 + t, WALL_H)),
+            ((-w / 2 - t, -d / 2, 0), (-w / 2, d / 2, WALL_H)),
+            ((w / 2, -d / 2, 0), (w / 2 + t, d / 2, WALL_H)),
+        ]
         pillars = [((x - 0.25, y - 0.25, 0), (x + 0.25, y + 0.25, WALL_H)) for x, y in self.layout.pillars]
-        self._static = [(lo, hi, (0.80, 0.78, 0.70), False) for lo, hi in walls] + \
-                       [(lo, hi, (0.45, 0.47, 0.52), False) for lo, hi in pillars]
+        self._static = [(lo, hi, (0.80, 0.78, 0.70), False) for lo, hi in walls] + [
+            (lo, hi, (0.45, 0.47, 0.52), False) for lo, hi in pillars
+        ]
 
     # --- state ----------------------------------------------------------------------------------
     def reset(self, seed: int = 0) -> None:
@@ -185,8 +210,12 @@ class GridWorld:
         rng = np.random.default_rng(seed)
         w, d = self.layout.size
         g = self.cfg.gridSize
-        cells = [(float(x), float(y)) for x in np.arange(-w / 2 + g, w / 2 - g / 2, g)
-                 for y in np.arange(-d / 2 + g, d / 2 - g / 2, g) if self.free(x, y)]
+        cells = [
+            (float(x), float(y))
+            for x in np.arange(-w / 2 + g, w / 2 - g / 2, g)
+            for y in np.arange(-d / 2 + g, d / 2 - g / 2, g)
+            if self.free(x, y)
+        ]
         x, y = cells[int(rng.integers(len(cells)))]
         self.pose[:] = (x, y, float(rng.integers(12)) * 30.0, 0.0)
 
@@ -230,8 +259,9 @@ class GridWorld:
         if getattr(self, "_ray_cache", None) is None:
             K, h, w = self.intrinsics(), self.cfg.height, self.cfg.width
             vs, us = np.mgrid[0:h, 0:w]
-            self._ray_cache = np.stack([(us + 0.5 - K[0, 2]) / K[0, 0], (vs + 0.5 - K[1, 2]) / K[1, 1],
-                                        np.ones((h, w))], axis=-1).astype(np.float32)
+            self._ray_cache = np.stack(
+                [(us + 0.5 - K[0, 2]) / K[0, 0], (vs + 0.5 - K[1, 2]) / K[1, 1], np.ones((h, w))], axis=-1
+            ).astype(np.float32)
         return self._ray_cache
 
     def render(self) -> GridFrame:
@@ -256,7 +286,7 @@ class GridWorld:
         rgb[floor] = np.where(checker[floor] > 0, 0.56, 0.62)[:, None]
         rgb[(axis == 2) & (d[..., 2] > 0)] = 0.9
         inst = np.full((h, w), -1, np.int32)
-        boxes = [(lo, hi, (0.45, 0.47, 0.52), False, -1) for lo, hi, _, _ in self._static[4:]]
+        boxes: list[tuple] = [(lo, hi, (0.45, 0.47, 0.52), False, -1) for lo, hi, _, _ in self._static[4:]]
         for i, o in enumerate(self.objects):
             boxes += [(lo, hi, rgb_, glow, i) for lo, hi, rgb_, glow in o.parts()]
         for lo, hi, colour, glow, owner in boxes:
@@ -274,8 +304,13 @@ class GridWorld:
                 continue
             shade = 1.0 if glow else np.array([0.8, 0.65, 1.0], np.float32)[near.argmax(-1)]
             depth[sl] = np.where(front, tn, depth[sl])
-            rgb[sl] = np.where(front[..., None], np.asarray(colour, np.float32) * np.asarray(shade)[..., None]
-                               if not glow else np.asarray(colour, np.float32), rgb[sl])
+            rgb[sl] = np.where(
+                front[..., None],
+                np.asarray(colour, np.float32) * np.asarray(shade)[..., None]
+                if not glow
+                else np.asarray(colour, np.float32),
+                rgb[sl],
+            )
             inst[sl] = np.where(front, owner, inst[sl])
         img = (np.clip(rgb, 0, 1) * 255 + 0.5).astype(np.uint8)
         return GridFrame(img, depth.astype(np.float32), inst, K, T)
@@ -283,8 +318,9 @@ class GridWorld:
     def _screen_rect(self, lo, hi, K, R, eye) -> tuple[int, int, int, int] | None:
         """The pixel rectangle a box covers (rows r0:r1, columns c0:c1), or None when out of view."""
         h, w = self.cfg.height, self.cfg.width
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])],
-                           np.float32)
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], np.float32
+        )
         pc = (corners - eye) @ R  # camera frame
         if (pc[:, 2] <= 0.01).all():
             return None
@@ -322,7 +358,7 @@ class GridWorld:
             return True, ""
         if action == "Teleport":
             pos = kw.get("position", {})
-            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))
+            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))  # type: ignore[assignment]
             if not self.free(nx, ny):
                 return False, "cannot teleport there: not free"
             self.pose[:] = nx, ny, float(kw.get("rotation", yaw)) % 360, float(kw.get("horizon", hor))
@@ -361,7 +397,7 @@ class GridWorld:
         c, r = min(int(x * w), w - 1), min(int(y * h), h - 1)
         if frame.instance[r, c] >= 0:
             return int(frame.instance[r, c])
-        patch = frame.instance[max(r - radius, 0):r + radius + 1, max(c - radius, 0):c + radius + 1]
+        patch = frame.instance[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
         ids, n = np.unique(patch[patch >= 0], return_counts=True)
         return int(ids[n.argmax()]) if len(ids) else None
 
@@ -369,10 +405,22 @@ class GridWorld:
         """Objects' ground truth, in the household simulator's keys."""
         out = []
         for i, o in enumerate(self.objects):
-            vis = frame is not None and int((frame.instance == i).sum()) >= self.cfg.minVisiblePixels \
+            vis = (
+                frame is not None
+                and int((frame.instance == i).sum()) >= self.cfg.minVisiblePixels
                 and self.distance(i) <= self.cfg.visibilityDistance
+            )
             top = max(p[1][2] for p in o.parts())
-            out.append({"objectId": o.id, "objectType": o.type, "position": [o.x, o.y, top / 2], "yaw": 0.0,
-                        "halfExtent": [o.half, o.half, top / 2], "properties": dict(o.props), "visible": bool(vis),
-                        "distance": self.distance(i)})
+            out.append(
+                {
+                    "objectId": o.id,
+                    "objectType": o.type,
+                    "position": [o.x, o.y, top / 2],
+                    "yaw": 0.0,
+                    "halfExtent": [o.half, o.half, top / 2],
+                    "properties": dict(o.props),
+                    "visible": bool(vis),
+                    "distance": self.distance(i),
+                }
+            )
         return out

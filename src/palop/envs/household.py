@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import ConfigError
-from ..sim.house import NAV_ACTIONS, OBJECT_ACTIONS, HouseSim, SimConfig
+from ..sim.house import NAV_ACTIONS, OBJECT_ACTIONS, Frame, HouseSim, SimConfig
 from .base import Action, Environment, Observation
 from .bindings import HOUSEHOLD_BINDING
 
@@ -21,7 +21,7 @@ class HouseholdEnv(Environment):
         self.config = SimConfig(**settings)
         self.scene = scene
         self.sim: HouseSim | None = None
-        self._frame = None
+        self._frame: Frame | None = None
         self._step = 0
 
     def reset(self, seed: int = 0, scene: str | None = None) -> Observation:
@@ -38,9 +38,20 @@ class HouseholdEnv(Environment):
         assert self.sim is not None
         f = self.sim.render()
         self._frame = f
-        return Observation(f.rgb, f.depth, f.instance, f.K, f.cam_to_world, tuple(float(x) for x in self.sim.pose),
-                           action, ok, err, self._step, [o.id for o in self.sim.objects],
-                           [o.type for o in self.sim.objects])
+        return Observation(
+            f.rgb,
+            f.depth,
+            f.instance,
+            f.K,
+            f.cam_to_world,
+            (float(self.sim.pose[0]), float(self.sim.pose[1]), float(self.sim.pose[2]), float(self.sim.pose[3])),
+            action,
+            ok,
+            err,
+            self._step,
+            [o.id for o in self.sim.objects],
+            [o.type for o in self.sim.objects],
+        )
 
     def step(self, action: Action | str) -> Observation:
         if self.sim is None:

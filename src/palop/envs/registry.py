@@ -27,10 +27,22 @@ def make(name: str, **kwargs: Any) -> Environment:
     return ENVIRONMENTS.make(name, **kwargs)
 
 
-register("household", "palop.envs.household:HouseholdEnv",
-         "the embedded MuJoCo household (120 scenes; needs the 'sim' extra)", extra="sim")
+register(
+    "household",
+    "palop.envs.household:HouseholdEnv",
+    "the embedded MuJoCo household (120 scenes; needs the 'sim' extra)",
+    extra="sim",
+)
 register("grid", "palop.envs.grid:GridEnv", "a room of lamps, crates and vases drawn with numpy (scenes grid_K)")
-register("ai2thor", "palop.envs.ai2thor:AI2ThorEnv", "AI2-THOR's Controller (needs the 'ai2thor' extra and a display or GPU)",
-         extra="ai2thor")
-register("camera", "palop.envs.camera:CameraEnv", "a camera moved by a person who answers the agent's requests",
-         extra="camera")
+register(
+    "ai2thor",
+    "palop.envs.ai2thor:AI2ThorEnv",
+    "AI2-THOR's Controller (needs the 'ai2thor' extra and a display or GPU)",
+    extra="ai2thor",
+)
+register(
+    "camera",
+    "palop.envs.camera:CameraEnv",
+    "a camera moved by a person who answers the agent's requests",
+    extra="camera",
+)

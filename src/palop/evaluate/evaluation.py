@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from ..errors import ConfigError
 from ..learn.classifiers import ClassifierConfig, FeatureCache, load_classifier
@@ -31,8 +31,13 @@ def _write(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: Path | None = None,
-                 progress: Callable[[str, dict], None] | None = None) -> dict:
+def evaluate_run(
+    run_dir: Path,
+    gt_dir: Path,
+    variant: str | None = None,
+    out: Path | None = None,
+    progress: Callable[[str, dict], None] | None = None,
+) -> dict:
     """Precision, recall, F1 and support of each trained rho[t,p] on G[t,p]; pairs of G without a model get '-'.
 
     Writes ``evaluation.json`` in the run directory (or ``out``) and returns it.
@@ -55,9 +60,15 @@ def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: P
         for t, p in pairs:
             key = f"{t}:{p}"
             gs = G.samples(t, p)
-            row = {"G": len(gs), "G_pos": sum(s.positive for s in gs),
-                   "T": tcounts.get((t, p, True), 0) + tcounts.get((t, p, False), 0),
-                   "T_pos": tcounts.get((t, p, True), 0), "precision": None, "recall": None, "f1": None}
+            row: dict = {
+                "G": len(gs),
+                "G_pos": sum(s.positive for s in gs),
+                "T": tcounts.get((t, p, True), 0) + tcounts.get((t, p, False), 0),
+                "T_pos": tcounts.get((t, p, True), 0),
+                "precision": None,
+                "recall": None,
+                "f1": None,
+            }
             mp = model_path(run_dir, Pair(t, p))
             if mp.exists():
                 clf = load_classifier(mp)
@@ -75,10 +86,16 @@ def evaluate_run(run_dir: Path, gt_dir: Path, variant: str | None = None, out: P
         by_prop: dict[str, dict] = {}
         for k, r in rows.items():
             by_prop.setdefault(k.split(":")[1], {})[k] = r
-        res = {"variant": variant, "scene": rd.scene() or (G.samples()[0].scene if len(G) else None),
-               "run": str(run_dir), "gt": str(gt_dir), "classifier": kind, "detector": detector,
-               "pairs": rows, "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())}
-               | {"all": weighted_average(rows)}}
+        res = {
+            "variant": variant,
+            "scene": rd.scene() or (G.samples()[0].scene if len(G) else None),
+            "run": str(run_dir),
+            "gt": str(gt_dir),
+            "classifier": kind,
+            "detector": detector,
+            "pairs": rows,
+            "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())} | {"all": weighted_average(rows)},
+        }
         _write(out or run_dir / "evaluation.json", res)
         return res
     finally:

@@ -11,8 +11,8 @@ detector and labels from the simulator's state. The result is a :class:`~palop.l
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -27,15 +27,29 @@ class SharedFrameError(PalopError):
     pass
 
 
-def collect_gt(scene: str, out: Path, poses: int = 600, seed: int = 7, reshuffle: int = 5, min_pixels: int = 40,
-               aim_fraction: float = 0.7,
-               max_distance: float = 2.5, types: set[str] | None = None, width: int = 224, height: int = 224,
-               fov: float = 90.0, progress: Callable[[int, int, int], None] | None = None, run: str = "gt",
-               env: str = "household", settings: dict | None = None) -> dict:
+def collect_gt(
+    scene: str,
+    out: Path,
+    poses: int = 600,
+    seed: int = 7,
+    reshuffle: int = 5,
+    min_pixels: int = 40,
+    aim_fraction: float = 0.7,
+    max_distance: float = 2.5,
+    types: set[str] | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    fov: float | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
+    run: str = "gt",
+    env: str = "household",
+    settings: dict | None = None,
+) -> dict:
     """Collect G for one scene of environment ``env`` into ``out``; returns counts per (type, prop, value).
 
     The environment must be a :class:`~palop.envs.base.SimulatorEnv` (it sets property values and
-    says which hold); ``settings`` are its own, beside the image size and field of view.
+    says which hold); ``settings`` are its own, beside the image size and field of view (unset: the
+    environment's defaults, as the agent sees it).
     """
     from ..envs import make
     from ..envs.base import SimulatorEnv
@@ -44,7 +58,8 @@ def collect_gt(scene: str, out: Path, poses: int = 600, seed: int = 7, reshuffle
     if out.exists() and (out / "dataset.sqlite").exists():
         raise ConfigError(f"{out} already holds a dataset; choose another --out")
     rng = np.random.default_rng(seed)
-    sim = make(env, scene=scene, width=width, height=height, fieldOfView=fov, **(settings or {}))
+    size = {k: v for k, v in (("width", width), ("height", height), ("fieldOfView", fov)) if v is not None}
+    sim = make(env, scene=scene, **size, **(settings or {}))
     if not isinstance(sim, SimulatorEnv):
         sim.close()
         raise ConfigError(f"environment {env!r} is not a simulator: a ground-truth set needs one (--env)")
@@ -74,22 +89,48 @@ def collect_gt(scene: str, out: Path, poses: int = 600, seed: int = 7, reshuffle
                 hor = float(np.clip(hor + rng.uniform(-10, 10), -30, 60))
             else:
                 yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
-            obs = sim.step({"action": "Teleport", "position": {"x": float(x), "y": float(y)},
-                            "rotation": float(yaw) % 360, "horizon": hor})
+            obs = sim.step(
+                {
+                    "action": "Teleport",
+                    "position": {"x": float(x), "y": float(y)},
+                    "rotation": float(yaw) % 360,
+                    "horizon": hor,
+                }
+            )
             pose = tuple(round(float(v), 4) for v in obs.pose)
             truth = sim.ground_truth()
             for dt in det.detect(obs):
+                assert dt.truth is not None  # the ground-truth detector knows the instance
                 o = truth[dt.truth]
                 if o["distance"] > max_distance:
                     continue
                 bx0, by0, bx1, by1 = dt.box
                 mw, mh = (bx1 - bx0) * 0.1, (by1 - by0) * 0.1
-                box = (max(int(bx0 - mw), 0), max(int(by0 - mh), 0), min(int(math.ceil(bx1 + mw)), width),
-                       min(int(math.ceil(by1 + mh)), height))
-                crop = obs.rgb[box[1]:box[3], box[0]:box[2]]
+                h, w = obs.rgb.shape[:2]
+                box = (
+                    max(int(bx0 - mw), 0),
+                    max(int(by0 - mh), 0),
+                    min(int(math.ceil(bx1 + mw)), w),
+                    min(int(math.ceil(by1 + mh)), h),
+                )
+                crop = obs.rgb[box[1] : box[3], box[0] : box[2]]
                 for p, v in o["properties"].items():
-                    ds.add(run=run, scene=scene, segment=0, step=k, const=o["objectId"], type=o["objectType"], prop=p,
-                           positive=bool(v), crop=crop, box=box, pose=pose, detector="gt", source="gt", truth=bool(v))
+                    ds.add(
+                        run=run,
+                        scene=scene,
+                        segment=0,
+                        step=k,
+                        const=o["objectId"],
+                        type=o["objectType"],
+                        prop=p,
+                        positive=bool(v),
+                        crop=crop,
+                        box=box,
+                        pose=pose,
+                        detector="gt",
+                        source="gt",
+                        truth=bool(v),
+                    )
             if progress:
                 progress(k + 1, poses, len(ds))
         return {f"{t}:{p}:{'+' if v else '-'}": n for (t, p, v), n in sorted(ds.counts().items())}
@@ -104,6 +145,7 @@ def check_disjoint(g: Dataset, t: Dataset) -> int:
     shared = [s for s in t.samples() if (s.scene, tuple(round(v, 3) for v in s.pose)) in gp]
     if shared:
         s = shared[0]
-        raise SharedFrameError(f"{len(shared)} training samples share a frame with the ground-truth set "
-                               f"(first: {s.file} at pose {s.pose})")
+        raise SharedFrameError(
+            f"{len(shared)} training samples share a frame with the ground-truth set (first: {s.file} at pose {s.pose})"
+        )
     return len(gp)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -18,8 +18,17 @@ def pair_metrics(y_true: Iterable[bool], y_prob: Iterable[float], threshold: flo
     prec = tp / (tp + fp) if tp + fp else 0.0
     rec = tp / (tp + fn) if tp + fn else 0.0
     f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
-    return {"tp": tp, "fp": fp, "fn": fn, "tn": tn, "precision": prec, "recall": rec, "f1": f1,
-            "support": int(t.size), "accuracy": (tp + tn) / t.size if t.size else 0.0}
+    return {
+        "tp": tp,
+        "fp": fp,
+        "fn": fn,
+        "tn": tn,
+        "precision": prec,
+        "recall": rec,
+        "f1": f1,
+        "support": int(t.size),
+        "accuracy": (tp + tn) / t.size if t.size else 0.0,
+    }
 
 
 def weighted_average(rows: dict[str, dict], keys=("precision", "recall", "f1")) -> dict:
@@ -41,8 +50,12 @@ def aggregate_scenes(results: list[dict]) -> dict:
     out = {}
     for k, vs in sorted(pairs.items()):
         scored = [v for v in vs if v.get("precision") is not None]
-        row = {"G": sum(v["G"] for v in scored), "T": sum(v.get("T", 0) for v in vs), "scenes": len(scored),
-               "G_all": sum(v["G"] for v in vs)}
+        row = {
+            "G": sum(v["G"] for v in scored),
+            "T": sum(v.get("T", 0) for v in vs),
+            "scenes": len(scored),
+            "G_all": sum(v["G"] for v in vs),
+        }
         for m in ("precision", "recall", "f1"):
             xs = [v[m] for v in scored]
             row[m] = float(np.mean(xs)) if xs else None
@@ -52,5 +65,8 @@ def aggregate_scenes(results: list[dict]) -> dict:
     by_prop: dict[str, dict] = {}
     for k, row in out.items():
         by_prop.setdefault(k.split(":")[1], {})[k] = row
-    return {"pairs": out, "weighted": {p: weighted_average(rows) for p, rows in sorted(by_prop.items())}
-            | {"all": weighted_average(out)}, "scenes": len(results)}
+    return {
+        "pairs": out,
+        "weighted": {p: weighted_average(rows) for p, rows in sorted(by_prop.items())} | {"all": weighted_average(out)},
+        "scenes": len(results),
+    }

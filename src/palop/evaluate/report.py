@@ -39,7 +39,9 @@ def _img(path: Path, size: int = 72) -> str:
     im = sq
     buf = io.BytesIO()
     im.save(buf, format="PNG")
-    return f'<img src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}" width="{size}" height="{size}">'
+    return (
+        f'<img src="data:image/png;base64,{base64.b64encode(buf.getvalue()).decode()}" width="{size}" height="{size}">'
+    )
 
 
 def _plt():
@@ -66,24 +68,43 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
     try:
         cfg = summary.get("config", {})
         acc = summary.get("label_accuracy")
-        parts.append("<h2>The run</h2><ul>" + "".join(f"<li>{html.escape(str(k))}: {html.escape(str(v))}</li>" for k, v in [
-            ("scene", cfg.get("scene")), ("detector", cfg.get("detector")), ("stopped on", summary.get("stop")),
-            ("iterations", summary.get("iterations")), ("wall time (s)", summary.get("seconds")),
-            ("plans", summary.get("plans")), ("objects anchored", len(summary.get("objects", {}))),
-            ("samples", len(T)), ("label audit", f"{acc * 100:.2f}% of {summary.get('labels_audited')}" if acc is not None else "-"),
-            ("pairs learned", ", ".join(summary.get("learned", [])) or "-")]) + "</ul>")
+        parts.append(
+            "<h2>The run</h2><ul>"
+            + "".join(
+                f"<li>{html.escape(str(k))}: {html.escape(str(v))}</li>"
+                for k, v in [
+                    ("scene", cfg.get("scene")),
+                    ("detector", cfg.get("detector")),
+                    ("stopped on", summary.get("stop")),
+                    ("iterations", summary.get("iterations")),
+                    ("wall time (s)", summary.get("seconds")),
+                    ("plans", summary.get("plans")),
+                    ("objects anchored", len(summary.get("objects", {}))),
+                    ("samples", len(T)),
+                    ("label audit", f"{acc * 100:.2f}% of {summary.get('labels_audited')}" if acc is not None else "-"),
+                    ("pairs learned", ", ".join(summary.get("learned", [])) or "-"),
+                ]
+            )
+            + "</ul>"
+        )
         # --- the table -----------------------------------------------------------------------
         if ev:
             from .table import build_table, render_table
 
             md = render_table(build_table({ev["variant"]: [ev]}), "csv").strip().splitlines()
             rows = [r.split(",") for r in md]
-            parts.append(f"<h2>Precision and recall on G ({html.escape(ev['variant'].upper())}, {html.escape(str(ev.get('classifier')))})</h2>"
-                         "<table><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in rows[0]) + "</tr>"
-                         + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows[1:])
-                         + "</table>")
+            parts.append(
+                f"<h2>Precision and recall on G ({html.escape(ev['variant'].upper())}, {html.escape(str(ev.get('classifier')))})</h2>"
+                "<table><tr>"
+                + "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
+                + "</tr>"
+                + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows[1:])
+                + "</table>"
+            )
         else:
-            parts.append("<p>Not evaluated yet: <code>palop evaluate RUN --gt DIR</code> adds precision and recall.</p>")
+            parts.append(
+                "<p>Not evaluated yet: <code>palop evaluate RUN --gt DIR</code> adds precision and recall.</p>"
+            )
         # --- crops -----------------------------------------------------------------------------
         G = None
         if ev and Path(ev["gt"]).joinpath("dataset.sqlite").exists():
@@ -94,19 +115,23 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
             ss = T.samples(t, p)
             pos = [s for s in ss if s.positive][:: max(1, sum(s.positive for s in ss) // max_crops)][:max_crops]
             neg = [s for s in ss if not s.positive][:: max(1, sum(not s.positive for s in ss) // max_crops)][:max_crops]
-            parts.append(f"<h3>{t} {p}</h3><div>T, {p}: " + "".join(_img(run_dir / s.file) for s in pos) + "</div>"
-                         f"<div>T, not {p}: " + "".join(_img(run_dir / s.file) for s in neg) + "</div>")
+            parts.append(
+                f"<h3>{t} {p}</h3><div>T, {p}: " + "".join(_img(run_dir / s.file) for s in pos) + "</div>"
+                f"<div>T, not {p}: " + "".join(_img(run_dir / s.file) for s in neg) + "</div>"
+            )
             if ev and G is not None and f"{t}:{p}" in ev["pairs"]:
                 r = ev["pairs"][f"{t}:{p}"]
                 if r.get("right") is not None:
-                    parts.append("<div>G, right: " + "".join(_img(G / f) for f in r["right"][:max_crops]) + "</div>"
-                                 "<div>G, wrong: " + "".join(_img(G / f) for f in r["wrong"][:max_crops]) + "</div>")
+                    parts.append(
+                        "<div>G, right: " + "".join(_img(G / f) for f in r["right"][:max_crops]) + "</div>"
+                        "<div>G, wrong: " + "".join(_img(G / f) for f in r["wrong"][:max_crops]) + "</div>"
+                    )
         # --- labels over iterations -------------------------------------------------------------
         rows = T.db.execute("SELECT segment, step, type, prop, positive FROM samples ORDER BY segment, step").fetchall()
         if rows:
             fig, ax = plt.subplots(figsize=(9, 4))
-            series: dict[str, list[int]] = {}
-            for seg, step, t, p, pos in rows:
+            series: dict[str, list] = {}
+            for _seg, step, t, p, _pos in rows:
                 series.setdefault(f"{t} {p}", []).append(step)
             for k, steps in sorted(series.items(), key=lambda kv: -len(kv[1]))[:12]:
                 ax.plot(steps, np.arange(1, len(steps) + 1), label=k)
@@ -154,10 +179,14 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
                 parts.append(f'<h2>Map and path</h2><img src="{_png(fig)}">')
     finally:
         T.close()
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}"
-             "td,th{border:1px solid #ccc;padding:2px 6px}img{margin:1px}")
-    out.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>palop {html.escape(run_dir.name)}</title>"
-                   f"<style>{style}</style></head><body>{''.join(parts)}</body></html>")
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}"
+        "td,th{border:1px solid #ccc;padding:2px 6px}img{margin:1px}"
+    )
+    out.write_text(
+        f"<!doctype html><html><head><meta charset='utf-8'><title>palop {html.escape(run_dir.name)}</title>"
+        f"<style>{style}</style></head><body>{''.join(parts)}</body></html>"
+    )
     return out
 
 
@@ -169,7 +198,18 @@ def screenshot(page: Path, out: Path, width: int = 1200, height: int = 3000) -> 
     exe = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
     if exe is None:
         raise ConfigError("no Chromium found: apt install chromium (scripts/setup-system.sh --browser)")
-    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", f"--window-size={width},{height}",
-                    f"--screenshot={Path(out).resolve()}", Path(page).resolve().as_uri()],
-                   check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            f"--window-size={width},{height}",
+            f"--screenshot={Path(out).resolve()}",
+            Path(page).resolve().as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     return Path(out)

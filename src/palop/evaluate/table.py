@@ -61,10 +61,14 @@ def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
         if paper and col in ("precision", "recall"):
             head += [f"{col} paper ND", f"{col} paper GTD"]
     rows = []
-    for prop in PROPS:
+    present = {k.split(":")[1] for k in tab["pairs"]}
+    # the paper's four properties in its order (all four, as its table has them), then any other domain's
+    props = (list(PROPS) if present & set(PROPS) or not present else []) + sorted(present - set(PROPS))
+    for prop in props:
+        title = TITLE.get(prop, prop.capitalize())
         for k in [k for k in tab["pairs"] if k.split(":")[1] == prop]:
             t = k.split(":")[0]
-            r = [TITLE[prop], t]
+            r = [title, t]
             for col in ("G", "T", "precision", "recall"):
                 for v in vs:
                     row = agg[v]["pairs"].get(k)
@@ -76,7 +80,7 @@ def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
                     pp = paper["pairs"].get(k, {})
                     r += [_f(pp.get(f"{col}_nd")), _f(pp.get(f"{col}_gtd"))]
             rows.append(r)
-        r = [TITLE[prop], "Weighted avg"] + ["-"] * (2 * len(vs))
+        r = [title, "Weighted avg"] + ["-"] * (2 * len(vs))
         for col in ("precision", "recall"):
             r += [_f(agg[v]["weighted"].get(prop, {}).get(col)) for v in vs]
             if paper:
@@ -101,8 +105,12 @@ def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
         lines += ["| " + " | ".join(r) + " |" for r in rows]
         return "\n".join(lines) + "\n"
     esc = lambda s: s.replace("_", r"\_")  # noqa: E731
-    lines = [r"\begin{tabular}{ll" + "r" * (len(head) - 2) + "}", r"\toprule",
-             " & ".join(esc(h) for h in head) + r" \\", r"\midrule"]
+    lines = [
+        r"\begin{tabular}{ll" + "r" * (len(head) - 2) + "}",
+        r"\toprule",
+        " & ".join(esc(h) for h in head) + r" \\",
+        r"\midrule",
+    ]
     prev = None
     for r in rows:
         if prev is not None and r[0] != prev:

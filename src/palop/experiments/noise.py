@@ -8,15 +8,23 @@ same G. Results as JSON, then a plot.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 __all__ = ["noise_sweep", "plot_sweep"]
 
 
-def noise_sweep(scene: str, levels: list[float], out: Path, iterations: int = 2000, seed: int = 0,
-                gt_poses: int = 600, classifier: str = "efficientnet-lite0-linear", pairs: str = "all",
-                progress: Callable[[str], None] | None = None) -> dict:
+def noise_sweep(
+    scene: str,
+    levels: list[float],
+    out: Path,
+    iterations: int = 2000,
+    seed: int = 0,
+    gt_poses: int = 600,
+    classifier: str = "efficientnet-lite0-linear",
+    pairs: str = "all",
+    progress: Callable[[str], None] | None = None,
+) -> dict:
     from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
     from ..pipeline import run_scene
     from ..rundir import RunDir
@@ -26,8 +34,13 @@ def noise_sweep(scene: str, levels: list[float], out: Path, iterations: int = 20
     rows = []
     for x in levels:
         spec = "gt" if x == 0 else f"noisy:{x:g}"
-        rc = RunConfig(env=EnvConfig("household", scene), domain=DomainConfig(pairs=pairs),
-                       agent=AgentConfig(iterations=iterations, seed=seed), detector=spec, classifier=classifier)
+        rc = RunConfig(
+            env=EnvConfig("household", scene),
+            domain=DomainConfig(pairs=pairs),
+            agent=AgentConfig(iterations=iterations, seed=seed),
+            detector=spec,
+            classifier=classifier,
+        )
         rd = RunDir(out / f"noise-{x:g}" / "run")
         if not rd.evaluation.exists():
             run_scene(rc, out / f"noise-{x:g}", gt=out / "G", gt_poses=gt_poses, gt_seed=7, variant=f"noise-{x:g}")
@@ -35,9 +48,19 @@ def noise_sweep(scene: str, levels: list[float], out: Path, iterations: int = 20
         ev = json.loads((d / "evaluation.json").read_text())
         s = json.loads((d / "summary.json").read_text())
         w = ev["weighted"]["all"]
-        rows.append({"noise": x, "detector": spec, "precision": w["precision"], "recall": w["recall"], "f1": w["f1"],
-                     "pairs_scored": w["pairs"], "samples": s["samples"], "label_accuracy": s["label_accuracy"],
-                     "objects": len(s["objects"])})
+        rows.append(
+            {
+                "noise": x,
+                "detector": spec,
+                "precision": w["precision"],
+                "recall": w["recall"],
+                "f1": w["f1"],
+                "pairs_scored": w["pairs"],
+                "samples": s["samples"],
+                "label_accuracy": s["label_accuracy"],
+                "objects": len(s["objects"]),
+            }
+        )
         if progress:
             progress(f"noise {x:g}: P {w['precision']} R {w['recall']} over {w['pairs']} pairs")
     res = {"scene": scene, "iterations": iterations, "seed": seed, "rows": rows}
@@ -56,11 +79,21 @@ def plot_sweep(res: dict, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6, 4))
     for k in ("precision", "recall", "f1"):
         ax.plot(xs, [r[k] if r[k] is not None else float("nan") for r in res["rows"]], "o-", label=f"weighted {k}")
-    ax.plot(xs, [r["label_accuracy"] if r["label_accuracy"] is not None else float("nan") for r in res["rows"]],
-            "k--", label="label accuracy of T")
+    ax.plot(
+        xs,
+        [r["label_accuracy"] if r["label_accuracy"] is not None else float("nan") for r in res["rows"]],
+        "k--",
+        label="label accuracy of T",
+    )
     for r in res["rows"]:  # how many pairs each point stands on
-        ax.annotate(f"{r['pairs_scored']} pairs, {r['samples']} samples", (r["noise"], 0.05), fontsize=7, rotation=90,
-                    ha="center", va="bottom")
+        ax.annotate(
+            f"{r['pairs_scored']} pairs, {r['samples']} samples",
+            (r["noise"], 0.05),
+            fontsize=7,
+            rotation=90,
+            ha="center",
+            va="bottom",
+        )
     ax.set_xlabel("detector noise (miss, false positive, confusion rate; jitter half)")
     ax.set_ylim(0, 1.05)
     ax.set_title(f"{res['scene']}, {res['iterations']} iterations")

@@ -12,9 +12,9 @@ import os
 import time
 import tomllib
 import traceback
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from ..errors import ConfigError, MissingDependencyError
 
@@ -54,7 +54,9 @@ def load_config(path: Path) -> ExperimentConfig:
     known = set(ExperimentConfig.__dataclass_fields__)
     bad = sorted(set(sec) - known)
     if bad:
-        raise ConfigError(f"{path}: unknown key(s) in [experiment]: {', '.join(bad)} (known: {', '.join(sorted(known))})")
+        raise ConfigError(
+            f"{path}: unknown key(s) in [experiment]: {', '.join(bad)} (known: {', '.join(sorted(known))})"
+        )
     cfg = ExperimentConfig(**sec)
     if cfg.scenes in ("test", ["test"]) or cfg.scenes == "test":
         cfg.scenes = ["test"]
@@ -70,8 +72,10 @@ def load_config(path: Path) -> ExperimentConfig:
     cfg.scenes = scenes
     for v in cfg.variants:
         if v not in VARIANTS and v not in cfg.detectors:
-            raise ConfigError(f"{path}: variant {v!r} has no detector; known: {', '.join(VARIANTS)} "
-                              "(or give [experiment].detectors = {{{v} = \"NAME\"}})")
+            raise ConfigError(
+                f"{path}: variant {v!r} has no detector; known: {', '.join(VARIANTS)} "
+                '(or give [experiment].detectors = {{{v} = "NAME"}})'
+            )
     if cfg.iterations < 1:
         raise ConfigError(f"{path}: iterations must be at least 1")
     return cfg
@@ -79,7 +83,7 @@ def load_config(path: Path) -> ExperimentConfig:
 
 @dataclass(frozen=True)
 class Cell:
-    kind: str          # "agent" or "baseline"
+    kind: str  # "agent" or "baseline"
     scene: str
     variant: str
     seed: int
@@ -99,9 +103,13 @@ def plan_cells(cfg: ExperimentConfig) -> list[Cell]:
 def _run_config(cfg: ExperimentConfig, scene: str, detector: str = "gt", seed: int = 0):
     from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
 
-    return RunConfig(env=EnvConfig("household", scene), domain=DomainConfig(pairs=cfg.pairs),
-                     agent=AgentConfig(iterations=cfg.iterations, seed=seed, sufficient=cfg.sufficient),
-                     detector=detector, classifier=cfg.classifier)
+    return RunConfig(
+        env=EnvConfig("household", scene),
+        domain=DomainConfig(pairs=cfg.pairs),
+        agent=AgentConfig(iterations=cfg.iterations, seed=seed, sufficient=cfg.sufficient),
+        detector=detector,
+        classifier=cfg.classifier,
+    )
 
 
 def run_cell(cfg: ExperimentConfig, cell: Cell, progress: Callable[[str, dict], None] | None = None) -> dict:
@@ -133,14 +141,25 @@ def run_cell(cfg: ExperimentConfig, cell: Cell, progress: Callable[[str, dict], 
     else:
         detector = cfg.detectors.get(cell.variant, VARIANTS.get(cell.variant, "gt"))
         rc = _run_config(cfg, cell.scene, detector, cell.seed)
-        r = run_scene(rc, cdir.root, gt=root / cell.scene / "G", gt_poses=cfg.gt_poses, gt_seed=cfg.gt_seed,
-                      variant=cell.variant, progress=(lambda st, p: progress(cell.key, p) if st == "agent" else None)
-                      if progress else None)
+        r = run_scene(
+            rc,
+            cdir.root,
+            gt=root / cell.scene / "G",
+            gt_poses=cfg.gt_poses,
+            gt_seed=cfg.gt_seed,
+            variant=cell.variant,
+            progress=(lambda st, p: progress(cell.key, p) if st == "agent" else None) if progress else None,
+        )
         times, ev = r["seconds"], r["evaluation"]
         evaluation = RunDir(r["run"]).evaluation
     times["total"] = time.perf_counter() - t0
-    done = {"cell": asdict(cell), "key": cell.key, "seconds": times, "evaluation": str(evaluation),
-            "weighted": ev["weighted"]}
+    done = {
+        "cell": asdict(cell),
+        "key": cell.key,
+        "seconds": times,
+        "evaluation": str(evaluation),
+        "weighted": ev["weighted"],
+    }
     write_json(cdir.done, done)
     (cdir.root / "failed.json").unlink(missing_ok=True)
     return done
@@ -159,14 +178,23 @@ def _cell_job(args) -> dict:
     except Exception as e:  # noqa: BLE001 - a failed cell is recorded, the others go on
         cdir = Path(cfg.out) / cell.key
         cdir.mkdir(parents=True, exist_ok=True)
-        rec = {"cell": asdict(cell), "key": cell.key, "error": f"{type(e).__name__}: {e}",
-               "traceback": traceback.format_exc()}
+        rec = {
+            "cell": asdict(cell),
+            "key": cell.key,
+            "error": f"{type(e).__name__}: {e}",
+            "traceback": traceback.format_exc(),
+        }
         (cdir / "failed.json").write_text(json.dumps(rec, indent=1))
         return rec
 
 
-def run_experiment(cfg: ExperimentConfig, executor: str = "local", workers: int | None = None,
-                   address: str | None = None, progress: Callable[[dict], None] | None = None) -> dict:
+def run_experiment(
+    cfg: ExperimentConfig,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: Callable[[dict], None] | None = None,
+) -> dict:
     """Run every cell not yet done, then aggregate. Returns the aggregate (also ``OUT/aggregate.json``)."""
     root = Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
@@ -201,8 +229,9 @@ def run_experiment(cfg: ExperimentConfig, executor: str = "local", workers: int 
         started = False
         if not ray.is_initialized():
             kw = {"address": address} if address else {"num_cpus": workers or os.cpu_count()}
-            ray.init(**kw, include_dashboard=False, log_to_driver=False,
-                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+            ray.init(
+                **kw, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}}
+            )
             started = True
         try:
             job = ray.remote(num_cpus=1)(_cell_job)
@@ -239,9 +268,14 @@ def aggregate(cfg: ExperimentConfig) -> dict:
         elif (d / "failed.json").exists():
             failed.append(json.loads((d / "failed.json").read_text()))
     tab = build_table(by_variant) if by_variant else {"variants": [], "aggregated": {}, "pairs": []}
-    out = {"config": asdict(cfg), "cells": len(plan_cells(cfg)), "done": sum(len(v) for v in by_variant.values()),
-           "failed": [{"key": f["key"], "error": f["error"]} for f in failed], "times": times,
-           "aggregated": tab["aggregated"]}
+    out = {
+        "config": asdict(cfg),
+        "cells": len(plan_cells(cfg)),
+        "done": sum(len(v) for v in by_variant.values()),
+        "failed": [{"key": f["key"], "error": f["error"]} for f in failed],
+        "times": times,
+        "aggregated": tab["aggregated"],
+    }
     (root / "aggregate.json").write_text(json.dumps(out, indent=1, default=str))
     if by_variant:
         (root / "table.md").write_text(render_table(tab, "md", with_paper=True))

@@ -85,7 +85,7 @@ class Dataset:
             self._counts[(t, p, bool(pos))] = n
 
     @classmethod
-    def open(cls, root: Path) -> "Dataset":
+    def open(cls, root: Path) -> Dataset:
         """Open (or create) a dataset and remove what a killed process left half-written."""
         ds = cls(root)
         ds.repair()
@@ -109,15 +109,32 @@ class Dataset:
             self.db = None  # type: ignore[assignment]
 
     # --- writing ----------------------------------------------------------------------------
-    def add(self, *, run: str, scene: str, segment: int, step: int, const: str, type: str, prop: str,
-            positive: bool, crop: np.ndarray, box, pose, detector: str, source: str,
-            truth: bool | None = None) -> int | None:
+    def add(
+        self,
+        *,
+        run: str,
+        scene: str,
+        segment: int,
+        step: int,
+        const: str,
+        type: str,
+        prop: str,
+        positive: bool,
+        crop: np.ndarray,
+        box,
+        pose,
+        detector: str,
+        source: str,
+        truth: bool | None = None,
+    ) -> int | None:
         """Save one sample; returns its id, or None when that key is already saved."""
         value = prop if positive else f"not_{prop}"
         rel = f"images/{type}/{run}-{segment}-{step:06d}-{const}.png"
         path = self.root / rel
-        if self.db.execute("SELECT 1 FROM samples WHERE run=? AND segment=? AND step=? AND const=? AND prop=?",
-                           (run, segment, step, const, prop)).fetchone():
+        if self.db.execute(
+            "SELECT 1 FROM samples WHERE run=? AND segment=? AND step=? AND const=? AND prop=?",
+            (run, segment, step, const, prop),
+        ).fetchone():
             return None
         if not path.exists():  # one crop can carry several properties of its object
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -126,11 +143,28 @@ class Dataset:
             "INSERT INTO samples (run, scene, segment, step, const, type, prop, value, positive, x0, y0, x1, y1,"
             " pose_x, pose_y, pose_yaw, pose_horizon, detector, source, file, truth, created)"
             " VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
-            (run, scene, segment, step, const, type, prop, value, int(positive), *map(int, box),
-             *map(float, pose), detector, source, rel, None if truth is None else int(truth), time.time()))
+            (
+                run,
+                scene,
+                segment,
+                step,
+                const,
+                type,
+                prop,
+                value,
+                int(positive),
+                *map(int, box),
+                *map(float, pose),
+                detector,
+                source,
+                rel,
+                None if truth is None else int(truth),
+                time.time(),
+            ),
+        )
         key = (type, prop, bool(positive))
         self._counts[key] = self._counts.get(key, 0) + 1
-        return int(cur.lastrowid)
+        return int(cur.lastrowid or 0)
 
     # --- reading ----------------------------------------------------------------------------
     def count(self, type: str, prop: str, positive: bool) -> int:
@@ -146,16 +180,35 @@ class Dataset:
         q, args = "SELECT * FROM samples", []
         cond = []
         if type is not None:
-            cond.append("type=?"), args.append(type)
+            cond.append("type=?")
+            args.append(type)
         if prop is not None:
-            cond.append("prop=?"), args.append(prop)
+            cond.append("prop=?")
+            args.append(prop)
         if cond:
             q += " WHERE " + " AND ".join(cond)
         out = []
         for r in self.db.execute(q + " ORDER BY id", args):
-            out.append(Sample(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], bool(r[9]),
-                              (r[10], r[11], r[12], r[13]), (r[14], r[15], r[16], r[17]), r[18], r[19], r[20],
-                              None if r[21] is None else bool(r[21])))
+            out.append(
+                Sample(
+                    r[0],
+                    r[1],
+                    r[2],
+                    r[3],
+                    r[4],
+                    r[5],
+                    r[6],
+                    r[7],
+                    r[8],
+                    bool(r[9]),
+                    (r[10], r[11], r[12], r[13]),
+                    (r[14], r[15], r[16], r[17]),
+                    r[18],
+                    r[19],
+                    r[20],
+                    None if r[21] is None else bool(r[21]),
+                )
+            )
         return out
 
     def last_step(self, run: str) -> tuple[int, int]:
@@ -164,7 +217,9 @@ class Dataset:
 
     def label_accuracy(self) -> tuple[int, int]:
         """(samples whose label matches the simulator's value, samples audited)."""
-        r = self.db.execute("SELECT SUM(positive = truth), COUNT(truth) FROM samples WHERE truth IS NOT NULL").fetchone()
+        r = self.db.execute(
+            "SELECT SUM(positive = truth), COUNT(truth) FROM samples WHERE truth IS NOT NULL"
+        ).fetchone()
         return int(r[0] or 0), int(r[1] or 0)
 
     def export_imagefolder(self, out: Path, link: bool = False) -> int:

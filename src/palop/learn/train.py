@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -45,7 +45,9 @@ class TorchTrainer:
         self.features: dict[str, FeatureCache] = {}  # one cache a dataset root: features shared across properties
         self.models: dict[str, PropertyClassifier] = {}
 
-    def train(self, pair: Pair, dataset: Dataset, run_dir: Path, progress: Callable[[dict], None] | None = None) -> dict:
+    def train(
+        self, pair: Pair, dataset: Dataset, run_dir: Path, progress: Callable[[dict], None] | None = None
+    ) -> dict:
         samples = dataset.samples(pair.type, pair.prop)
         pos = sum(s.positive for s in samples)
         neg = len(samples) - pos
@@ -57,14 +59,26 @@ class TorchTrainer:
         cache = self.features.setdefault(str(dataset.root), FeatureCache(self.cfg.input_size, self.cfg.threads))
         clf = PropertyClassifier(self.cfg, f"{pair.type}:{pair.prop}", cache)
         t0 = time.perf_counter()
-        clf.fit(load_crops(dataset, files), [s.positive for s in samples], keys=[str(dataset.root / f) for f in files],
-                progress=progress)
+        clf.fit(
+            load_crops(dataset, files),
+            [s.positive for s in samples],
+            keys=[str(dataset.root / f) for f in files],
+            progress=progress,
+        )
         seconds = time.perf_counter() - t0
         path = model_path(run_dir, pair)
         clf.save(path)
         self.models[f"{pair.type}:{pair.prop}"] = clf
-        rec.update({"trained": True, "seconds": round(seconds, 3), "model": str(path.relative_to(run_dir)),
-                    "history": clf.history, "pretrained": clf.pretrained, "config": asdict(self.cfg)})
+        rec.update(
+            {
+                "trained": True,
+                "seconds": round(seconds, 3),
+                "model": str(path.relative_to(run_dir)),
+                "history": clf.history,
+                "pretrained": clf.pretrained,
+                "config": asdict(self.cfg),
+            }
+        )
         path.with_suffix(".json").write_text(json.dumps(rec, indent=1))
         return rec
 
@@ -82,8 +96,13 @@ def _train_group(args) -> list[dict]:
         ds.close()
 
 
-def train_run(run_dir: Path, config: ClassifierConfig | None = None, pairs: list[Pair] | None = None,
-              workers: int | None = None, progress: Callable[[dict], None] | None = None) -> list[dict]:
+def train_run(
+    run_dir: Path,
+    config: ClassifierConfig | None = None,
+    pairs: list[Pair] | None = None,
+    workers: int | None = None,
+    progress: Callable[[dict], None] | None = None,
+) -> list[dict]:
     """Train every pair of a run that has both values in T; pairs of one type share a worker (and its features)."""
     run_dir = Path(run_dir)
     if not (run_dir / "dataset.sqlite").exists():

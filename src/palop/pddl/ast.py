@@ -6,13 +6,35 @@ A ground fact is a tuple ``(predicate, arg, ...)``.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator, Union
 
 __all__ = [
-    "Loc", "TypedName", "Predicate", "Atom", "Not", "And", "Or", "Imply", "Forall", "Exists",
-    "Condition", "Literal", "When", "ForallEffect", "AndEffect", "Effect", "Action", "Domain",
-    "Problem", "Fact", "TRUE", "atoms_of", "effect_literals", "is_variable", "type_set",
+    "Loc",
+    "TypedName",
+    "Predicate",
+    "Atom",
+    "Not",
+    "And",
+    "Or",
+    "Imply",
+    "Forall",
+    "Exists",
+    "Condition",
+    "Literal",
+    "When",
+    "ForallEffect",
+    "AndEffect",
+    "Effect",
+    "Action",
+    "Domain",
+    "Problem",
+    "Fact",
+    "TRUE",
+    "atoms_of",
+    "effect_literals",
+    "is_variable",
+    "type_set",
 ]
 
 Fact = tuple[str, ...]
@@ -63,38 +85,38 @@ class Atom:
 
 @dataclass(frozen=True)
 class Not:
-    cond: "Condition"
+    cond: Condition
 
 
 @dataclass(frozen=True)
 class And:
-    parts: tuple["Condition", ...]
+    parts: tuple[Condition, ...]
 
 
 @dataclass(frozen=True)
 class Or:
-    parts: tuple["Condition", ...]
+    parts: tuple[Condition, ...]
 
 
 @dataclass(frozen=True)
 class Imply:
-    left: "Condition"
-    right: "Condition"
+    left: Condition
+    right: Condition
 
 
 @dataclass(frozen=True)
 class Forall:
     params: tuple[TypedName, ...]
-    cond: "Condition"
+    cond: Condition
 
 
 @dataclass(frozen=True)
 class Exists:
     params: tuple[TypedName, ...]
-    cond: "Condition"
+    cond: Condition
 
 
-Condition = Union[Atom, Not, And, Or, Imply, Forall, Exists]
+Condition = Atom | Not | And | Or | Imply | Forall | Exists
 TRUE = And(())
 
 
@@ -109,21 +131,21 @@ class Literal:
 @dataclass(frozen=True)
 class When:
     cond: Condition
-    effect: "Effect"
+    effect: Effect
 
 
 @dataclass(frozen=True)
 class ForallEffect:
     params: tuple[TypedName, ...]
-    effect: "Effect"
+    effect: Effect
 
 
 @dataclass(frozen=True)
 class AndEffect:
-    parts: tuple["Effect", ...]
+    parts: tuple[Effect, ...]
 
 
-Effect = Union[Literal, When, ForallEffect, AndEffect]
+Effect = Literal | When | ForallEffect | AndEffect
 
 
 @dataclass(frozen=True)

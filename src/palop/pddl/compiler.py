@@ -18,18 +18,43 @@ builds problems from a symbolic state, and maps plans back to base and learning 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Iterable, Literal as Lit
 
 from ..errors import ConfigError, LearnabilityError, NameClashError, PDDLError
 from .ast import (
-    TRUE, Action, And, AndEffect, Atom, Condition, Domain, Effect, Fact, Forall, ForallEffect,
-    Imply, Literal, Not, Or, Predicate, Problem, TypedName, When, effect_literals, type_set,
+    Action,
+    And,
+    AndEffect,
+    Atom,
+    Condition,
+    Domain,
+    Effect,
+    Fact,
+    Forall,
+    ForallEffect,
+    Imply,
+    Literal,
+    Not,
+    Or,
+    Predicate,
+    Problem,
+    TypedName,
+    When,
+    effect_literals,
 )
 from .pairs import Pair
 
-__all__ = ["CompiledDomain", "PlanStep", "BaseEffects", "compile_learning_domain", "check_learnability",
-           "ENCODINGS", "EXPLORED_FOR_MODES", "LEARNING_ACTIONS"]
+__all__ = [
+    "CompiledDomain",
+    "PlanStep",
+    "BaseEffects",
+    "compile_learning_domain",
+    "check_learnability",
+    "ENCODINGS",
+    "EXPLORED_FOR_MODES",
+    "LEARNING_ACTIONS",
+]
 
 ENCODINGS = ("fast", "paper")
 EXPLORED_FOR_MODES = ("pair", "type")
@@ -147,8 +172,9 @@ class CompiledDomain:
                     out.add(("all_viewed", tc, v))
         return out
 
-    def problem(self, objects: dict[str, str] | Iterable[TypedName], facts: Iterable[Fact],
-                name: str = "learn") -> Problem:
+    def problem(
+        self, objects: dict[str, str] | Iterable[TypedName], facts: Iterable[Fact], name: str = "learn"
+    ) -> Problem:
         """The learning problem for a symbolic state: objects (name -> type) and true facts."""
         if isinstance(objects, dict):
             objs = tuple(TypedName(o, t) for o, t in sorted(objects.items()))
@@ -173,6 +199,7 @@ class CompiledDomain:
 
 
 # --------------------------------------------------------------------------------------------
+
 
 def _param_admits(dom: Domain, param_type: str | tuple[str, ...], t: str) -> bool:
     return dom.is_subtype(t, param_type)
@@ -218,7 +245,7 @@ def check_learnability(dom: Domain, pairs: Iterable[Pair]) -> None:
         if not _param_admits(dom, pd.params[0].type, t):
             problems.append((t, p, f"predicate {p!r} takes {pd.params[0].type}, not {t}"))
             continue
-        makes = {True: [], False: []}
+        makes: dict[bool, list[str]] = {True: [], False: []}
         for a in dom.actions.values():
             for lit in effect_literals(a.effect):
                 if lit.atom.pred != p:
@@ -239,8 +266,7 @@ def _add_known(e: Effect, props: set[str], value: dict[tuple[str, bool], str]) -
             x = e.atom.args[0]
             p = e.atom.pred
             yes, no = value[(p, e.positive)], value[(p, not e.positive)]
-            return AndEffect((e, Literal(Atom("known", (x, yes)), True),
-                              Literal(Atom("known", (x, no)), False)))
+            return AndEffect((e, Literal(Atom("known", (x, yes)), True), Literal(Atom("known", (x, no)), False)))
         return e
     if isinstance(e, AndEffect):
         return AndEffect(tuple(_add_known(p, props, value) for p in e.parts))
@@ -253,8 +279,13 @@ def _add_known(e: Effect, props: set[str], value: dict[tuple[str, bool], str]) -
 
 def _exclusive_pred(e: Effect) -> str | None:
     """P when ``e`` is ``forall (?x) (when (P ?x) (not (P ?x)))``."""
-    if (isinstance(e, ForallEffect) and len(e.params) == 1 and isinstance(e.effect, When)
-            and isinstance(e.effect.cond, Atom) and isinstance(e.effect.effect, Literal)):
+    if (
+        isinstance(e, ForallEffect)
+        and len(e.params) == 1
+        and isinstance(e.effect, When)
+        and isinstance(e.effect.cond, Atom)
+        and isinstance(e.effect.effect, Literal)
+    ):
         v = e.params[0].name
         c, l = e.effect.cond, e.effect.effect
         if c.args == (v,) and l.atom.pred == c.pred and l.atom.args == (v,) and not l.positive:
@@ -298,20 +329,28 @@ def _make_exclusive(dom: Domain) -> tuple[dict[str, Action], list[str], list[str
                 pre = _conj(pre, Atom(f"free_{p}", ()))
             elif touched.get(p) is False:
                 extra.append(Literal(Atom(f"free_{p}", ()), True))
-        actions[a.name] = Action(a.name, a.params, pre, AndEffect(tuple(kept + extra)), a.loc)
+        actions[a.name] = Action(a.name, a.params, pre, AndEffect(tuple([*kept, *extra])), a.loc)
     release = []
     for p in sorted(excl):
         pt = dom.predicates[p].params[0].type
         name = f"release_{p}"
-        actions[name] = Action(name, (TypedName("?x", pt),), Atom(p, ("?x",)),
-                               AndEffect((Literal(Atom(p, ("?x",)), False), Literal(Atom(f"free_{p}", ()), True))))
+        actions[name] = Action(
+            name,
+            (TypedName("?x", pt),),
+            Atom(p, ("?x",)),
+            AndEffect((Literal(Atom(p, ("?x",)), False), Literal(Atom(f"free_{p}", ()), True))),
+        )
         release.append(name)
     return actions, sorted(excl), release
 
 
-def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["fast", "paper"] = "fast",
-                            explored_for: Lit["pair", "type"] = "pair",
-                            close_to: str = "close_to") -> CompiledDomain:
+def compile_learning_domain(
+    base: Domain,
+    pairs: Iterable[Pair],
+    encoding: str = "fast",
+    explored_for: str = "pair",
+    close_to: str = "close_to",
+) -> CompiledDomain:
     """Extend ``base`` with the learning predicates, actions and goal for ``pairs``.
 
     Raises:
@@ -329,9 +368,12 @@ def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["
     cp = base.predicates.get(close_to)
     if cp is None or cp.arity != 1:
         unary = sorted(n for n, pd in base.predicates.items() if pd.arity == 1)
-        raise PDDLError(f"the base domain needs a unary proximity predicate {close_to!r} for observe's "
-                        f"precondition; name yours with --close-to (close_to= in Python, [domain].close_to "
-                        f"in a config); its unary predicates: {', '.join(unary) or 'none'}", base.source)
+        raise PDDLError(
+            f"the base domain needs a unary proximity predicate {close_to!r} for observe's "
+            f"precondition; name yours with --close-to (close_to= in Python, [domain].close_to "
+            f"in a config); its unary predicates: {', '.join(unary) or 'none'}",
+            base.source,
+        )
     check_learnability(base, pairs)
 
     fast = encoding == "fast"
@@ -347,13 +389,17 @@ def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["
     new_preds = {
         "has_type": Predicate("has_type", (TypedName("?o", "object"), TypedName("?t", TYPE_META))),
         "known": Predicate("known", (TypedName("?o", "object"), TypedName("?v", VALUE_META))),
-        "viewed": Predicate("viewed", (TypedName("?o", "object"), TypedName("?t", TYPE_META),
-                                       TypedName("?v", VALUE_META))),
+        "viewed": Predicate(
+            "viewed", (TypedName("?o", "object"), TypedName("?t", TYPE_META), TypedName("?v", VALUE_META))
+        ),
         "sufficient_obs": Predicate("sufficient_obs", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META))),
-        "learned": Predicate("learned", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META),
-                                         TypedName("?w", VALUE_META))),
-        "explored_for": Predicate("explored_for", (TypedName("?t", TYPE_META),) +
-                                  ((TypedName("?v", VALUE_META),) if explored_for == "pair" else ())),
+        "learned": Predicate(
+            "learned", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META), TypedName("?w", VALUE_META))
+        ),
+        "explored_for": Predicate(
+            "explored_for",
+            (TypedName("?t", TYPE_META),) + ((TypedName("?v", VALUE_META),) if explored_for == "pair" else ()),
+        ),
     }
     if fast:
         new_preds["all_viewed"] = Predicate("all_viewed", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META)))
@@ -367,8 +413,9 @@ def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["
         for p in exclusive:
             new_preds[f"free_{p}"] = Predicate(f"free_{p}", ())
 
-    new_consts = [TypedName(c, TYPE_META) for c in type_const.values()] + \
-                 [TypedName(c, VALUE_META) for c in value_const.values()]
+    new_consts = [TypedName(c, TYPE_META) for c in type_const.values()] + [
+        TypedName(c, VALUE_META) for c in value_const.values()
+    ]
 
     # clash check
     clashes: list[tuple[str, str]] = []
@@ -390,28 +437,49 @@ def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["
     if clashes:
         raise NameClashError(clashes)
 
-    o, t, v, w = (TypedName("?o", "object"), TypedName("?t", TYPE_META),
-                  TypedName("?v", VALUE_META), TypedName("?w", VALUE_META))
-    actions: dict[str, Action] = {n: Action(a.name, a.params, a.precondition,
-                                            _add_known(a.effect, set(props), value_const), a.loc)
-                                  for n, a in base_actions.items()}
+    par_o, par_t, par_v, par_w = (
+        TypedName("?o", "object"),
+        TypedName("?t", TYPE_META),
+        TypedName("?v", VALUE_META),
+        TypedName("?w", VALUE_META),
+    )
+    actions: dict[str, Action] = {
+        n: Action(a.name, a.params, a.precondition, _add_known(a.effect, set(props), value_const), a.loc)
+        for n, a in base_actions.items()
+    }
     actions["observe"] = Action(
-        "observe", (o, t, v),
-        And((Not(Atom("viewed", ("?o", "?t", "?v"))), Atom(close_to, ("?o",)),
-             Atom("known", ("?o", "?v")), Atom("has_type", ("?o", "?t")))),
-        AndEffect((Literal(Atom("viewed", ("?o", "?t", "?v"))), Literal(Atom("sufficient_obs", ("?t", "?v"))))))
+        "observe",
+        (par_o, par_t, par_v),
+        And(
+            (
+                Not(Atom("viewed", ("?o", "?t", "?v"))),
+                Atom(close_to, ("?o",)),
+                Atom("known", ("?o", "?v")),
+                Atom("has_type", ("?o", "?t")),
+            )
+        ),
+        AndEffect((Literal(Atom("viewed", ("?o", "?t", "?v"))), Literal(Atom("sufficient_obs", ("?t", "?v"))))),
+    )
     if fast:
         explore_pre: Condition = And((Atom("all_viewed", ("?t", "?v")), Not(Atom("sufficient_obs", ("?t", "?v")))))
     else:
         x = TypedName("?x", "object")
-        explore_pre = And((Forall((x,), Imply(Atom("has_type", ("?x", "?t")), Atom("viewed", ("?x", "?t", "?v")))),
-                           Not(Atom("sufficient_obs", ("?t", "?v")))))
+        explore_pre = And(
+            (
+                Forall((x,), Imply(Atom("has_type", ("?x", "?t")), Atom("viewed", ("?x", "?t", "?v")))),
+                Not(Atom("sufficient_obs", ("?t", "?v"))),
+            )
+        )
     eargs = ("?t", "?v") if explored_for == "pair" else ("?t",)
-    actions["explore_for"] = Action("explore_for", (t, v), explore_pre,
-                                    AndEffect((Literal(Atom("explored_for", eargs)),)))
-    actions["train"] = Action("train", (t, v, w),
-                              And((Atom("sufficient_obs", ("?t", "?v")), Atom("sufficient_obs", ("?t", "?w")))),
-                              AndEffect((Literal(Atom("learned", ("?t", "?v", "?w"))),)))
+    actions["explore_for"] = Action(
+        "explore_for", (par_t, par_v), explore_pre, AndEffect((Literal(Atom("explored_for", eargs)),))
+    )
+    actions["train"] = Action(
+        "train",
+        (par_t, par_v, par_w),
+        And((Atom("sufficient_obs", ("?t", "?v")), Atom("sufficient_obs", ("?t", "?w")))),
+        AndEffect((Literal(Atom("learned", ("?t", "?v", "?w"))),)),
+    )
 
     # goal
     goal_parts: list[Condition] = []
@@ -457,8 +525,10 @@ def compile_learning_domain(base: Domain, pairs: Iterable[Pair], encoding: Lit["
         "predicates": list(new_preds),
         "actions": list(LEARNING_ACTIONS),
         "auxiliary_actions": aux,
-        "known_effects_on": sorted(a.name for a in base.actions.values()
-                                   if any(l.atom.pred in props for l in effect_literals(a.effect))),
+        "known_effects_on": sorted(
+            a.name for a in base.actions.values() if any(l.atom.pred in props for l in effect_literals(a.effect))
+        ),
     }
-    return CompiledDomain(dom, base, pairs, encoding, explored_for, close_to, type_const, value_const,
-                          tuple(exclusive), goal, added)
+    return CompiledDomain(
+        dom, base, pairs, encoding, explored_for, close_to, type_const, value_const, tuple(exclusive), goal, added
+    )

@@ -11,17 +11,43 @@ from pathlib import Path
 
 from ..errors import PDDLError
 from .ast import (
-    TRUE, Action, And, AndEffect, Atom, Condition, Domain, Effect, Exists, Fact, Forall,
-    ForallEffect, Imply, Literal, Not, Or, Predicate, Problem, TypedName, When, is_variable,
+    TRUE,
+    Action,
+    And,
+    AndEffect,
+    Atom,
+    Condition,
+    Domain,
+    Effect,
+    Exists,
+    Fact,
+    Forall,
+    ForallEffect,
+    Imply,
+    Literal,
+    Not,
+    Or,
+    Predicate,
+    Problem,
+    TypedName,
+    When,
+    is_variable,
 )
 from .sexpr import SAtom, SExpr, SList, parse_sexprs
 
 __all__ = ["parse_domain", "parse_problem", "read_domain", "read_problem"]
 
 _SUPPORTED_REQUIREMENTS = {
-    ":strips", ":typing", ":negative-preconditions", ":disjunctive-preconditions", ":equality",
-    ":existential-preconditions", ":universal-preconditions", ":quantified-preconditions",
-    ":conditional-effects", ":adl",
+    ":strips",
+    ":typing",
+    ":negative-preconditions",
+    ":disjunctive-preconditions",
+    ":equality",
+    ":existential-preconditions",
+    ":universal-preconditions",
+    ":quantified-preconditions",
+    ":conditional-effects",
+    ":adl",
 }
 
 
@@ -201,15 +227,16 @@ def parse_domain(text: str, file: str | None = None) -> Domain:
             reqs = tuple(r.word(x, "a requirement") for x in body)
             for x, q in zip(body, reqs):
                 if q not in _SUPPORTED_REQUIREMENTS:
-                    raise r.err(f"requirement {q} is not supported (supported: "
-                                f"{' '.join(sorted(_SUPPORTED_REQUIREMENTS))})", x)
+                    raise r.err(
+                        f"requirement {q} is not supported (supported: {' '.join(sorted(_SUPPORTED_REQUIREMENTS))})", x
+                    )
             dom.requirements = reqs
         elif key == ":types":
             for tn in r.typed_list(body, variables=False, either_ok=False):
                 if tn.name == "object":
                     continue
                 dom.types[tn.name] = tn.type  # type: ignore[assignment]
-            for t, parent in list(dom.types.items()):
+            for _t, parent in list(dom.types.items()):
                 if parent != "object" and parent not in dom.types:
                     dom.types.setdefault(parent, "object")
             for t in dom.types:
@@ -273,7 +300,7 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
     types = dom.all_types()
 
     def check_type(tn, where: str) -> None:
-        for x in (tn.type if isinstance(tn.type, tuple) else (tn.type,)):
+        for x in tn.type if isinstance(tn.type, tuple) else (tn.type,):
             if x not in types:
                 raise _at(r, f"{where}: unknown type {x!r}", tn.loc)
 
@@ -283,24 +310,25 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
     for p in dom.predicates.values():
         for a in p.params:
             check_type(a, f"predicate {p.name!r}")
-    for a in dom.actions.values():
-        for prm in a.params:
-            check_type(prm, f"action {a.name!r}")
-        used = [x for x, _ in atoms_of(a.precondition)] + [l.atom for l in effect_literals(a.effect)]
+    for act in dom.actions.values():
+        for prm in act.params:
+            check_type(prm, f"action {act.name!r}")
+        used = [x for x, _ in atoms_of(act.precondition)] + [l.atom for l in effect_literals(act.effect)]
         for at in used:
             for t in at.args:
                 if not t.startswith("?") and t not in names:
-                    raise _at(r, f"action {a.name!r}: {t!r} is not a declared constant", at.loc)
+                    raise _at(r, f"action {act.name!r}: {t!r} is not a declared constant", at.loc)
             if at.pred == "=":
                 if len(at.args) != 2:
-                    raise _at(r, f"action {a.name!r}: (= a b) takes two terms", at.loc)
+                    raise _at(r, f"action {act.name!r}: (= a b) takes two terms", at.loc)
                 continue
             pd = dom.predicates.get(at.pred)
             if pd is None:
-                raise _at(r, f"action {a.name!r}: undeclared predicate {at.pred!r}", at.loc)
+                raise _at(r, f"action {act.name!r}: undeclared predicate {at.pred!r}", at.loc)
             if pd.arity != len(at.args):
-                raise _at(r, f"action {a.name!r}: {at.pred!r} takes {pd.arity} arguments, "
-                             f"given {len(at.args)}", at.loc)
+                raise _at(
+                    r, f"action {act.name!r}: {at.pred!r} takes {pd.arity} arguments, given {len(at.args)}", at.loc
+                )
 
 
 def parse_problem(text: str, file: str | None = None, domain: Domain | None = None) -> Problem:
@@ -365,7 +393,7 @@ def _check_problem(r: _Reader, prob: Problem, dom: Domain, top: SList, init_locs
     types = dom.all_types()
     names = {c.name for c in dom.constants}
     for o in prob.objects:
-        for t in (o.type if isinstance(o.type, tuple) else (o.type,)):
+        for t in o.type if isinstance(o.type, tuple) else (o.type,):
             if t not in types:
                 raise _at(r, f"object {o.name!r} has unknown type {t!r}", o.loc)
         names.add(o.name)

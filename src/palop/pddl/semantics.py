@@ -5,12 +5,27 @@ Used by plan validation and by the agent to apply an action's schema effects to 
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from itertools import product
-from typing import Iterable, Mapping
 
 from .ast import (
-    Action, And, AndEffect, Atom, Condition, Domain, Effect, Exists, Fact, Forall, ForallEffect,
-    Imply, Literal, Not, Or, TypedName, When,
+    Action,
+    And,
+    AndEffect,
+    Atom,
+    Condition,
+    Domain,
+    Effect,
+    Exists,
+    Fact,
+    Forall,
+    ForallEffect,
+    Imply,
+    Literal,
+    Not,
+    Or,
+    TypedName,
+    When,
 )
 
 __all__ = ["Universe", "holds", "effect_delta", "apply_action", "ground_name"]
@@ -67,8 +82,14 @@ def holds(c: Condition, state: frozenset[Fact] | set[Fact], b: Mapping[str, str]
     raise TypeError(f"not a condition: {c!r}")
 
 
-def effect_delta(e: Effect, state: frozenset[Fact] | set[Fact], b: Mapping[str, str], u: Universe,
-                 adds: set[Fact] | None = None, dels: set[Fact] | None = None) -> tuple[set[Fact], set[Fact]]:
+def effect_delta(
+    e: Effect,
+    state: frozenset[Fact] | set[Fact],
+    b: Mapping[str, str],
+    u: Universe,
+    adds: set[Fact] | None = None,
+    dels: set[Fact] | None = None,
+) -> tuple[set[Fact], set[Fact]]:
     """The facts an effect adds and deletes, conditions evaluated in the state before it."""
     adds = set() if adds is None else adds
     dels = set() if dels is None else dels
@@ -86,8 +107,9 @@ def effect_delta(e: Effect, state: frozenset[Fact] | set[Fact], b: Mapping[str, 
     return adds, dels
 
 
-def apply_action(action: Action, args: tuple[str, ...], state: frozenset[Fact] | set[Fact],
-                 u: Universe) -> frozenset[Fact]:
+def apply_action(
+    action: Action, args: tuple[str, ...], state: frozenset[Fact] | set[Fact], u: Universe
+) -> frozenset[Fact]:
     """The state after ``action(args)``; deletes first, then adds (PDDL semantics)."""
     b = {p.name: a for p, a in zip(action.params, args)}
     adds, dels = effect_delta(action.effect, state, b, u)

@@ -18,7 +18,7 @@ class SAtom:
 
 @dataclass
 class SList:
-    items: list["SExpr"]
+    items: list[SExpr]
     loc: Loc
     end: Loc | None = None
 

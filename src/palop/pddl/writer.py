@@ -5,8 +5,23 @@ from __future__ import annotations
 from collections import defaultdict
 
 from .ast import (
-    Action, And, AndEffect, Atom, Condition, Domain, Effect, Exists, Forall, ForallEffect,
-    Imply, Literal, Not, Or, Problem, TypedName, When,
+    Action,
+    And,
+    AndEffect,
+    Atom,
+    Condition,
+    Domain,
+    Effect,
+    Exists,
+    Forall,
+    ForallEffect,
+    Imply,
+    Literal,
+    Not,
+    Or,
+    Problem,
+    TypedName,
+    When,
 )
 
 __all__ = ["write_domain", "write_problem", "condition_text", "effect_text"]
@@ -67,10 +82,12 @@ def effect_text(e: Effect) -> str:
 
 
 def _action_text(a: Action) -> str:
-    return (f"  (:action {a.name}\n"
-            f"    :parameters ({typed_text(a.params)})\n"
-            f"    :precondition {condition_text(a.precondition)}\n"
-            f"    :effect {effect_text(a.effect)})")
+    return (
+        f"  (:action {a.name}\n"
+        f"    :parameters ({typed_text(a.params)})\n"
+        f"    :precondition {condition_text(a.precondition)}\n"
+        f"    :effect {effect_text(a.effect)})"
+    )
 
 
 def write_domain(d: Domain) -> str:
@@ -95,7 +112,9 @@ def write_domain(d: Domain) -> str:
 def write_problem(p: Problem) -> str:
     init = "\n    ".join(f"({' '.join(f)})" for f in sorted(p.init))
     objs = typed_text(p.objects)
-    return (f"(define (problem {p.name}) (:domain {p.domain_name})\n"
-            f"  (:objects {objs})\n"
-            f"  (:init\n    {init})\n"
-            f"  (:goal {condition_text(p.goal)}))\n")
+    return (
+        f"(define (problem {p.name}) (:domain {p.domain_name})\n"
+        f"  (:objects {objs})\n"
+        f"  (:init\n    {init})\n"
+        f"  (:goal {condition_text(p.goal)}))\n"
+    )

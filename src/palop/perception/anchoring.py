@@ -43,8 +43,14 @@ class Sighting:
 
 
 class Anchorer:
-    def __init__(self, min_sightings: int = 3, base_threshold: float = 0.25, max_threshold: float = 1.0,
-                 min_hit_rate: float = 0.4, look_range: float = 2.5) -> None:
+    def __init__(
+        self,
+        min_sightings: int = 3,
+        base_threshold: float = 0.25,
+        max_threshold: float = 1.0,
+        min_hit_rate: float = 0.4,
+        look_range: float = 2.5,
+    ) -> None:
         self.min_sightings = min_sightings
         self.min_hit_rate, self.look_range = min_hit_rate, look_range
         self.base, self.max = base_threshold, max_threshold
@@ -90,14 +96,19 @@ class Anchorer:
                     dist = float(np.linalg.norm(a.position - c))
                     # near enough for its size, or one inside the other's footprint (a large object seen
                     # from close by shows only a part of itself, whose centre moves with the view)
-                    if (dist <= self.threshold(a, ext) or _inside(a.position, box, 0.05) or _inside(c, a.box, 0.05)
-                            or (a.sightings >= 3 and _inside(c, a.union, 0.02))):
+                    if (
+                        dist <= self.threshold(a, ext)
+                        or _inside(a.position, box, 0.05)
+                        or _inside(c, a.box, 0.05)
+                        or (a.sightings >= 3 and _inside(c, a.union, 0.02))
+                    ):
                         pairs.append((dist, k, j))
         pairs.sort()
         used_d, used_a, match = set(), set(), {}
-        for dist, k, j in pairs:
+        for _dist, k, j in pairs:
             if k not in used_d and j not in used_a:
-                used_d.add(k), used_a.add(j)
+                used_d.add(k)
+                used_a.add(j)
                 match[k] = j
         sightings, new = [], []
         for k, (d, c, ext, box) in enumerate(located):
@@ -126,7 +137,9 @@ class Anchorer:
             if not a.confirmed and a.sightings >= self.min_sightings and self.hit_rate(a) >= self.min_hit_rate:
                 a.confirmed = True
                 new.append(a)
-        self.dropped = [a for a in self.anchors if a.confirmed and a.looks >= 10 and self.hit_rate(a) < self.min_hit_rate / 2]
+        self.dropped = [
+            a for a in self.anchors if a.confirmed and a.looks >= 10 and self.hit_rate(a) < self.min_hit_rate / 2
+        ]
         for a in self.dropped:  # once confirmed, but mostly not there when looked at again
             a.confirmed = False
         keep = []
@@ -185,8 +198,9 @@ class Anchorer:
                     keep, drop = (a, b) if self.anchors.index(a) < self.anchors.index(b) else (b, a)
                     w = drop.sightings / (keep.sightings + drop.sightings)
                     keep.position = (1 - w) * keep.position + w * drop.position
-                    keep.union = np.concatenate([np.minimum(keep.union[:3], drop.union[:3]),
-                                                 np.maximum(keep.union[3:], drop.union[3:])])
+                    keep.union = np.concatenate(
+                        [np.minimum(keep.union[:3], drop.union[:3]), np.maximum(keep.union[3:], drop.union[3:])]
+                    )
                     keep.sightings += drop.sightings
                     for k, v in drop.truths.items():
                         keep.truths[k] = keep.truths.get(k, 0) + v
@@ -195,9 +209,9 @@ class Anchorer:
                     out.append((keep, drop))
         for keep, drop in out:
             self.alias[drop.name] = keep.name
-            for k, v in list(self.alias.items()):
-                if v == drop.name:
-                    self.alias[k] = keep.name
+            for src, dst in list(self.alias.items()):
+                if dst == drop.name:
+                    self.alias[src] = keep.name
         for s in sightings:
             if s.anchor.merged_into is not None:
                 s.anchor = self.by_name(s.anchor.name)

@@ -10,8 +10,15 @@ import numpy as np
 from ..registry import Registry
 from .geometry import box_of_mask
 
-__all__ = ["Detection", "Detector", "GroundTruthDetector", "make_detector", "detector_names", "DETECTORS",
-           "register_detector"]
+__all__ = [
+    "Detection",
+    "Detector",
+    "GroundTruthDetector",
+    "make_detector",
+    "detector_names",
+    "DETECTORS",
+    "register_detector",
+]
 
 
 @dataclass
@@ -72,12 +79,20 @@ def register_detector(name: str, factory, doc: str = "", replace: bool = False) 
     DETECTORS.register(name, factory, doc, replace=replace)
 
 
-register_detector("gt", "palop.perception.detector:GroundTruthDetector",
-                  "the simulator's instance segmentation (the paper's GTD)")
-register_detector("noisy", "palop.perception.noisy:NoisyDetector",
-                  "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..")
-DETECTORS.register("learned", "palop.perception.learned:LearnedDetector",
-                   "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]", extra="learn")
+register_detector(
+    "gt", "palop.perception.detector:GroundTruthDetector", "the simulator's instance segmentation (the paper's GTD)"
+)
+register_detector(
+    "noisy",
+    "palop.perception.noisy:NoisyDetector",
+    "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..",
+)
+DETECTORS.register(
+    "learned",
+    "palop.perception.learned:LearnedDetector",
+    "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]",
+    extra="learn",
+)
 
 
 def detector_names() -> list[str]:

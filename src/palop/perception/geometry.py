@@ -19,11 +19,17 @@ def pixel_rays(K: np.ndarray, us: np.ndarray, vs: np.ndarray) -> np.ndarray:
     return np.stack([x, y, np.ones_like(x)], axis=-1)
 
 
-def backproject(depth: np.ndarray, K: np.ndarray, cam_to_world: np.ndarray, mask: np.ndarray | None = None,
-                stride: int = 1, max_depth: float = 20.0) -> np.ndarray:
+def backproject(
+    depth: np.ndarray,
+    K: np.ndarray,
+    cam_to_world: np.ndarray,
+    mask: np.ndarray | None = None,
+    stride: int = 1,
+    max_depth: float = 20.0,
+) -> np.ndarray:
     """World points (N, 3) of the pixels in ``mask`` (all pixels if None, every ``stride``-th)."""
     if mask is None:
-        vs, us = np.mgrid[0:depth.shape[0]:stride, 0:depth.shape[1]:stride]
+        vs, us = np.mgrid[0 : depth.shape[0] : stride, 0 : depth.shape[1] : stride]
         vs, us = vs.ravel(), us.ravel()
     else:
         vs, us = np.nonzero(mask)

@@ -30,7 +30,9 @@ def parse_noise(spec: str) -> dict[str, float]:
             k, _, v = part.partition("=")
             k = k.strip()
             if k not in keys:
-                raise ConfigError(f"noisy detector: unknown rate {k!r} (known: {', '.join(keys)}) in --detector noisy:{spec}")
+                raise ConfigError(
+                    f"noisy detector: unknown rate {k!r} (known: {', '.join(keys)}) in --detector noisy:{spec}"
+                )
             out[k] = float(v)
         return out
     except ValueError as e:
@@ -40,8 +42,16 @@ def parse_noise(spec: str) -> dict[str, float]:
 class NoisyDetector(Detector):
     name = "noisy"
 
-    def __init__(self, miss: float = 0.0, fp: float = 0.0, confuse: float = 0.0, jitter: float = 0.0,
-                 types: list[str] | None = None, seed: int = 0, min_pixels: int = 20) -> None:
+    def __init__(
+        self,
+        miss: float = 0.0,
+        fp: float = 0.0,
+        confuse: float = 0.0,
+        jitter: float = 0.0,
+        types: list[str] | None = None,
+        seed: int = 0,
+        min_pixels: int = 20,
+    ) -> None:
         for k, v in (("miss", miss), ("confuse", confuse)):
             if not 0 <= v <= 1:
                 raise ConfigError(f"noisy detector: {k} must be in [0, 1], got {v}")
@@ -73,7 +83,12 @@ class NoisyDetector(Detector):
                 dx = int(round(rng.uniform(-1, 1) * r["jitter"] * (x1 - x0)))
                 dy = int(round(rng.uniform(-1, 1) * r["jitter"] * (y1 - y0)))
                 mask = np.roll(mask, (dy, dx), axis=(0, 1))
-                box = (min(max(x0 + dx, 0), w - 1), min(max(y0 + dy, 0), h - 1), min(max(x1 + dx, 1), w), min(max(y1 + dy, 1), h))
+                box = (
+                    min(max(x0 + dx, 0), w - 1),
+                    min(max(y0 + dy, 0), h - 1),
+                    min(max(x1 + dx, 1), w),
+                    min(max(y1 + dy, 1), h),
+                )
                 if not mask.any():
                     continue
             out.append(Detection(t, box, mask, float(rng.uniform(0.5, 1.0)), d.truth if t == d.type else None))
@@ -81,7 +96,14 @@ class NoisyDetector(Detector):
             bw, bh = int(rng.integers(8, max(9, w // 3))), int(rng.integers(8, max(9, h // 3)))
             x0, y0 = int(rng.integers(0, w - bw)), int(rng.integers(0, h - bh))
             m = np.zeros((h, w), bool)
-            m[y0:y0 + bh, x0:x0 + bw] = True
-            out.append(Detection(self.types[int(rng.integers(len(self.types)))], (x0, y0, x0 + bw, y0 + bh), m,
-                                 float(rng.uniform(0.3, 0.8)), None))
+            m[y0 : y0 + bh, x0 : x0 + bw] = True
+            out.append(
+                Detection(
+                    self.types[int(rng.integers(len(self.types)))],
+                    (x0, y0, x0 + bw, y0 + bh),
+                    m,
+                    float(rng.uniform(0.3, 0.8)),
+                    None,
+                )
+            )
         return out

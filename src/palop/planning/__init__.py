@@ -1,7 +1,16 @@
 """Planners behind one interface, and plan validation."""
 
-from .base import Plan, PlanResult, Planner, Timeout, Unsolvable, make_planner, planner_names
+from .base import Plan, Planner, PlanResult, Timeout, Unsolvable, make_planner, planner_names
 from .validate import simulate, validate_plan
 
-__all__ = ["Plan", "PlanResult", "Planner", "Timeout", "Unsolvable", "make_planner",
-           "planner_names", "simulate", "validate_plan"]
+__all__ = [
+    "Plan",
+    "PlanResult",
+    "Planner",
+    "Timeout",
+    "Unsolvable",
+    "make_planner",
+    "planner_names",
+    "simulate",
+    "validate_plan",
+]

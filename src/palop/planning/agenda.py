@@ -81,8 +81,9 @@ class _SubTask:
                     fire(i)
         return inf
 
-    def search(self, s0: frozenset[Fact], max_expansions: int = 20000,
-               deadline: float = float("inf")) -> list[int] | None:
+    def search(
+        self, s0: frozenset[Fact], max_expansions: int = 20000, deadline: float = float("inf")
+    ) -> list[int] | None:
         """Greedy best-first search with h_add; None when the sub-goal is unreachable."""
         h0 = self.h_add(s0)
         if h0 == float("inf"):

@@ -5,13 +5,21 @@ from __future__ import annotations
 import importlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Union
 
 from ..errors import UnknownNameError
 from ..pddl.ast import Domain, Problem
 
-__all__ = ["Plan", "Unsolvable", "Timeout", "PlanResult", "Planner", "register", "make_planner",
-           "planner_names", "Step"]
+__all__ = [
+    "Plan",
+    "Unsolvable",
+    "Timeout",
+    "PlanResult",
+    "Planner",
+    "register",
+    "make_planner",
+    "planner_names",
+    "Step",
+]
 
 Step = tuple[str, tuple[str, ...]]
 
@@ -45,7 +53,7 @@ class Timeout:
     planner: str
 
 
-PlanResult = Union[Plan, Unsolvable, Timeout]
+PlanResult = Plan | Unsolvable | Timeout
 
 
 class Planner(ABC):
@@ -80,9 +88,14 @@ def make_planner(name: str, **kwargs) -> Planner:
     return getattr(importlib.import_module(mod), cls)(**kwargs)
 
 
-register("palop", "palop.planning.incremental:IncrementalPlanner",
-         "fast replanning path: cached grounding, relevance pruning, Fast Downward search (default)")
-register("fd", "palop.planning.fast_downward:FastDownwardCLI",
-         "the Fast Downward driver as a subprocess (lama-first)")
-register("fd-translate", "palop.planning.fast_downward:FastDownwardTranslate",
-         "Fast Downward's translator in-process, piped to its search binary")
+register(
+    "palop",
+    "palop.planning.incremental:IncrementalPlanner",
+    "fast replanning path: cached grounding, relevance pruning, Fast Downward search (default)",
+)
+register("fd", "palop.planning.fast_downward:FastDownwardCLI", "the Fast Downward driver as a subprocess (lama-first)")
+register(
+    "fd-translate",
+    "palop.planning.fast_downward:FastDownwardTranslate",
+    "Fast Downward's translator in-process, piped to its search binary",
+)

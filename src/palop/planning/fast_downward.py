@@ -16,17 +16,26 @@ from ..errors import MissingDependencyError, PlannerError
 from ..pddl.ast import Domain, Problem
 from ..pddl.normalize import base_action_name, expand_either
 from ..pddl.writer import write_domain, write_problem
-from .base import Plan, PlanResult, Planner, Step, Timeout, Unsolvable
+from .base import Plan, Planner, PlanResult, Step, Timeout, Unsolvable
 
-__all__ = ["fd_root", "search_binary", "run_search", "parse_plan", "FastDownwardCLI",
-           "FastDownwardTranslate", "FF_LAZY", "LAMA_FIRST"]
+__all__ = [
+    "fd_root",
+    "search_binary",
+    "run_search",
+    "parse_plan",
+    "FastDownwardCLI",
+    "FastDownwardTranslate",
+    "FF_LAZY",
+    "LAMA_FIRST",
+]
 
 FF_LAZY = ["--search", "let(hff, ff(), lazy_greedy([hff], preferred=[hff], reopen_closed=false))"]
 LAMA_FIRST = [
     "--search",
     "let(hlm, eval_modify_costs(landmark_sum(lm_factory=lm_reasonable_orders_hps(lm_rhw()),pref=false),"
     "cost_type=one),let(hff, eval_modify_costs(ff(),cost_type=one),"
-    "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))"]
+    "lazy_greedy([hff,hlm],preferred=[hff,hlm],cost_type=one,reopen_closed=false)))",
+]
 
 _UNSOLVABLE_CODES = {10, 11, 12}  # translate unsolvable, search unsolvable, search unsolved (complete)
 
@@ -44,17 +53,23 @@ def fd_root() -> Path:
 def search_binary() -> Path:
     b = fd_root() / "builds" / "release" / "bin" / "downward"
     if not b.exists():
-        raise MissingDependencyError(f"Fast Downward's search binary is missing at {b}: "
-                                     "pip install --force-reinstall up-fast-downward")
+        raise MissingDependencyError(
+            f"Fast Downward's search binary is missing at {b}: pip install --force-reinstall up-fast-downward"
+        )
     return b
 
 
-def _run(cmd: list[str], timeout: float, stdin: str | None = None, cwd: str | None = None
-         ) -> tuple[int, str] | None:
+def _run(cmd: list[str], timeout: float, stdin: str | None = None, cwd: str | None = None) -> tuple[int, str] | None:
     """Run ``cmd`` in its own process group; kill the whole group on timeout (None)."""
-    p = subprocess.Popen(cmd, stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd,
-                         start_new_session=True)
+    p = subprocess.Popen(
+        cmd,
+        stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=cwd,
+        start_new_session=True,
+    )
     try:
         out, _ = p.communicate(stdin, timeout=max(timeout, 0.01))
     except subprocess.TimeoutExpired:
@@ -82,8 +97,12 @@ def run_search(sas: str, timeout: float, options: list[str] | None = None) -> tu
     """Run the search binary on SAS text: ('plan', lines) | ('unsolvable', msg) | ('timeout', '')."""
     with tempfile.TemporaryDirectory(prefix="palop-fd-") as tmp:
         plan_file = os.path.join(tmp, "plan")
-        got = _run([str(search_binary()), *(options or FF_LAZY), "--internal-plan-file", plan_file],
-                   timeout, stdin=sas, cwd=tmp)
+        got = _run(
+            [str(search_binary()), *(options or FF_LAZY), "--internal-plan-file", plan_file],
+            timeout,
+            stdin=sas,
+            cwd=tmp,
+        )
         if got is None:
             return "timeout", ""
         code, out = got
@@ -107,9 +126,19 @@ class FastDownwardCLI(Planner):
         with tempfile.TemporaryDirectory(prefix="palop-fd-") as tmp:
             Path(tmp, "domain.pddl").write_text(write_domain(expand_either(domain)))
             Path(tmp, "problem.pddl").write_text(write_problem(problem))
-            cmd = [sys.executable, str(fd_root() / "fast-downward.py"), "--alias", self.alias,
-                   "--plan-file", "plan", "domain.pddl", "problem.pddl",
-                   "--translate-options", "--condition-normalization-strategy", "axiomatize_disjunctions"]
+            cmd = [
+                sys.executable,
+                str(fd_root() / "fast-downward.py"),
+                "--alias",
+                self.alias,
+                "--plan-file",
+                "plan",
+                "domain.pddl",
+                "problem.pddl",
+                "--translate-options",
+                "--condition-normalization-strategy",
+                "axiomatize_disjunctions",
+            ]
             got = _run(cmd, timeout, cwd=tmp)
             dt = time.perf_counter() - t0
             if got is None:
@@ -139,8 +168,10 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
 
     main = threading.current_thread() is threading.main_thread()
     if main:
+
         def _alarm(signum, frame):
             raise _TranslateTimeout()
+
         old = signal.signal(signal.SIGALRM, _alarm)
         signal.setitimer(signal.ITIMER_REAL, max(timeout, 0.001))
     try:
@@ -157,8 +188,16 @@ def _translate(domain_file: str, problem_file: str) -> str:
     from fast_downward.translate import main as fdmain  # noqa: F401  (sets up its modules)
     from fast_downward.translate import normalize, options, pddl_parser
 
-    options.set_options([domain_file, problem_file, "--sas-file", os.devnull,
-                         "--condition-normalization-strategy", "axiomatize_disjunctions"])
+    options.set_options(
+        [
+            domain_file,
+            problem_file,
+            "--sas-file",
+            os.devnull,
+            "--condition-normalization-strategy",
+            "axiomatize_disjunctions",
+        ]
+    )
     buf = io.StringIO()
     with redirect_stdout(io.StringIO()):
         task = pddl_parser.open(domain_filename=domain_file, problem_filename=problem_file)

@@ -12,7 +12,17 @@ from dataclasses import dataclass
 
 from ..errors import UnsupportedFeatureError
 from ..pddl.ast import (
-    Action, And, AndEffect, Atom, Condition, Domain, Effect, Fact, Literal, Not, Problem, TypedName,
+    Action,
+    And,
+    AndEffect,
+    Atom,
+    Condition,
+    Domain,
+    Effect,
+    Fact,
+    Literal,
+    Not,
+    Problem,
 )
 from ..pddl.semantics import Universe
 
@@ -36,8 +46,7 @@ def _literals(c: Condition, where: str) -> list[tuple[Atom, bool]]:
         return [(c.cond, False)]
     if isinstance(c, And):
         return [x for p in c.parts for x in _literals(p, where)]
-    raise UnsupportedFeatureError(f"{where}: the fast path takes conjunctions of literals, "
-                                  f"not {type(c).__name__}")
+    raise UnsupportedFeatureError(f"{where}: the fast path takes conjunctions of literals, not {type(c).__name__}")
 
 
 def _effects(e: Effect, where: str) -> list[Literal]:
@@ -45,8 +54,7 @@ def _effects(e: Effect, where: str) -> list[Literal]:
         return [e]
     if isinstance(e, AndEffect):
         return [x for p in e.parts for x in _effects(p, where)]
-    raise UnsupportedFeatureError(f"{where}: the fast path takes unconditional effects, "
-                                  f"not {type(e).__name__}")
+    raise UnsupportedFeatureError(f"{where}: the fast path takes unconditional effects, not {type(e).__name__}")
 
 
 def static_predicates(d: Domain) -> set[str]:
@@ -71,8 +79,9 @@ class GroundTask:
         for a in domain.actions.values():
             acts.extend(_ground_action(a, universe, static, self.static_preds))
         self.actions = _relevant(acts, goal)
-        self.non_addable_pre = sorted({f for a in self.actions for f in a.pre_pos}
-                                      - {f for a in self.actions for f in a.add})
+        self.non_addable_pre = sorted(
+            {f for a in self.actions for f in a.pre_pos} - {f for a in self.actions for f in a.add}
+        )
 
     def possible_actions(self, init: frozenset[Fact]) -> list[GroundAction]:
         """Actions whose positive preconditions can ever hold from ``init`` (one-step check)."""
@@ -103,7 +112,8 @@ def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds
 
     def rec(i: int) -> None:
         if i == len(params):
-            pp, pn = [], []
+            pp: list = []
+            pn: list = []
             for at, pos in pre:
                 if at.pred == "=" or at.pred in static_preds:
                     continue
@@ -111,8 +121,16 @@ def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds
             add = [l.atom.ground(b) for l in eff if l.positive]
             dl = [l.atom.ground(b) for l in eff if not l.positive]
             adds = set(add)
-            out.append(GroundAction(a.name, tuple(b[n] for n in names), tuple(pp), tuple(pn),
-                                    tuple(dict.fromkeys(add)), tuple(f for f in dict.fromkeys(dl) if f not in adds)))
+            out.append(
+                GroundAction(
+                    a.name,
+                    tuple(b[n] for n in names),
+                    tuple(pp),
+                    tuple(pn),
+                    tuple(dict.fromkeys(add)),
+                    tuple(f for f in dict.fromkeys(dl) if f not in adds),
+                )
+            )
             return
         for o in pools[i]:
             b[names[i]] = o

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import time
 from collections import OrderedDict
+from collections.abc import Hashable
 
 from ..errors import UnsupportedFeatureError
 from ..pddl.ast import Domain, Fact, Problem
 from ..pddl.semantics import Universe
-from .base import Plan, PlanResult, Planner, Timeout, Unsolvable
+from .agenda import AgendaPlanner
+from .base import Plan, Planner, PlanResult, Timeout, Unsolvable
 from .fast_downward import FF_LAZY, FastDownwardTranslate, run_search
 from .grounding import GroundAction, _ground_action, _literals, _relevant, static_predicates, strips_goal
-from .agenda import AgendaPlanner
 from .sas import SasTask
 
 __all__ = ["IncrementalPlanner"]
@@ -29,8 +30,7 @@ class IncrementalPlanner(Planner):
 
     name = "palop"
 
-    def __init__(self, search: list[str] | None = None, cache_size: int = 256,
-                 use_agenda: bool = True) -> None:
+    def __init__(self, search: list[str] | None = None, cache_size: int = 256, use_agenda: bool = True) -> None:
         self.search = search or FF_LAZY
         self.use_agenda = use_agenda
         self.agenda_share = 0.5
@@ -40,20 +40,21 @@ class IncrementalPlanner(Planner):
         self._agendas: OrderedDict[int, AgendaPlanner] = OrderedDict()
         self._domain_info: dict[int, tuple[Domain, set[str], dict[str, set[str]]]] = {}
         self._fallback: FastDownwardTranslate | None = None
-        self.stats = {"calls": 0, "schema_groundings": 0, "task_builds": 0, "fallbacks": 0,
-                      "agenda_fallbacks": 0}
+        self.stats = {"calls": 0, "schema_groundings": 0, "task_builds": 0, "fallbacks": 0, "agenda_fallbacks": 0}
 
     def _info(self, domain: Domain) -> tuple[set[str], dict[str, set[str]]]:
         got = self._domain_info.get(id(domain))
         if got is None or got[0] is not domain:
             sp = static_predicates(domain)
-            checked = {a.name: {at.pred for at, _ in _literals(a.precondition, a.name) if at.pred in sp}
-                       for a in domain.actions.values()}
+            checked = {
+                a.name: {at.pred for at, _ in _literals(a.precondition, a.name) if at.pred in sp}
+                for a in domain.actions.values()
+            }
             got = (domain, sp, checked)
             self._domain_info[id(domain)] = got
         return got[1], got[2]
 
-    def _put(self, cache: OrderedDict, key: tuple, value) -> None:
+    def _put(self, cache: OrderedDict, key: Hashable, value) -> None:
         cache[key] = value
         if len(cache) > self.cache_size:
             cache.popitem(last=False)
@@ -116,8 +117,12 @@ class IncrementalPlanner(Planner):
             # the agenda gets a share of the time; the full search keeps the rest
             got_plan = ag.plan(init, deadline=t0 + timeout * self.agenda_share)
             if got_plan is not None:
-                return Plan(tuple((a.name, a.args) for a in got_plan), self.name, time.perf_counter() - t0,
-                            {"method": "agenda", "operators": len(task.actions), **ag.stats})
+                return Plan(
+                    tuple((a.name, a.args) for a in got_plan),
+                    self.name,
+                    time.perf_counter() - t0,
+                    {"method": "agenda", "operators": len(task.actions), **ag.stats},
+                )
             self.stats["agenda_fallbacks"] += 1
         sas = task.text(init)
         t_build = time.perf_counter() - t0
@@ -134,5 +139,9 @@ class IncrementalPlanner(Planner):
             line = line.strip()
             if line.startswith("("):
                 steps.append(task.step(line.strip("()").split()[0]))
-        return Plan(tuple(steps), self.name, dt, {"method": "search", "build_s": t_build, "operators": len(task.actions),
-                                                   "variables": len(task.atoms)})
+        return Plan(
+            tuple(steps),
+            self.name,
+            dt,
+            {"method": "search", "build_s": t_build, "operators": len(task.actions), "variables": len(task.atoms)},
+        )

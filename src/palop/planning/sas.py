@@ -48,8 +48,16 @@ class SasTask:
             eff.update({atoms[f]: 0 for f in a.add})
             prevail = [f"{v} {x}" for v, x in pre.items() if v not in eff]
             effects = [f"0 {v} {pre.get(v, -1)} {x}" for v, x in eff.items()]
-            tail += ["begin_operator", f"a{i}", str(len(prevail)), *prevail, str(len(effects)), *effects,
-                     "1", "end_operator"]
+            tail += [
+                "begin_operator",
+                f"a{i}",
+                str(len(prevail)),
+                *prevail,
+                str(len(effects)),
+                *effects,
+                "1",
+                "end_operator",
+            ]
         tail.append("0")
         self.tail = "\n".join(tail) + "\n"
 

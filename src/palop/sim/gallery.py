@@ -30,12 +30,23 @@ def overview_pose(sim: HouseSim) -> tuple[float, float, float, float]:
     return best or (0.0, 0.0, 0.0, 30.0)
 
 
-def render_scene(scene: str, out: Path, width: int = 640, height: int = 480, seed: int = 0,
-                 fov: float = 90.0, pose: tuple[float, float, float, float] | None = None) -> Path:
+def render_scene(
+    scene: str,
+    out: Path,
+    width: int = 640,
+    height: int = 480,
+    seed: int = 0,
+    fov: float = 90.0,
+    pose: tuple[float, float, float, float] | None = None,
+) -> Path:
     from PIL import Image
 
-    sim = HouseSim(scene, SimConfig(width=width, height=height, fieldOfView=fov, renderDepthImage=False,
-                                    renderInstanceSegmentation=False))
+    sim = HouseSim(
+        scene,
+        SimConfig(
+            width=width, height=height, fieldOfView=fov, renderDepthImage=False, renderInstanceSegmentation=False
+        ),
+    )
     try:
         sim.reset(seed)
         sim.pose[:] = pose or overview_pose(sim)
@@ -54,7 +65,9 @@ def _crop(rgb: np.ndarray, mask: np.ndarray, size: int, margin: float = 0.35) ->
     cy, cx = (y0 + y1) / 2, (x0 + x1) / 2
     h, w = mask.shape
     b = [int(max(cx - s / 2, 0)), int(max(cy - s / 2, 0)), int(min(cx + s / 2, w)), int(min(cy + s / 2, h))]
-    return np.asarray(Image.fromarray(rgb).crop(b).resize((size, size), Image.BILINEAR))
+    return np.asarray(
+        Image.fromarray(rgb).crop((b[0], b[1], b[2], b[3])).resize((size, size), Image.Resampling.BILINEAR)
+    )
 
 
 def pair_views(tile: int = 112, res: int = 320, progress=None) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray]]:
@@ -77,7 +90,7 @@ def pair_views(tile: int = 112, res: int = 320, progress=None) -> dict[tuple[str
                     if pose is None:
                         continue
                     sim.pose[:] = pose
-                    frames = {}
+                    frames: dict = {}
                     for value in (o.props[prop], not o.props[prop]):
                         f = sim.render()
                         frames[value] = f

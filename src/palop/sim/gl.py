@@ -40,7 +40,8 @@ def choose_backend() -> str:
                 return name
         raise MissingDependencyError(
             "no offscreen OpenGL library found (EGL or OSMesa); run scripts/setup-system.sh as root or "
-            "install libegl1 libegl-mesa0 libgl1-mesa-dri (or libosmesa6)")
+            "install libegl1 libegl-mesa0 libgl1-mesa-dri (or libosmesa6)"
+        )
     return os.environ.get("MUJOCO_GL", "glfw")
 
 

@@ -23,12 +23,28 @@ from .scene import WALL_H, WALL_T, SceneSpec, generate_scene
 __all__ = ["SimConfig", "HouseSim", "Frame", "OBJECT_ACTIONS", "NAV_ACTIONS"]
 
 OBJECT_ACTIONS = {a: (prop, i == 0) for prop, pair in ACTIONS.items() for i, a in enumerate(pair)}
-NAV_ACTIONS = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp",
-               "LookDown", "Teleport", "Pass")
-ALREADY = {("is_open", True): "already open", ("is_open", False): "already closed",
-           ("toggled", True): "already on", ("toggled", False): "already off",
-           ("dirty", True): "already dirty", ("dirty", False): "already clean",
-           ("filled", True): "already filled", ("filled", False): "already empty"}
+NAV_ACTIONS = (
+    "MoveAhead",
+    "MoveBack",
+    "MoveLeft",
+    "MoveRight",
+    "RotateLeft",
+    "RotateRight",
+    "LookUp",
+    "LookDown",
+    "Teleport",
+    "Pass",
+)
+ALREADY = {
+    ("is_open", True): "already open",
+    ("is_open", False): "already closed",
+    ("toggled", True): "already on",
+    ("toggled", False): "already off",
+    ("dirty", True): "already dirty",
+    ("dirty", False): "already clean",
+    ("filled", True): "already filled",
+    ("filled", False): "already empty",
+}
 
 
 @dataclass
@@ -51,7 +67,9 @@ class SimConfig:
 
     def validate(self) -> None:
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
-            raise ConfigError(f"width/height must be 16..4096 pixels, got {self.width}x{self.height} (--width/--height)")
+            raise ConfigError(
+                f"width/height must be 16..4096 pixels, got {self.width}x{self.height} (--width/--height)"
+            )
         if not 10 <= self.fieldOfView <= 170:
             raise ConfigError(f"fieldOfView must be 10..170 degrees, got {self.fieldOfView} (--fov)")
         if self.gridSize <= 0 or self.rotateStepDegrees <= 0 or self.visibilityDistance <= 0:
@@ -94,7 +112,7 @@ def scene_xml(spec: SceneSpec, cfg: SimConfig) -> str:
         f'<visual><global offwidth="{max(cfg.width, 640)}" offheight="{max(cfg.height, 480)}" fovy="{cfg.fieldOfView}"/>'
         f'<quality shadowsize="{2048 if cfg.shadows else 0}" offsamples="0"/><headlight ambient="0.35 0.35 0.35" diffuse="0.25 0.25 0.25" specular="0 0 0"/>'
         '<map znear="0.02" zfar="30"/></visual>',
-        '<worldbody>',
+        "<worldbody>",
         f'<light name="ceiling" pos="{L[0]:.3g} {L[1]:.3g} {WALL_H - 0.05}" dir="0 0 -1" diffuse="{L[2]:.3g} {L[2]:.3g} {L[2] * 0.95:.3g}" castshadow="{str(cfg.shadows).lower()}" directional="false" attenuation="1 0 0"/>',
         f'<geom name="floor" type="plane" size="{w / 2:.3g} {d / 2:.3g} 0.1" rgba="{fr}"/>',
         f'<geom name="ceilinggeom" type="box" size="{w / 2:.3g} {d / 2:.3g} 0.02" pos="0 0 {WALL_H + 0.02}" rgba="0.95 0.95 0.95 1"/>',
@@ -105,10 +123,16 @@ def scene_xml(spec: SceneSpec, cfg: SimConfig) -> str:
     ]
     dx, dy, _ = spec.door
     sgn = 1 if dy > 0 else -1
-    parts.append(f'<geom name="door" type="box" size="0.45 0.03 1.0" pos="{dx:.4g} {dy - sgn * 0.03:.4g} 1.0" rgba="0.45 0.3 0.18 1"/>')
-    parts.append(f'<geom name="door_knob" type="sphere" size="0.03" pos="{dx + 0.35:.4g} {dy - sgn * 0.08:.4g} 1.0" rgba="0.8 0.7 0.3 1"/>')
+    parts.append(
+        f'<geom name="door" type="box" size="0.45 0.03 1.0" pos="{dx:.4g} {dy - sgn * 0.03:.4g} 1.0" rgba="0.45 0.3 0.18 1"/>'
+    )
+    parts.append(
+        f'<geom name="door_knob" type="sphere" size="0.03" pos="{dx + 0.35:.4g} {dy - sgn * 0.08:.4g} 1.0" rgba="0.8 0.7 0.3 1"/>'
+    )
     for f in spec.furniture:
-        parts.append(f'<geom name="furn_{f.name}" type="box" size="{_f(f.half)}" pos="{_f(f.center)}" rgba="{_f(f.rgba)}"/>')
+        parts.append(
+            f'<geom name="furn_{f.name}" type="box" size="{_f(f.half)}" pos="{_f(f.center)}" rgba="{_f(f.rgba)}"/>'
+        )
     for o in spec.objects:
         parts.append(f'<body name="{o.id}" pos="{_f(o.pos)}" euler="0 0 {o.yaw:.4g}">{o.model.xml}</body>')
     parts.append("</worldbody></mujoco>")
@@ -133,7 +157,8 @@ class HouseSim:
         except Exception as e:  # noqa: BLE001 - MuJoCo raises FatalError or RuntimeError
             raise MissingDependencyError(
                 f"offscreen rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}: {e}; "
-                "try MUJOCO_GL=osmesa (apt install libosmesa6) or run scripts/setup-system.sh") from e
+                "try MUJOCO_GL=osmesa (apt install libosmesa6) or run scripts/setup-system.sh"
+            ) from e
         self.cam = mujoco.MjvCamera()
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.geom_obj = np.full(self.model.ngeom + 1, -1, dtype=np.int32)
@@ -193,15 +218,15 @@ class HouseSim:
             return False
         i0, i1 = int((x - r + w / 2) / self.res), int((x + r + w / 2) / self.res) + 1
         j0, j1 = int((y - r + d / 2) / self.res), int((y + r + d / 2) / self.res) + 1
-        return not self.occ[max(i0, 0):i1, max(j0, 0):j1].any()
+        return not self.occ[max(i0, 0) : i1, max(j0, 0) : j1].any()
 
     # --- state --------------------------------------------------------------------------------
     def _apply(self, o: _Obj) -> None:
         m, dq = self.model, self.data.qpos
         for g, prop, yes, no in o.visuals:
-            m.geom_rgba[g] = yes if o.props.get(prop) else no
-        for adr, prop, yes, no in o.joints:
-            dq[adr] = yes if o.props.get(prop) else no
+            m.geom_rgba[g] = yes if o.props.get(prop) else no  # type: ignore[assignment]
+        for adr, prop, q_yes, q_no in o.joints:
+            dq[adr] = q_yes if o.props.get(prop) else q_no
         for lid, prop in o.lights:
             m.light_active[lid] = 1 if o.props.get(prop) else 0
 
@@ -218,8 +243,12 @@ class HouseSim:
         rng = np.random.default_rng(seed)
         w, d = self.spec.size
         g = self.cfg.gridSize
-        cells = [(x, y) for x in np.arange(-w / 2 + g, w / 2 - g / 2, g) for y in np.arange(-d / 2 + g, d / 2 - g / 2, g)
-                 if self.free(x, y)]
+        cells = [
+            (x, y)
+            for x in np.arange(-w / 2 + g, w / 2 - g / 2, g)
+            for y in np.arange(-d / 2 + g, d / 2 - g / 2, g)
+            if self.free(x, y)
+        ]
         x, y = cells[int(rng.integers(len(cells)))]
         self.pose[:] = (x, y, float(rng.integers(12)) * 30.0, 0.0)
 
@@ -238,8 +267,9 @@ class HouseSim:
         self.cam.distance = dist
         self.cam.azimuth = self.pose[2]
         self.cam.elevation = -self.pose[3]
-        rgb, depth, geom = self.renderer.render(self.data, self.cam, self.cfg.renderDepthImage,
-                                                self.cfg.renderInstanceSegmentation)
+        rgb, depth, geom = self.renderer.render(
+            self.data, self.cam, self.cfg.renderDepthImage, self.cfg.renderInstanceSegmentation
+        )
         inst = None if geom is None else self.geom_obj[geom]  # geom -1 indexes the trailing -1
         return Frame(rgb, depth, inst, self.intrinsics(), self.cam_to_world())
 
@@ -303,7 +333,7 @@ class HouseSim:
             return True, ""
         if action == "Teleport":
             pos = kw.get("position", {})
-            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))
+            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))  # type: ignore[assignment]
             if not self.free(nx, ny):
                 return False, "cannot teleport there: not free"
             self.pose[:] = nx, ny, float(kw.get("rotation", yaw)) % 360, float(kw.get("horizon", hor))
@@ -343,7 +373,7 @@ class HouseSim:
         c, r = min(int(x * w), w - 1), min(int(y * h), h - 1)
         if frame.instance[r, c] >= 0:
             return int(frame.instance[r, c])
-        patch = frame.instance[max(r - radius, 0):r + radius + 1, max(c - radius, 0):c + radius + 1]
+        patch = frame.instance[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
         ids, n = np.unique(patch[patch >= 0], return_counts=True)
         return int(ids[n.argmax()]) if len(ids) else None
 
@@ -359,9 +389,19 @@ class HouseSim:
 
     def metadata(self, frame: Frame | None = None) -> list[dict]:
         vis = self.visible_objects(frame) if frame is not None and frame.instance is not None else {}
-        return [{"objectId": o.id, "objectType": o.type, "position": o.center.tolist(), "yaw": o.yaw,
-                 "halfExtent": o.half.tolist(), "properties": dict(o.props), "visible": i in vis,
-                 "distance": self.distance(i)} for i, o in enumerate(self.objects)]
+        return [
+            {
+                "objectId": o.id,
+                "objectType": o.type,
+                "position": o.center.tolist(),
+                "yaw": o.yaw,
+                "halfExtent": o.half.tolist(),
+                "properties": dict(o.props),
+                "visible": i in vis,
+                "distance": self.distance(i),
+            }
+            for i, o in enumerate(self.objects)
+        ]
 
     def close(self) -> None:
         r = getattr(self, "renderer", None)

@@ -7,8 +7,8 @@ geom whose colour changes or that appears (toggled, dirty, filled), a light that
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -65,7 +65,8 @@ class _B:
         name = f"{self.name}_{tag}{self.n}"
         (self.parts if out is None else out).append(
             f'<geom name="{name}" type="{kind}" size="{_f(size)}" pos="{_f(pos)}" euler="{_f(euler)}" '
-            f'rgba="{_f(rgba)}" contype="0" conaffinity="0"/>')
+            f'rgba="{_f(rgba)}" contype="0" conaffinity="0"/>'
+        )
         return name
 
     def visual(self, kind, size, pos, prop, when_true: RGBA, when_false: RGBA, euler=(0, 0, 0), out=None) -> str:
@@ -73,8 +74,18 @@ class _B:
         self.model.visuals.append(Visual(g, prop, when_true, when_false))
         return g
 
-    def stains(self, prop: str, center, spread, z, n: int = 5, color=(0.35, 0.22, 0.08), r=(0.012, 0.03),
-               normal: str = "z", out=None) -> None:
+    def stains(
+        self,
+        prop: str,
+        center,
+        spread,
+        z,
+        n: int = 5,
+        color=(0.35, 0.22, 0.08),
+        r=(0.012, 0.03),
+        normal: str = "z",
+        out=None,
+    ) -> None:
         for _ in range(n):
             dx, dy = self.rng.uniform(-1, 1, 2) * np.array(spread)
             rad = self.rng.uniform(*r)
@@ -82,25 +93,41 @@ class _B:
             if normal == "z":
                 self.visual("cylinder", (rad, 0.002), (center[0] + dx, center[1] + dy, z), prop, rgba, HIDDEN, out=out)
             else:  # on a vertical face looking along +x
-                self.visual("cylinder", (rad, 0.002), (z, center[0] + dx, center[1] + dy), prop, rgba, HIDDEN,
-                            euler=(0, 90, 0), out=out)
+                self.visual(
+                    "cylinder",
+                    (rad, 0.002),
+                    (z, center[0] + dx, center[1] + dy),
+                    prop,
+                    rgba,
+                    HIDDEN,
+                    euler=(0, 90, 0),
+                    out=out,
+                )
 
     def hinged(self, joint: str, prop: str, axis_pos, axis, open_angle: float, body_geoms: list[str]) -> None:
-        self.parts.append(f'<body name="{self.name}_{joint}_b" pos="{_f(axis_pos)}">'
-                          f'<joint name="{self.name}_{joint}" type="hinge" axis="{_f(axis)}" range="-3.2 3.2"/>'
-                          + "".join(body_geoms) + "</body>")
+        self.parts.append(
+            f'<body name="{self.name}_{joint}_b" pos="{_f(axis_pos)}">'
+            f'<joint name="{self.name}_{joint}" type="hinge" axis="{_f(axis)}" range="-3.2 3.2"/>'
+            + "".join(body_geoms)
+            + "</body>"
+        )
         self.model.joints.append(JointSwitch(f"{self.name}_{joint}", prop, open_angle, 0.0))
 
     def slider(self, joint: str, prop: str, axis, travel: float, body_geoms: list[str], pos=(0, 0, 0)) -> None:
-        self.parts.append(f'<body name="{self.name}_{joint}_b" pos="{_f(pos)}">'
-                          f'<joint name="{self.name}_{joint}" type="slide" axis="{_f(axis)}" range="-3 3"/>'
-                          + "".join(body_geoms) + "</body>")
+        self.parts.append(
+            f'<body name="{self.name}_{joint}_b" pos="{_f(pos)}">'
+            f'<joint name="{self.name}_{joint}" type="slide" axis="{_f(axis)}" range="-3 3"/>'
+            + "".join(body_geoms)
+            + "</body>"
+        )
         self.model.joints.append(JointSwitch(f"{self.name}_{joint}", prop, travel, 0.0))
 
     def light(self, pos, prop: str, color=(1.0, 0.85, 0.6)) -> None:
         ln = f"{self.name}_light"
-        self.parts.append(f'<light name="{ln}" pos="{_f(pos)}" dir="0 0 -1" diffuse="{_f(color)}" '
-                          f'attenuation="1 0.3 0.6" castshadow="false" active="false"/>')
+        self.parts.append(
+            f'<light name="{ln}" pos="{_f(pos)}" dir="0 0 -1" diffuse="{_f(color)}" '
+            f'attenuation="1 0.3 0.6" castshadow="false" active="false"/>'
+        )
         self.model.lights.append((ln, prop))
 
     def done(self, half_extent) -> ObjectModel:
@@ -110,6 +137,7 @@ class _B:
 
 
 # --- shape families ---------------------------------------------------------------------------
+
 
 def _carcass(b: _B, w: float, d: float, h: float, color: RGBA, z0: float = 0.0, t: float = 0.02) -> None:
     """An open-fronted box: back, sides, top, bottom (the front is the door)."""
@@ -156,11 +184,24 @@ def microwave(b: _B):
     col = b.color((0.25, 0.25, 0.27), 0.06)
     _carcass(b, w, d, h, col)
     b.visual("box", (d * 0.8, w * 0.8, 0.004), (0, 0, 0.045), "toggled", (1.0, 0.9, 0.45, 1), (0.2, 0.2, 0.2, 1))
-    b.visual("box", (0.03, w * 0.35, 0.004), (d - 0.035, w * 0.5, 2 * h + 0.003), "toggled", (0.3, 1.0, 0.4, 1),
-             (0.08, 0.08, 0.08, 1))  # the display on top
-    window = []
-    b.visual("box", (0.004, w * 0.6, h * 0.6), (0.03, -w * 0.8, 0), "toggled", (1.0, 0.85, 0.4, 1),
-             (0.05, 0.05, 0.06, 1), out=window)
+    b.visual(
+        "box",
+        (0.03, w * 0.35, 0.004),
+        (d - 0.035, w * 0.5, 2 * h + 0.003),
+        "toggled",
+        (0.3, 1.0, 0.4, 1),
+        (0.08, 0.08, 0.08, 1),
+    )  # the display on top
+    window: list = []
+    b.visual(
+        "box",
+        (0.004, w * 0.6, h * 0.6),
+        (0.03, -w * 0.8, 0),
+        "toggled",
+        (1.0, 0.85, 0.4, 1),
+        (0.05, 0.05, 0.06, 1),
+        out=window,
+    )
     _door(b, "is_open", w, d, h, col, extra=window)
     return (d, w, h), 0.0
 
@@ -173,7 +214,7 @@ def drawer(b: _B):
     b.geom("box", (d, 0.02, h), (0, -w + 0.02, h), col)
     b.geom("box", (d, w, 0.02), (0, 0, 2 * h - 0.02), col)
     b.geom("box", (d, w, 0.02), (0, 0, 0.02), col)
-    tray = []
+    tray: list = []
     dh = h * 0.8
     b.geom("box", (0.015, w - 0.03, dh), (d - 0.015, 0, h), b.color((0.6, 0.45, 0.3)), out=tray)
     b.geom("box", (0.04, 0.06, 0.012), (d + 0.03, 0, h + dh * 0.4), (0.85, 0.85, 0.85, 1), out=tray)
@@ -188,7 +229,7 @@ def box(b: _B):
     col = b.color((0.7, 0.55, 0.35))
     _carcass(b, s, s, s * 0.6, col, t=0.01)
     b.geom("box", (s * 0.4, s * 0.4, 0.05), (0, 0, 0.07), b.color((0.2, 0.5, 0.8)))
-    lid = []
+    lid: list = []
     b.geom("box", (s, s, 0.01), (s, 0, 0), b.color((0.65, 0.5, 0.3)), out=lid)
     b.hinged("lid", "is_open", (-s, 0, 1.2 * s + 0.005), (0, 1, 0), -1.9, lid)
     return (s, s, s * 0.6), 0.0
@@ -199,7 +240,7 @@ def toilet(b: _B):
     b.geom("box", (0.1, 0.18, 0.2), (-0.2, 0, 0.35), white)  # tank
     b.geom("cylinder", (0.17, 0.2), (0.05, 0, 0.2), white)
     b.geom("cylinder", (0.14, 0.005), (0.05, 0, 0.405), (0.5, 0.7, 0.85, 1))  # water
-    lid = []
+    lid: list = []
     b.geom("cylinder", (0.175, 0.012), (0.2, 0, 0), b.color((0.9, 0.9, 0.92), 0.03), out=lid)
     b.hinged("lid", "is_open", (-0.15, 0, 0.42), (0, 1, 0), -1.6, lid)
     return (0.3, 0.18, 0.3), 0.0
@@ -210,10 +251,17 @@ def laptop(b: _B):
     col = b.color((0.3, 0.3, 0.33), 0.08)
     b.geom("box", (d, w, 0.01), (0, 0, 0.01), col)
     b.geom("box", (d * 0.7, w * 0.85, 0.002), (0.01, 0, 0.021), (0.1, 0.1, 0.1, 1))  # keys
-    lid = []
+    lid: list = []
     b.geom("box", (d, w, 0.007), (d, 0, 0), col, out=lid)
-    b.visual("box", (d * 0.85, w * 0.85, 0.002), (d, 0, -0.008), "toggled", b.color((0.3, 0.6, 1.0), 0.1),
-             (0.03, 0.03, 0.04, 1), out=lid)
+    b.visual(
+        "box",
+        (d * 0.85, w * 0.85, 0.002),
+        (d, 0, -0.008),
+        "toggled",
+        b.color((0.3, 0.6, 1.0), 0.1),
+        (0.03, 0.03, 0.04, 1),
+        out=lid,
+    )
     # closed: lid lies on the base, screen down; open: swung up behind
     b.hinged("lid", "is_open", (-d, 0, 0.028), (0, 1, 0), -1.85, lid)
     # the closed lid covers the screen, so 'toggled' shows only when open (as in a house)
@@ -226,7 +274,7 @@ def book(b: _B):
     b.geom("box", (d, w, t), (0, 0, t), (0.95, 0.93, 0.85, 1))  # pages
     b.geom("box", (d, w, 0.003), (0, 0, 0.003), col)
     b.geom("box", (0.004, w, t), (-d, 0, t), col)
-    cover = []
+    cover: list = []
     b.geom("box", (d, w, 0.003), (d, 0, 0), col, out=cover)
     b.hinged("cover", "is_open", (-d, 0, 2 * t + 0.003), (0, 1, 0), -3.0, cover)
     return (d, w, t), 0.0
@@ -237,7 +285,7 @@ def showerdoor(b: _B):
     frame = b.color((0.7, 0.7, 0.72), 0.05)
     b.geom("box", (0.02, 0.02, h), (0, w, h), frame)
     b.geom("box", (0.3, 0.02, 0.02), (-0.3, w, 0.02), frame)
-    panel = []
+    panel: list = []
     b.geom("box", (0.01, w, h * 0.95), (0, -w, 0), (0.7, 0.85, 0.9, 0.45), out=panel)
     b.geom("box", (0.012, w, 0.015), (0, -w, h * 0.95), frame, out=panel)
     b.hinged("door", "is_open", (0, w, h), (0, 0, 1), -1.4, panel)
@@ -248,7 +296,7 @@ def showercurtain(b: _B):
     w, h = 0.45, 0.8
     col = b.color(tuple(b.rng.uniform(0.3, 0.95, 3)), 0.0)
     b.geom("cylinder", (0.012, w + 0.05), (0, 0, 0), (0.8, 0.8, 0.8, 1), euler=(90, 0, 0))  # rail
-    curtain = []
+    curtain: list = []
     for k in range(6):
         b.geom("box", (0.01 + 0.015 * (k % 2), w / 6, h), (0.0, -w + (2 * k + 1) * w / 6, -h), col, out=curtain)
     b.slider("slide", "is_open", (0, 1, 0), 0.7, curtain)
@@ -262,8 +310,14 @@ def television(b: _B):
     b.geom("box", (0.02, w, h), (0, 0, 0.11 + h), (0.08, 0.08, 0.09, 1))
     tint = b.color(tuple(b.rng.uniform(0.2, 1.0, 3)), 0.0)
     b.visual("box", (0.003, w * 0.93, h * 0.9), (0.021, 0, 0.11 + h), "toggled", tint, (0.02, 0.02, 0.025, 1))
-    b.visual("box", (0.004, w * 0.3, h * 0.25), (0.025, w * 0.3, 0.11 + h * 1.2), "toggled",
-             b.color((1.0, 1.0, 0.6), 0.0), HIDDEN)
+    b.visual(
+        "box",
+        (0.004, w * 0.3, h * 0.25),
+        (0.025, w * 0.3, 0.11 + h * 1.2),
+        "toggled",
+        b.color((1.0, 1.0, 0.6), 0.0),
+        HIDDEN,
+    )
     return (0.05, w, 0.11 + h), 0.0
 
 
@@ -272,16 +326,23 @@ def desktop(b: _B):
     b.geom("box", (0.05, 0.07, 0.008), (0, 0, 0.008), (0.2, 0.2, 0.22, 1))
     b.geom("box", (0.01, 0.015, 0.06), (-0.01, 0, 0.07), (0.2, 0.2, 0.22, 1))
     b.geom("box", (0.015, w, h), (0, 0, 0.13 + h), (0.15, 0.15, 0.17, 1))
-    b.visual("box", (0.002, w * 0.9, h * 0.88), (0.016, 0, 0.13 + h), "toggled", b.color((0.2, 0.8, 0.5), 0.15),
-             (0.03, 0.03, 0.035, 1))
+    b.visual(
+        "box",
+        (0.002, w * 0.9, h * 0.88),
+        (0.016, 0, 0.13 + h),
+        "toggled",
+        b.color((0.2, 0.8, 0.5), 0.15),
+        (0.03, 0.03, 0.035, 1),
+    )
     b.geom("box", (0.06, 0.18, 0.008), (0.15, 0, 0.008), (0.1, 0.1, 0.1, 1))  # keyboard
     return (0.1, w, 0.13 + h), 0.0
 
 
 def cellphone(b: _B):
     b.geom("box", (0.035, 0.07, 0.006), (0, 0, 0.006), b.color((0.15, 0.15, 0.18), 0.1))
-    b.visual("box", (0.031, 0.064, 0.001), (0, 0, 0.0125), "toggled", b.color((0.5, 0.75, 1.0), 0.1),
-             (0.02, 0.02, 0.02, 1))
+    b.visual(
+        "box", (0.031, 0.064, 0.001), (0, 0, 0.0125), "toggled", b.color((0.5, 0.75, 1.0), 0.1), (0.02, 0.02, 0.02, 1)
+    )
     return (0.035, 0.07, 0.006), 0.0
 
 
@@ -310,7 +371,14 @@ def floorlamp(b: _B):
     b.geom("cylinder", (0.14, 0.015), (0, 0, 0.015), col)
     b.geom("cylinder", (0.012, 0.7), (0, 0, 0.72), col)
     shade = b.color((0.9, 0.85, 0.7), 0.08)
-    b.visual("cylinder", (0.16, 0.12), (0, 0, 1.5), "toggled", (1.0, 0.95, 0.65, 1), (shade[0] * 0.6, shade[1] * 0.6, shade[2] * 0.6, 1))
+    b.visual(
+        "cylinder",
+        (0.16, 0.12),
+        (0, 0, 1.5),
+        "toggled",
+        (1.0, 0.95, 0.65, 1),
+        (shade[0] * 0.6, shade[1] * 0.6, shade[2] * 0.6, 1),
+    )
     b.light((0, 0, 1.3), "toggled")
     return (0.16, 0.16, 0.81), 0.0
 
@@ -356,15 +424,28 @@ def toaster(b: _B):
     return (0.08, 0.13, 0.09), 0.0
 
 
-def _vessel(b: _B, r: float, h: float, color: RGBA, liquid: RGBA | None, handle: bool = False,
-            stains: bool = True, wall: float = 0.006) -> None:
+def _vessel(
+    b: _B,
+    r: float,
+    h: float,
+    color: RGBA,
+    liquid: RGBA | None,
+    handle: bool = False,
+    stains: bool = True,
+    wall: float = 0.006,
+) -> None:
     """An open cylinder: a floor and a ring of wall staves, liquid inside, stains on the floor."""
     b.geom("cylinder", (r, 0.004), (0, 0, 0.004), color)
     n = 14
     for k in range(n):
         a = 2 * np.pi * k / n
-        b.geom("box", (wall, r * np.pi / n * 1.1, h), (r * np.cos(a), r * np.sin(a), h), color,
-               euler=(0, 0, float(np.degrees(a))))
+        b.geom(
+            "box",
+            (wall, r * np.pi / n * 1.1, h),
+            (r * np.cos(a), r * np.sin(a), h),
+            color,
+            euler=(0, 0, float(np.degrees(a))),
+        )
     if handle:
         b.geom("box", (0.012, 0.006, h * 0.6), (0, -r - 0.015, h), color)
     if liquid is not None:  # the surface stands just below the rim, so it shows from a person's height
@@ -373,9 +454,15 @@ def _vessel(b: _B, r: float, h: float, color: RGBA, liquid: RGBA | None, handle:
         b.stains("dirty", (0, 0), (r * 0.5, r * 0.5), 0.0095, n=4, r=(r * 0.15, r * 0.3))
         for k in range(6):  # smudges on the outside, all around, so that some face any viewer
             a = 2 * np.pi * (k + b.rng.uniform(-0.2, 0.2)) / 6
-            b.visual("box", (0.002, r * 0.4, h * 0.3), ((r + wall + 0.001) * np.cos(a), (r + wall + 0.001) * np.sin(a),
-                     h * b.rng.uniform(0.7, 1.3)), "dirty", (0.25, 0.15, 0.05, 1), HIDDEN,
-                     euler=(0, 0, float(np.degrees(a))))
+            b.visual(
+                "box",
+                (0.002, r * 0.4, h * 0.3),
+                ((r + wall + 0.001) * np.cos(a), (r + wall + 0.001) * np.sin(a), h * b.rng.uniform(0.7, 1.3)),
+                "dirty",
+                (0.25, 0.15, 0.05, 1),
+                HIDDEN,
+                euler=(0, 0, float(np.degrees(a))),
+            )
 
 
 def cup(b: _B):
@@ -442,11 +529,18 @@ def houseplant(b: _B):
     r, h = 0.1, 0.1
     pot_col = b.color((0.7, 0.35, 0.2), 0.1)
     b.geom("cylinder", (r, h), (0, 0, h), pot_col)
-    b.visual("cylinder", (r * 0.92, 0.004), (0, 0, 2 * h + 0.002), "filled", (0.16, 0.1, 0.05, 1), (0.62, 0.48, 0.32, 1))
+    b.visual(
+        "cylinder", (r * 0.92, 0.004), (0, 0, 2 * h + 0.002), "filled", (0.16, 0.1, 0.05, 1), (0.62, 0.48, 0.32, 1)
+    )
     for k in range(5):
         a = 2 * np.pi * k / 5 + b.rng.uniform(-0.3, 0.3)
-        b.geom("ellipsoid", (0.03, 0.05, 0.12), (0.05 * np.cos(a), 0.05 * np.sin(a), 2 * h + 0.12),
-               b.color((0.2, 0.55, 0.2), 0.1), euler=(float(np.degrees(a)), 20, 0))
+        b.geom(
+            "ellipsoid",
+            (0.03, 0.05, 0.12),
+            (0.05 * np.cos(a), 0.05 * np.sin(a), 2 * h + 0.12),
+            b.color((0.2, 0.55, 0.2), 0.1),
+            euler=(float(np.degrees(a)), 20, 0),
+        )
     b.visual("box", (0.08, 0.08, 0.003), (r + 0.08, 0, 0.003), "filled", (0.2, 0.3, 0.6, 0.8), HIDDEN)
     return (r, r, h), 0.0
 
@@ -480,10 +574,43 @@ def mirror(b: _B):
     return (0.035, w + 0.02, h + 0.02), 0.0
 
 
-BUILDERS: dict[str, Callable[[_B], tuple]] = {f.__name__: f for f in [
-    bed, book, bottle, bowl, box, cabinet, candle, cellphone, cloth, coffeemachine, cup, desklamp, desktop,
-    drawer, faucet, floorlamp, fridge, houseplant, kettle, laptop, microwave, mirror, mug, pan, plate, pot,
-    showercurtain, showerdoor, showerhead, television, toaster, toilet]}
+BUILDERS: dict[str, Callable[[_B], tuple]] = {
+    f.__name__: f
+    for f in [
+        bed,
+        book,
+        bottle,
+        bowl,
+        box,
+        cabinet,
+        candle,
+        cellphone,
+        cloth,
+        coffeemachine,
+        cup,
+        desklamp,
+        desktop,
+        drawer,
+        faucet,
+        floorlamp,
+        fridge,
+        houseplant,
+        kettle,
+        laptop,
+        microwave,
+        mirror,
+        mug,
+        pan,
+        plate,
+        pot,
+        showercurtain,
+        showerdoor,
+        showerhead,
+        television,
+        toaster,
+        toilet,
+    ]
+}
 
 
 def build_object(name: str, type_: str, rng: np.random.Generator) -> ObjectModel:

@@ -91,8 +91,9 @@ class _Layout:
     def free(self, x0, y0, x1, y1, margin=0.05) -> bool:
         if x0 < -self.w / 2 + 0.02 or x1 > self.w / 2 - 0.02 or y0 < -self.d / 2 + 0.02 or y1 > self.d / 2 - 0.02:
             return False
-        return all(x1 + margin <= a or x0 - margin >= c or y1 + margin <= b or y0 - margin >= e
-                   for a, b, c, e in self.rects)
+        return all(
+            x1 + margin <= a or x0 - margin >= c or y1 + margin <= b or y0 - margin >= e for a, b, c, e in self.rects
+        )
 
     def take(self, x0, y0, x1, y1) -> None:
         self.rects.append((x0, y0, x1, y1))
@@ -127,6 +128,7 @@ def _furniture(kind: str, rng, w: float, d: float, lay: _Layout) -> list[Furnitu
                 hx, hy = (fp[2] - fp[0]) / 2, (fp[3] - fp[1]) / 2
                 out.append(Furniture(name, (x, y, height / 2), (hx, hy, height / 2), rgba, surface))
                 return
+
     def island(name, hx, hy, height, rgba, tries=50):
         for _ in range(tries):
             x, y = rng.uniform(-w / 2 + 1.0, w / 2 - 1.0), rng.uniform(-d / 2 + 1.0, d / 2 - 1.0)
@@ -162,9 +164,17 @@ def generate_scene(name: str) -> SceneSpec:
     seed = zlib.crc32(name.encode())
     rng = np.random.default_rng(seed)
     w, d = float(rng.uniform(4.0, 5.5)), float(rng.uniform(4.0, 5.5))
-    spec = SceneSpec(name, kind, seed, scene_split(name), (w, d), _rgb(rng, 0.6, 0.95), _rgb(rng, 0.35, 0.8),
-                     (float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(0.55, 0.9))),
-                     (0.0, 0.0, 0.0))
+    spec = SceneSpec(
+        name,
+        kind,
+        seed,
+        scene_split(name),
+        (w, d),
+        _rgb(rng, 0.6, 0.95),
+        _rgb(rng, 0.35, 0.8),
+        (float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(0.55, 0.9))),
+        (0.0, 0.0, 0.0),
+    )
     lay = _Layout(w, d)
     # a door on one wall (to the rest of the house), with its swing area kept free
     dx = float(rng.uniform(-w / 2 + 0.8, w / 2 - 0.8))
