@@ -78,8 +78,12 @@ class PlannerError(PalopError):
     """A planner failed for a reason other than unsolvable or timeout."""
 
 
-class UnknownNameError(PalopError, KeyError):
-    """An unknown name in a registry, with suggestions."""
+class ConfigError(PalopError, ValueError):
+    """A configuration value is invalid; the message names the option to change."""
+
+
+class UnknownNameError(ConfigError, KeyError):
+    """An unknown name in a registry, with suggestions (a ConfigError: the name came from the user)."""
 
     def __init__(self, kind: str, name: str, known: list[str]) -> None:
         import difflib
@@ -105,7 +109,3 @@ class PlanValidationError(PalopError):
     def __init__(self, message: str, step: int | None = None) -> None:
         self.step = step
         super().__init__(message if step is None else f"step {step}: {message}")
-
-
-class ConfigError(PalopError, ValueError):
-    """A configuration value is invalid; the message names the option to change."""

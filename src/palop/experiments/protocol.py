@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ..config import RunConfig, from_dict
 from ..errors import ConfigError, MissingDependencyError
 
 __all__ = ["ExperimentConfig", "load_config", "plan_cells", "run_cell", "run_experiment", "aggregate", "Cell"]
@@ -25,22 +26,53 @@ VARIANTS = {"gtd": "gt"}  # variant -> detector; ND joins when a learned detecto
 
 @dataclass
 class ExperimentConfig:
+    """An experiment: which cells (scenes x variants x seeds, and the baseline) and each cell's run.
+
+    ``run`` is the config tree of every agent run (``[run]``, ``[run.agent]``, ``[run.domain]`` in the
+    TOML); each cell sets its scene, seed and detector on a copy. ``iterations``, ``pairs``,
+    ``classifier`` and ``sufficient`` are accepted in ``[experiment]`` as shortcuts for their places
+    in ``run``.
+    """
+
     name: str = "experiment"
     scenes: list[str] = field(default_factory=lambda: ["bathroom_25"])
     variants: list[str] = field(default_factory=lambda: ["gtd"])
     seeds: list[int] = field(default_factory=lambda: [0])
-    iterations: int = 2000
-    pairs: str = "all"
-    classifier: str = "efficientnet-lite0-linear"
-    sufficient: int = 50
     gt_poses: int = 600
     gt_seed: int = 7
     baseline: bool = True
     out: str = "runs/experiments/experiment"
     detectors: dict[str, str] = field(default_factory=dict)  # variant -> detector name (overrides VARIANTS)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    # the shortcuts, read and written through the run tree
+    @property
+    def iterations(self) -> int:
+        return self.run.agent.iterations
+
+    @property
+    def pairs(self) -> str:
+        return self.run.domain.pairs
+
+    @property
+    def classifier(self) -> str:
+        return self.run.classifier
+
+
+SHORTCUTS = {
+    "iterations": ("agent", "iterations"),
+    "sufficient": ("agent", "sufficient"),
+    "pairs": ("domain", "pairs"),
+    "classifier": (None, "classifier"),
+}
 
 
 def load_config(path: Path) -> ExperimentConfig:
+    """Read and check an experiment TOML before anything runs: keys, value types, scenes, variants.
+
+    Raises:
+        ConfigError: naming the file, the table, the key and what is allowed.
+    """
     path = Path(path)
     try:
         raw = tomllib.loads(path.read_text())
@@ -48,36 +80,56 @@ def load_config(path: Path) -> ExperimentConfig:
         raise ConfigError(f"no experiment config at {path}") from e
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: {e}") from e
+    unknown = sorted(set(raw) - {"experiment", "run"})
+    if unknown:
+        raise ConfigError(
+            f"{path}: unknown table [{unknown[0]}] (tables: [experiment], [run], [run.agent], [run.domain], [run.env])"
+        )
     sec = raw.get("experiment")
     if not isinstance(sec, dict):
         raise ConfigError(f"{path}: needs an [experiment] table")
-    known = set(ExperimentConfig.__dataclass_fields__)
-    bad = sorted(set(sec) - known)
-    if bad:
-        raise ConfigError(
-            f"{path}: unknown key(s) in [experiment]: {', '.join(bad)} (known: {', '.join(sorted(known))})"
-        )
-    cfg = ExperimentConfig(**sec)
-    if cfg.scenes in ("test", ["test"]) or cfg.scenes == "test":
-        cfg.scenes = ["test"]
+    sec = dict(sec)
+    run_raw = dict(raw.get("run", {}))
+    for key, (table, field_name) in SHORTCUTS.items():
+        if key not in sec:
+            continue
+        dst = run_raw.setdefault(table, {}) if table else run_raw
+        if not isinstance(dst, dict) or field_name in dst:
+            raise ConfigError(
+                f"{path}: [experiment] {key} and [run{'.' + table if table else ''}] {field_name} both given; keep one"
+            )
+        dst[field_name] = sec.pop(key)
+    if "run" in sec:
+        raise ConfigError(f"{path}: give the run's settings as a [run] table, not [experiment] run")
+    if isinstance(sec.get("scenes"), str):
+        raise ConfigError(f"{path}: [experiment] scenes must be a list, e.g. scenes = [{sec['scenes']!r}]")
+    cfg = from_dict(ExperimentConfig, {**sec, "run": run_raw}, f"{path} [experiment]")
+    cfg.run.validate()
     from ..sim import scene_names, scene_split
 
     scenes = []
-    for s in cfg.scenes:
-        if s in ("train", "val", "test"):
-            scenes += [n for n in scene_names() if scene_split(n) == s]
+    for sc in cfg.scenes:
+        if sc in ("train", "val", "test"):
+            scenes += [n for n in scene_names() if scene_split(n) == sc]
         else:
-            scene_split(s)  # raises with "did you mean" for an unknown scene
-            scenes.append(s)
+            scene_split(sc)  # raises with "did you mean" for an unknown scene
+            scenes.append(sc)
+    if not scenes:
+        raise ConfigError(f"{path}: [experiment] scenes is empty")
+    if len(set(scenes)) != len(scenes):
+        dup = next(sc for sc in scenes if scenes.count(sc) > 1)
+        raise ConfigError(f"{path}: [experiment] scenes lists {dup!r} twice (a cell would run twice)")
     cfg.scenes = scenes
+    if not cfg.seeds or len(set(cfg.seeds)) != len(cfg.seeds) or any(x < 0 for x in cfg.seeds):
+        raise ConfigError(f"{path}: [experiment] seeds must be distinct integers >= 0, got {cfg.seeds}")
+    if cfg.gt_poses < 1:
+        raise ConfigError(f"{path}: [experiment] gt_poses must be at least 1, got {cfg.gt_poses}")
     for v in cfg.variants:
         if v not in VARIANTS and v not in cfg.detectors:
             raise ConfigError(
                 f"{path}: variant {v!r} has no detector; known: {', '.join(VARIANTS)} "
-                '(or give [experiment].detectors = {{{v} = "NAME"}})'
+                f'(or give [experiment] detectors = {{{v} = "NAME"}})'
             )
-    if cfg.iterations < 1:
-        raise ConfigError(f"{path}: iterations must be at least 1")
     return cfg
 
 
@@ -100,16 +152,12 @@ def plan_cells(cfg: ExperimentConfig) -> list[Cell]:
     return cells
 
 
-def _run_config(cfg: ExperimentConfig, scene: str, detector: str = "gt", seed: int = 0):
-    from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
+def _run_config(cfg: ExperimentConfig, scene: str, detector: str = "gt", seed: int = 0) -> RunConfig:
+    """A cell's run: the experiment's run tree with the cell's scene, seed and detector."""
+    from dataclasses import replace
 
-    return RunConfig(
-        env=EnvConfig("household", scene),
-        domain=DomainConfig(pairs=cfg.pairs),
-        agent=AgentConfig(iterations=cfg.iterations, seed=seed, sufficient=cfg.sufficient),
-        detector=detector,
-        classifier=cfg.classifier,
-    )
+    r = cfg.run
+    return replace(r, env=replace(r.env, scene=scene), agent=replace(r.agent, seed=seed), detector=detector)
 
 
 def run_cell(cfg: ExperimentConfig, cell: Cell, progress: Callable[[str, dict], None] | None = None) -> dict:
