@@ -795,6 +795,7 @@ def _f2(x) -> str:
 
 
 def main() -> None:  # pragma: no cover
+    """The console entry point."""
     app()
 
 

@@ -96,6 +96,7 @@ class EnvConfig:
     settings: dict[str, Any] = field(default_factory=dict)  # e.g. width, height, fieldOfView
 
     def validate(self) -> None:
+        """The environment must be registered and the scene a plain name."""
         from .envs.registry import ENVIRONMENTS
 
         ENVIRONMENTS.entry(self.name)
@@ -114,6 +115,7 @@ class DomainConfig:
     explored_for: str = "pair"
 
     def validate(self) -> None:
+        """Encoding and explored_for must be known modes."""
         if self.encoding not in ("fast", "paper"):
             raise ConfigError(f"encoding must be fast or paper, not {self.encoding!r} (--encoding)")
         if self.explored_for not in ("pair", "type"):
@@ -144,6 +146,7 @@ class RunConfig:
             ClassifierConfig(kind=self.classifier).validate()
 
     def to_dict(self) -> dict[str, Any]:
+        """The tree as plain JSON-ready dicts (what config.json holds)."""
         return asdict(self)
 
 

@@ -12,6 +12,7 @@ __all__ = ["symbolic_demo"]
 
 
 def symbolic_demo(objects_per_type: int = 1, planner: str = "palop", echo: Callable[[str], None] = print) -> Plan:
+    """Compile the household domain, plan for a few objects a type, and print the plan mapped back."""
     base = read_domain(domain_path("household"))
     pairs = [
         p

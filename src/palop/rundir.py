@@ -88,9 +88,11 @@ class RunDir:
         return self.models / f"{type_name}-{prop}.pt"
 
     def map(self, segment: int) -> Path:
+        """The occupancy map file of a segment."""
         return self.root / f"map-{segment}.npz"
 
     def maps(self) -> list[Path]:
+        """Every segment's map file."""
         return sorted(self.root.glob("map-*.npz"))
 
     # --- state ------------------------------------------------------------------------------------
@@ -99,6 +101,7 @@ class RunDir:
         return self.config.exists()
 
     def is_empty(self) -> bool:
+        """True when the directory is missing or empty."""
         return not self.root.exists() or not any(self.root.iterdir())
 
     def read_json(self, path: Path) -> dict:
@@ -111,12 +114,15 @@ class RunDir:
             raise ConfigError(f"{path} is not valid JSON ({e.msg} at line {e.lineno}); the file is damaged") from e
 
     def read_config(self) -> dict:
+        """The run's saved config."""
         return self.read_json(self.config)
 
     def write_config(self, data: dict) -> None:
+        """Save the run's config (atomically)."""
         write_json(self.config, data, indent=2)
 
     def write_summary(self, data: dict) -> None:
+        """Save the run's summary (atomically)."""
         write_json(self.summary, data, indent=2)
 
     def detector(self) -> str:

@@ -89,6 +89,7 @@ class Executor:
 
     # --- base actions -------------------------------------------------------------------------------
     def go_near(self, const: str) -> str:
+        """Approach the object and face it; the proximity predicate holds if it ends within close_distance."""
         k, nav = self.a.k, self.a.nav
         k.clear_near()
         if nav.approach(const) and nav.distance(const) <= self.a.cfg.close_distance:
@@ -99,6 +100,7 @@ class Executor:
 
     def object_action(self, name: str, const: str) -> str:
         # the schema's effects are already in the state (Algorithm 1 applies them before executing)
+        """Face the object, send the bound low-level action at a pixel of its mask; an "already" answer also tells the value."""
         k, nav = self.a.k, self.a.nav
         sets = self.effects[name].sets
         s = self.a.sensed(const) if nav.face(const) else None
@@ -129,6 +131,7 @@ class Executor:
 
     # --- learning actions ---------------------------------------------------------------------------
     def observe(self, const: str, type_name: str, value: str) -> str:
+        """Visit viewpoints around the object and label its crops until T[t,v] is sufficient or the budget is spent."""
         a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
         prop = value[4:] if value.startswith("not_") else value
         end = a.iteration + cfg.observe_budget
@@ -165,6 +168,7 @@ class Executor:
         return f"{got} views"
 
     def explore_for(self, type_name: str, value: str) -> str:
+        """Explore frontiers until a new object of the type is anchored, the map is complete, or the budget is spent."""
         a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
         k.clear_near()
         if a.map_explored:

@@ -39,6 +39,7 @@ class Knowledge:
 
     @property
     def properties(self) -> set[str]:
+        """The properties of the compiled pairs."""
         return set(self.c.properties)
 
     def resolve(self, const: str) -> str:
@@ -141,6 +142,7 @@ class Knowledge:
             self.state.add((self.c.close_to, const))
 
     def near(self, const: str) -> bool:
+        """True when the proximity predicate holds for ``const``."""
         return (self.c.close_to, const) in self.state
 
     # --- the learning predicates ------------------------------------------------------------------
@@ -154,6 +156,7 @@ class Knowledge:
         return ("explored_for", tc, vp) in self.state or ("explored_for", tc, vn) in self.state
 
     def learned(self, type_name: str, prop: str) -> bool:
+        """True when ``learned(t, p, not_p)`` holds: the pair's classifier was trained."""
         tc = self.c.type_const[type_name]
         return ("learned", tc, self.c.value(prop, True), self.c.value(prop, False)) in self.state
 

@@ -150,6 +150,7 @@ class Agent:
     # --- the Body the navigator moves -----------------------------------------------------------
     @property
     def iteration(self) -> int:
+        """Operations spent so far (across segments of a resumed run)."""
         return self.n.iteration
 
     def op(self, action: dict | str):
@@ -162,17 +163,21 @@ class Agent:
         return self.obs
 
     def sensed(self, const: str):
+        """The sighting of ``const`` (following merges) in the last frame, or None."""
         const = self.k.resolve(const)
         return next((s for s in self.sightings if s.anchor.name == const), None)
 
     def anchor(self, const: str):
+        """The anchor behind a constant (its position, extent and sightings)."""
         return self.anchorer.by_name(const)
 
     def count(self, what: str) -> None:
+        """Count an event (a failure, an escape, a merge reset) in the summary's failures."""
         self.n.failures[what] = self.n.failures.get(what, 0) + 1
 
     # --- the control loop -------------------------------------------------------------------------
     def pair_done(self, p: Pair) -> bool:
+        """True when the pair's goal disjunct holds (learned, or explored for)."""
         return self.k.pair_done(p.type, p.prop)
 
     def run_loop(self) -> dict:

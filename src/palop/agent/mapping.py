@@ -44,12 +44,15 @@ class OccupancyMap:
         self._blocked: np.ndarray | None = None
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
+        """The grid cell of a world point."""
         return int((x - self.x0) / self.res), int((y - self.y0) / self.res)
 
     def inside(self, i: int, j: int) -> bool:
+        """True when the cell is on the grid."""
         return 0 <= i < self.n and 0 <= j < self.n
 
     def update(self, obs) -> None:
+        """Fold one frame's depth in: floor points free cells, points 6 cm-1.9 m high occupy them (with evidence counts)."""
         if obs.depth is None:
             return
         pts = backproject(obs.depth, obs.K, obs.cam_to_world, None, stride=self.stride)
@@ -73,9 +76,11 @@ class OccupancyMap:
         self._blocked = None
 
     def mark_free(self, x: float, y: float, r: float) -> None:
+        """Mark a disc free (where the agent stands)."""
         self._disc(x, y, r, FREE)
 
     def mark_occupied(self, x: float, y: float, r: float = 0.05) -> None:
+        """Mark a disc occupied for good (a move the environment refused)."""
         self._disc(x, y, r, OCCUPIED)
         i, j = self.cell(x, y)
         if self.inside(i, j):
@@ -118,6 +123,7 @@ class OccupancyMap:
         return (g == FREE) & near
 
     def known_fraction(self) -> float:
+        """The share of cells seen (free or occupied)."""
         return float((self.grid != UNKNOWN).mean())
 
 
@@ -131,6 +137,7 @@ class Lattice:
     blocked_edges: set = field(default_factory=set)
 
     def world(self, node: tuple[int, int]) -> tuple[float, float]:
+        """The world point of a lattice node."""
         a = math.radians(self.angle)
         i, j = node
         return (
@@ -139,6 +146,7 @@ class Lattice:
         )
 
     def node(self, x: float, y: float) -> tuple[int, int]:
+        """The lattice node nearest a world point."""
         a = math.radians(self.angle)
         dx, dy = x - self.origin[0], y - self.origin[1]
         return (
@@ -147,6 +155,7 @@ class Lattice:
         )
 
     def aligned(self, yaw: float) -> bool:
+        """True when the heading is the lattice's angle modulo 90 degrees (moves stay on the lattice)."""
         return abs(((yaw - self.angle) % 90 + 45) % 90 - 45) < 1e-6
 
     def move_action(self, yaw: float, a: tuple[int, int], b: tuple[int, int]) -> str:
@@ -157,6 +166,7 @@ class Lattice:
         return ("MoveAhead", "MoveLeft", "MoveBack", "MoveRight")[rel]
 
     def passable(self, m: OccupancyMap, node: tuple[int, int]) -> bool:
+        """True when the node's cell is on the map and not blocked (obstacles grown by the agent's radius)."""
         i, j = m.cell(*self.world(node))
         return m.inside(i, j) and not m.blocked()[i, j]
 
@@ -204,6 +214,7 @@ class Lattice:
     def nodes_near(
         self, m: OccupancyMap, x: float, y: float, rmin: float, rmax: float, known_free: bool = True
     ) -> list[tuple[int, int]]:
+        """Passable nodes at rmin-rmax from a point (only cells seen free when ``known_free``)."""
         c = self.node(x, y)
         k = int(math.ceil(rmax / self.step)) + 1
         out = []

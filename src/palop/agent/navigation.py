@@ -65,6 +65,7 @@ class Navigator:
 
     @property
     def pose(self) -> tuple[float, ...]:
+        """The agent's pose: x, y, yaw and horizon (degrees)."""
         return self.body.obs.pose  # type: ignore[attr-defined]
 
     def sense(self, obs) -> None:
@@ -75,6 +76,7 @@ class Navigator:
 
     # --- turning and looking ----------------------------------------------------------------------
     def turn_to(self, yaw: float) -> None:
+        """Rotate in 30-degree steps until the heading is within 15 degrees of ``yaw``."""
         while True:
             d = ((yaw - self.pose[2] + 180) % 360) - 180
             if abs(d) < 15:
@@ -82,6 +84,7 @@ class Navigator:
             self.body.op("RotateLeft" if d > 0 else "RotateRight")
 
     def look(self, horizon: float) -> None:
+        """Tilt the camera to the nearest 30-degree horizon in -30..60."""
         target = max(-30.0, min(60.0, 30.0 * round(horizon / 30.0)))
         while abs(self.pose[3] - target) > 1:
             if not self.body.op("LookDown" if self.pose[3] < target else "LookUp").success:  # type: ignore[attr-defined]
@@ -102,6 +105,7 @@ class Navigator:
 
     # --- paths --------------------------------------------------------------------------------------
     def here(self) -> tuple[int, int]:
+        """The lattice node the agent stands on."""
         return self.lattice.node(self.pose[0], self.pose[1])
 
     def navigate(self, goals: set, budget: int, stop: Callable[[], bool] | None = None) -> bool:
@@ -171,6 +175,7 @@ class Navigator:
 
     # --- objects --------------------------------------------------------------------------------------
     def distance(self, const: str) -> float:
+        """Horizontal distance from the agent to the object's estimated centre."""
         a = self.body.anchor(const)
         return math.hypot(a.position[0] - self.pose[0], a.position[1] - self.pose[1])  # type: ignore[attr-defined]
 

@@ -28,10 +28,12 @@ class ShippedDomain:
 
     @property
     def domain_path(self) -> Path:
+        """The domain's PDDL file inside the installed package."""
         return _dir() / self.domain_file
 
     @property
     def pairs_path(self) -> Path:
+        """The domain's pairs file inside the installed package."""
         return _dir() / self.pairs_file
 
 

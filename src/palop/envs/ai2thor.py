@@ -75,10 +75,12 @@ OBJECT = (
 
 
 def floorplans() -> list[str]:
+    """The 120 iTHOR FloorPlan names the paper used."""
     return [f"FloorPlan{KIND_BASE[k] + i}" for k in KIND_BASE for i in range(1, 31)]
 
 
 def floorplan_split(scene: str) -> str:
+    """The paper's split of a FloorPlan: train (1-20), val (21-25) or test (26-30) of its kind."""
     if scene not in floorplans():
         raise UnknownNameError("iTHOR scene", scene, floorplans())
     i = int(scene[len("FloorPlan") :]) % 100
@@ -187,6 +189,7 @@ class AI2ThorEnv(Environment):
 
     # --- the interface ---------------------------------------------------------------------------
     def reset(self, seed: int = 0, scene: str | None = None) -> Observation:
+        """Start the Controller (once) on the scene and teleport to a random reachable pose drawn from ``seed``."""
         c = self._start()
         if scene is not None:
             floorplan_split(scene)
@@ -205,6 +208,7 @@ class AI2ThorEnv(Environment):
         return self._observe(ev, "Reset")
 
     def step(self, action: Action | str) -> Observation:
+        """One Controller step in palop's frame; a failed action is an observation."""
         if self.controller is None or self.event is None:
             raise ConfigError("call reset() before step()")
         a = {"action": action} if isinstance(action, str) else dict(action)
@@ -223,6 +227,7 @@ class AI2ThorEnv(Environment):
         return self._observe(self.event, name)
 
     def ground_truth(self) -> list[dict]:
+        """The objects' metadata in palop's names and frame (tests and G only)."""
         if self.event is None:
             raise ConfigError("call reset() first")
         out = []
@@ -242,6 +247,7 @@ class AI2ThorEnv(Environment):
         return out
 
     def close(self) -> None:
+        """Stop the Controller; safe to call twice."""
         if self.controller is not None and self._owned:
             try:
                 self.controller.stop()

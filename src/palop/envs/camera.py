@@ -83,9 +83,11 @@ class FrameSource:
             raise ConfigError(f"{source!r} is not a folder of images, a video file or a camera index")
 
     def name(self) -> str:
+        """A name for the current frame (the image file's name, or its index)."""
         return self.files[(self.i - 1) % len(self.files)].name if self.files else f"frame{self.i}"
 
     def read(self) -> np.ndarray:
+        """The next frame as RGB (a folder loops when ``loop``)."""
         if self.files:
             if self.i >= len(self.files) and not self.loop:
                 raise ConfigError("the image folder has no more frames")
@@ -117,6 +119,7 @@ class KeyboardPerson:
         self.say = (shutil.which("espeak") or shutil.which("say")) if speak else None
 
     def ask(self, text: str) -> tuple[bool, str]:
+        """Ask the person at the keyboard to carry out a request; their answer is the outcome."""
         if self.say:
             subprocess.run([self.say, text], check=False, capture_output=True)
         ans = self.input(f"{text}, then press Enter (n if you cannot): ").strip().lower()
@@ -133,6 +136,7 @@ class ScriptedPerson:
         self.asked: list[str] = []
 
     def ask(self, text: str) -> tuple[bool, str]:
+        """The next scripted answer (tests and replays)."""
         self.asked.append(text)
         a = self.fn(text) if self.fn else (self.answers.pop(0) if self.answers else True)
         ok = a is True or str(a).lower() in ("", "y", "yes", "true")

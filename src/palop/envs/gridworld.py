@@ -96,6 +96,7 @@ class GridObject:
 
     @property
     def half(self) -> float:
+        """The object's footprint half-width (metres): what the agent bumps into."""
         return HALF[self.type]
 
     def parts(self) -> list[tuple[tuple[float, ...], tuple[float, ...], tuple[float, float, float], bool]]:
@@ -239,6 +240,7 @@ class GridWorld:
 
     # --- camera ---------------------------------------------------------------------------------
     def intrinsics(self) -> np.ndarray:
+        """The pinhole camera matrix K for the configured size and field of view."""
         h, w = self.cfg.height, self.cfg.width
         f = (h / 2) / math.tan(math.radians(self.cfg.fieldOfView) / 2)
         return np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])

@@ -24,6 +24,8 @@ __all__ = ["collect_gt", "check_disjoint", "SharedFrameError"]
 
 
 class SharedFrameError(PalopError):
+    """A training sample shares a frame with the ground-truth set: the evaluation would not be fair."""
+
     pass
 
 

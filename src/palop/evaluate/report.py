@@ -54,6 +54,7 @@ def _plt():
 
 
 def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> Path:
+    """Write the run's self-contained HTML report (table, crops, label curves, training curves, map)."""
     from ..learn.datasets import Dataset
 
     run_dir = Path(run_dir)

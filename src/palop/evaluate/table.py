@@ -16,6 +16,7 @@ TITLE = {"dirty": "Dirty", "filled": "Filled", "is_open": "Is_Open", "toggled": 
 
 
 def paper_table() -> dict:
+    """The paper's Table 2 numbers (ND and GTD precision and recall per pair)."""
     return json.loads(resources.files("palop.evaluate").joinpath("paper_table2.json").read_text())
 
 
@@ -51,6 +52,7 @@ def _f(x, nd=2) -> str:
 
 
 def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
+    """Render the table as Markdown, LaTeX or CSV, optionally beside the paper's numbers."""
     if fmt not in ("md", "latex", "csv"):
         raise ConfigError(f"--format must be md, latex or csv, not {fmt!r}")
     vs, agg = tab["variants"], tab["aggregated"]

@@ -25,6 +25,7 @@ def noise_sweep(
     pairs: str = "all",
     progress: Callable[[str], None] | None = None,
 ) -> dict:
+    """Run one scene at each noise level (same seed, same G) and score it; JSON, then a plot."""
     from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
     from ..pipeline import run_scene
     from ..rundir import RunDir
@@ -70,6 +71,7 @@ def noise_sweep(
 
 
 def plot_sweep(res: dict, path: Path) -> Path:
+    """Plot weighted precision and recall against the noise level."""
     import matplotlib
 
     matplotlib.use("Agg")

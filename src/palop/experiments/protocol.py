@@ -48,14 +48,17 @@ class ExperimentConfig:
     # the shortcuts, read and written through the run tree
     @property
     def iterations(self) -> int:
+        """The run's iteration budget (run.agent.iterations)."""
         return self.run.agent.iterations
 
     @property
     def pairs(self) -> str:
+        """The run's pairs (run.domain.pairs)."""
         return self.run.domain.pairs
 
     @property
     def classifier(self) -> str:
+        """The run's classifier kind (run.classifier)."""
         return self.run.classifier
 
 
@@ -135,6 +138,8 @@ def load_config(path: Path) -> ExperimentConfig:
 
 @dataclass(frozen=True)
 class Cell:
+    """One unit of an experiment: an agent run (scene, variant, seed) or a scene's offline baseline."""
+
     kind: str  # "agent" or "baseline"
     scene: str
     variant: str
@@ -142,10 +147,12 @@ class Cell:
 
     @property
     def key(self) -> str:
+        """The cell's directory under the experiment's out: SCENE/VARIANT-SEED or SCENE/offline."""
         return f"{self.scene}/{self.variant}-{self.seed}" if self.kind == "agent" else f"{self.scene}/offline"
 
 
 def plan_cells(cfg: ExperimentConfig) -> list[Cell]:
+    """Every cell of the experiment, agent runs first, then the baselines."""
     cells = [Cell("agent", s, v, seed) for s in cfg.scenes for v in cfg.variants for seed in cfg.seeds]
     if cfg.baseline:
         cells += [Cell("baseline", s, "offline", 0) for s in cfg.scenes]

@@ -48,6 +48,8 @@ KINDS = {
 
 @dataclass
 class ClassifierConfig:
+    """How rho[t,p] is built and trained (the kind, input size, epochs, learning rates, threshold)."""
+
     kind: str = "efficientnet-lite0-linear"
     input_size: int = 96
     epochs: int = 10
@@ -62,6 +64,7 @@ class ClassifierConfig:
     linear_weight_decay: float = 1e-3
 
     def validate(self) -> None:
+        """The kind must be registered, sizes and rates in range; the message names the flag."""
         if self.kind not in KINDS:
             raise UnknownNameError("classifier (--classifier)", self.kind, list(KINDS))
         if not 32 <= self.input_size <= 512:
@@ -71,6 +74,7 @@ class ClassifierConfig:
 
 
 def classifier_names() -> dict[str, str]:
+    """Classifier kinds and what each is."""
     return dict(KINDS)
 
 
@@ -116,12 +120,14 @@ class FeatureCache:
         self._net = None
 
     def net(self):
+        """The frozen EfficientNet-Lite0, loaded once."""
         if self._net is None:
             torch = _torch()
             self._net = _effnet_lite0(torch).eval()
         return self._net
 
     def features(self, keys: Sequence[str], images: Callable[[list[str]], list[np.ndarray]]) -> np.ndarray:
+        """Pooled features of the crops ``keys`` (computed for the missing ones only)."""
         torch = _torch()
         missing = [k for k in dict.fromkeys(keys) if k not in self.feats]
         old = torch.get_num_threads()
@@ -261,6 +267,7 @@ class PropertyClassifier:
 
     # --- inference --------------------------------------------------------------------------
     def predict_proba(self, images: Sequence[np.ndarray], keys: Sequence[str] | None = None) -> np.ndarray:
+        """The probability that the property holds, for each crop."""
         torch = _torch()
         if not len(images):
             return np.zeros(0)
@@ -289,10 +296,12 @@ class PropertyClassifier:
             torch.set_num_threads(old)
 
     def predict(self, images, keys=None) -> np.ndarray:
+        """True where the probability exceeds the threshold."""
         return self.predict_proba(images, keys) > self.cfg.threshold
 
     # --- persistence ------------------------------------------------------------------------
     def save(self, path: Path) -> None:
+        """Save weights and config as plain tensors and numbers (loaded with weights_only=True)."""
         torch = _torch()
         data = {
             "config": asdict(self.cfg),
@@ -314,6 +323,7 @@ class PropertyClassifier:
 
     @classmethod
     def load(cls, path: Path, features: FeatureCache | None = None) -> PropertyClassifier:
+        """Load a classifier saved by :meth:`save`; pickled code is refused."""
         torch = _torch()
         data = torch.load(path, map_location="cpu", weights_only=True)
         c = cls(ClassifierConfig(**data["config"]), data["pair"], features)
@@ -335,8 +345,10 @@ class PropertyClassifier:
 def make_classifier(
     kind: str = "efficientnet-lite0-linear", pair: str = "", features: FeatureCache | None = None, **kw
 ) -> PropertyClassifier:
+    """An untrained classifier of a kind."""
     return PropertyClassifier(ClassifierConfig(kind=kind, **kw), pair, features)
 
 
 def load_classifier(path: Path, features: FeatureCache | None = None) -> PropertyClassifier:
+    """A trained classifier from its weights file."""
     return PropertyClassifier.load(path, features)

@@ -40,6 +40,8 @@ CREATE INDEX IF NOT EXISTS samples_pair ON samples (type, prop, positive);
 
 @dataclass
 class Sample:
+    """One labelled crop of T[t,p] (or of G): where it came from, its label, the audited truth."""
+
     id: int
     run: str
     scene: str
@@ -168,15 +170,18 @@ class Dataset:
 
     # --- reading ----------------------------------------------------------------------------
     def count(self, type: str, prop: str, positive: bool) -> int:
+        """Samples of (type, prop) with the value ``positive``."""
         return self._counts.get((type, prop, bool(positive)), 0)
 
     def counts(self) -> dict[tuple[str, str, bool], int]:
+        """(type, prop, value) -> samples."""
         return dict(self._counts)
 
     def __len__(self) -> int:
         return sum(self._counts.values())
 
     def samples(self, type: str | None = None, prop: str | None = None) -> list[Sample]:
+        """The samples, optionally of one type and property, in insertion order."""
         q, args = "SELECT * FROM samples", []
         cond = []
         if type is not None:
@@ -212,6 +217,7 @@ class Dataset:
         return out
 
     def last_step(self, run: str) -> tuple[int, int]:
+        """(segment, step) of the run's last sample, (-1, -1) when none."""
         r = self.db.execute("SELECT MAX(segment), MAX(step) FROM samples WHERE run=?", (run,)).fetchone()
         return (r[0] if r[0] is not None else -1), (r[1] if r[1] is not None else -1)
 

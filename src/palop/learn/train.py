@@ -28,6 +28,7 @@ def model_path(run_dir: Path, pair: Pair) -> Path:
 
 
 def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:
+    """The crops of a dataset's files as RGB arrays."""
     from PIL import Image
 
     return [np.asarray(Image.open(ds.root / f).convert("RGB")) for f in files]

@@ -63,11 +63,14 @@ class TypedName:
 
 @dataclass(frozen=True)
 class Predicate:
+    """A predicate's name and typed parameters."""
+
     name: str
     params: tuple[TypedName, ...]
 
     @property
     def arity(self) -> int:
+        """The number of parameters."""
         return len(self.params)
 
 
@@ -80,38 +83,51 @@ class Atom:
     loc: Loc | None = field(default=None, compare=False, repr=False)
 
     def ground(self, binding: dict[str, str]) -> Fact:
+        """The fact this atom stands for under a binding of its variables."""
         return (self.pred, *(binding.get(a, a) for a in self.args))
 
 
 @dataclass(frozen=True)
 class Not:
+    """A negated condition."""
+
     cond: Condition
 
 
 @dataclass(frozen=True)
 class And:
+    """A conjunction (the empty one is TRUE)."""
+
     parts: tuple[Condition, ...]
 
 
 @dataclass(frozen=True)
 class Or:
+    """A disjunction."""
+
     parts: tuple[Condition, ...]
 
 
 @dataclass(frozen=True)
 class Imply:
+    """An implication, as in (imply A B)."""
+
     left: Condition
     right: Condition
 
 
 @dataclass(frozen=True)
 class Forall:
+    """A universally quantified condition over typed variables."""
+
     params: tuple[TypedName, ...]
     cond: Condition
 
 
 @dataclass(frozen=True)
 class Exists:
+    """An existentially quantified condition over typed variables."""
+
     params: tuple[TypedName, ...]
     cond: Condition
 
@@ -130,18 +146,24 @@ class Literal:
 
 @dataclass(frozen=True)
 class When:
+    """A conditional effect: the effect holds when the condition does."""
+
     cond: Condition
     effect: Effect
 
 
 @dataclass(frozen=True)
 class ForallEffect:
+    """An effect for every binding of its typed variables."""
+
     params: tuple[TypedName, ...]
     effect: Effect
 
 
 @dataclass(frozen=True)
 class AndEffect:
+    """Several effects at once."""
+
     parts: tuple[Effect, ...]
 
 
@@ -150,6 +172,8 @@ Effect = Literal | When | ForallEffect | AndEffect
 
 @dataclass(frozen=True)
 class Action:
+    """An action schema: name, typed parameters, precondition, effect, where it was read."""
+
     name: str
     params: tuple[TypedName, ...]
     precondition: Condition = TRUE
@@ -185,15 +209,19 @@ class Domain:
         return out
 
     def is_subtype(self, t: str, of: str | tuple[str, ...]) -> bool:
+        """True when type ``t`` is ``parent`` or below it (a tuple: any of them, as in either)."""
         targets = type_set(of)
         return any(a in targets for a in self.ancestors(t))
 
     def all_types(self) -> set[str]:
+        """Every declared type, object included."""
         return {"object", *self.types, *self.types.values()}
 
 
 @dataclass
 class Problem:
+    """A problem: objects, the initial facts, the goal."""
+
     name: str
     domain_name: str
     objects: tuple[TypedName, ...] = ()
@@ -203,10 +231,12 @@ class Problem:
 
 
 def is_variable(term: str) -> bool:
+    """True for a variable (a name starting with '?')."""
     return term.startswith("?")
 
 
 def type_set(t: str | tuple[str, ...]) -> tuple[str, ...]:
+    """A type or an either-tuple as a tuple of type names."""
     return t if isinstance(t, tuple) else (t,)
 
 

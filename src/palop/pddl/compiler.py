@@ -112,6 +112,7 @@ class CompiledDomain:
     # names -------------------------------------------------------------------------------
     @property
     def properties(self) -> list[str]:
+        """The pairs' properties, sorted."""
         return sorted({p.prop for p in self.pairs})
 
     def value_names(self) -> dict[str, str]:
@@ -119,6 +120,7 @@ class CompiledDomain:
         return {c: (p if pos else f"not_{p}") for (p, pos), c in self.value_const.items()}
 
     def base_name(self, const: str) -> str:
+        """The base domain's name of a constant ('t_cup' -> 'cup', 'p_not_dirty' -> 'not_dirty')."""
         rev = {c: t for t, c in self.type_const.items()}
         return rev.get(const) or self.value_names().get(const) or const
 

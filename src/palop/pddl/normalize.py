@@ -17,6 +17,7 @@ SPLIT = "__"
 
 
 def expand_either(d: Domain) -> Domain:
+    """One copy of each action per type of an (either ...) parameter, for planners that take single types."""
     if not any(isinstance(p.type, tuple) for a in d.actions.values() for p in a.params):
         return d
     actions: dict[str, Action] = {}
@@ -34,4 +35,5 @@ def expand_either(d: Domain) -> Domain:
 
 
 def base_action_name(name: str) -> str:
+    """The original action of a copy made by :func:`expand_either`."""
     return name.split(SPLIT, 1)[0]

@@ -44,6 +44,7 @@ def parse_pairs(text: str, file: str | None = None) -> list[Pair]:
 
 
 def read_pairs(path: str | Path) -> list[Pair]:
+    """Pairs from a pairs file (TYPE PROPERTY a line, # comments)."""
     p = Path(path)
     try:
         return parse_pairs(p.read_text(), str(p))
@@ -52,4 +53,5 @@ def read_pairs(path: str | Path) -> list[Pair]:
 
 
 def format_pairs(pairs: list[Pair]) -> str:
+    """Pairs as the text of a pairs file."""
     return "".join(f"{p.type} {p.prop}\n" for p in pairs)

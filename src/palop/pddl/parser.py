@@ -416,6 +416,7 @@ def _check_problem(r: _Reader, prob: Problem, dom: Domain, top: SList, init_locs
 
 
 def read_domain(path: str | Path) -> Domain:
+    """Read and check a domain file; errors carry file, line and column."""
     p = Path(path)
     try:
         text = p.read_text()
@@ -425,6 +426,7 @@ def read_domain(path: str | Path) -> Domain:
 
 
 def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
+    """Read and check a problem file against its domain."""
     p = Path(path)
     try:
         text = p.read_text()

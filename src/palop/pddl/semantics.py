@@ -43,6 +43,7 @@ class Universe:
         self._by_type: dict[str, list[str]] = {}
 
     def of_type(self, t: str | tuple[str, ...]) -> list[str]:
+        """Objects and constants of a type (or of any type of an either-tuple), subtypes included."""
         key = t if isinstance(t, str) else "|".join(t)
         got = self._by_type.get(key)
         if got is None:
@@ -51,10 +52,12 @@ class Universe:
         return got
 
     def has_type(self, obj: str, t: str | tuple[str, ...]) -> bool:
+        """True when the object is of the type or below it."""
         ts = self.type_of.get(obj)
         return ts is not None and any(self.domain.is_subtype(x, t) for x in ts)
 
     def bindings(self, params: tuple[TypedName, ...]) -> Iterable[dict[str, str]]:
+        """Every binding of the typed parameters to objects."""
         pools = [self.of_type(p.type) for p in params]
         for combo in product(*pools):
             yield {p.name: o for p, o in zip(params, combo)}
@@ -117,4 +120,5 @@ def apply_action(
 
 
 def ground_name(name: str, args: Iterable[str]) -> str:
+    """A ground action's name as planners print it: (name arg ...)."""
     return f"({' '.join((name, *args))})"

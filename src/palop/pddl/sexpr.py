@@ -12,12 +12,16 @@ __all__ = ["SAtom", "SList", "SExpr", "parse_sexprs"]
 
 @dataclass
 class SAtom:
+    """A word of an s-expression, with where it was read."""
+
     text: str
     loc: Loc
 
 
 @dataclass
 class SList:
+    """A parenthesised list of an s-expression, with where it was read."""
+
     items: list[SExpr]
     loc: Loc
     end: Loc | None = None

@@ -52,6 +52,7 @@ def _atom(a: Atom) -> str:
 
 
 def condition_text(c: Condition) -> str:
+    """A condition as PDDL text."""
     if isinstance(c, Atom):
         return _atom(c)
     if isinstance(c, Not):
@@ -70,6 +71,7 @@ def condition_text(c: Condition) -> str:
 
 
 def effect_text(e: Effect) -> str:
+    """An effect as PDDL text."""
     if isinstance(e, Literal):
         return _atom(e.atom) if e.positive else f"(not {_atom(e.atom)})"
     if isinstance(e, AndEffect):
@@ -91,6 +93,7 @@ def _action_text(a: Action) -> str:
 
 
 def write_domain(d: Domain) -> str:
+    """A domain as PDDL text that reads back to the same domain."""
     children: dict[str, list[str]] = defaultdict(list)
     for t, parent in d.types.items():
         children[parent].append(t)
@@ -110,6 +113,7 @@ def write_domain(d: Domain) -> str:
 
 
 def write_problem(p: Problem) -> str:
+    """A problem as PDDL text."""
     init = "\n    ".join(f"({' '.join(f)})" for f in sorted(p.init))
     objs = typed_text(p.objects)
     return (

@@ -20,6 +20,8 @@ __all__ = ["Anchor", "Anchorer", "Sighting"]
 
 @dataclass
 class Anchor:
+    """One object as the agent believes it: type, position, extent, sightings, whether confirmed."""
+
     name: str
     type: str
     position: np.ndarray
@@ -36,6 +38,8 @@ class Anchor:
 
 @dataclass
 class Sighting:
+    """A detection joined to its anchor in one frame."""
+
     detection: Detection
     anchor: Anchor
     position: np.ndarray
@@ -43,6 +47,8 @@ class Sighting:
 
 
 class Anchorer:
+    """Joins detections over frames into anchors, confirms, drops and merges them."""
+
     def __init__(
         self,
         min_sightings: int = 3,
@@ -62,9 +68,11 @@ class Anchorer:
         self.alias: dict[str, str] = {}  # merged anchor -> the one it joined
 
     def threshold(self, a: Anchor, extent: float) -> float:
+        """How far a detection may lie from an anchor to join it, growing with the object's size."""
         return float(min(self.max, max(self.base, 0.1 + 1.0 * max(a.extent, extent))))
 
     def confirmed(self) -> list[Anchor]:
+        """Anchors confirmed and not merged into another."""
         return [a for a in self.anchors if a.confirmed and a.merged_into is None]
 
     def by_name(self, name: str) -> Anchor:
@@ -154,6 +162,7 @@ class Anchorer:
 
     @staticmethod
     def hit_rate(a: Anchor) -> float:
+        """The share of the frames looking at the anchor's place that saw it."""
         return a.sightings / max(a.looks, a.sightings, 1)
 
     def _count_looks(self, obs, seen: set[str]) -> None:

@@ -8,6 +8,7 @@ __all__ = ["backproject", "box_of_mask", "pixel_rays"]
 
 
 def box_of_mask(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """The box (x0, y0, x1, y1; end exclusive) around a mask."""
     ys, xs = np.nonzero(mask)
     return int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
 

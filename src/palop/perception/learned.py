@@ -49,6 +49,7 @@ def default_weights() -> Path:
 
 
 def categories() -> list[str]:
+    """The detector's classes: the household's 32 object types."""
     from ..sim.catalog import TYPES
 
     return list(TYPES)
@@ -170,6 +171,7 @@ def save_detector(model, out: Path) -> None:
 
 
 def read_meta(weights: Path) -> dict:
+    """The JSON record kept beside a weights file (how it was trained, its evaluation)."""
     p = Path(weights).with_suffix(".json")
     try:
         return json.loads(p.read_text()) if p.exists() else {}
@@ -208,6 +210,7 @@ def _torch_mod():
 
 
 def load_detector(weights: Path, fuse: bool = True):
+    """The detector from its weights (only the trained part is stored); batch norms folded when ``fuse``."""
     from .backbone import torch_module as _torch
 
     torch = _torch()

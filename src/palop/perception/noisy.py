@@ -40,6 +40,8 @@ def parse_noise(spec: str) -> dict[str, float]:
 
 
 class NoisyDetector(Detector):
+    """Ground truth with misses, false positives, type confusions and box jitter at given rates."""
+
     name = "noisy"
 
     def __init__(

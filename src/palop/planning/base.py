@@ -37,11 +37,14 @@ class Plan:
         return len(self.steps)
 
     def lines(self) -> list[str]:
+        """The plan's steps as PDDL lines."""
         return [f"({' '.join((n, *a))})" for n, a in self.steps]
 
 
 @dataclass(frozen=True)
 class Unsolvable:
+    """The planner proved there is no plan (or the fast path cannot solve it), with the reason."""
+
     reason: str
     planner: str
     seconds: float
@@ -49,6 +52,8 @@ class Unsolvable:
 
 @dataclass(frozen=True)
 class Timeout:
+    """No plan within the time limit."""
+
     after_s: float
     planner: str
 
@@ -78,10 +83,12 @@ def register(name: str, entry_point: str, doc: str) -> None:
 
 
 def planner_names() -> dict[str, str]:
+    """Planner backends and what each is."""
     return {n: doc for n, (_, doc) in _REGISTRY.items()}
 
 
 def make_planner(name: str, **kwargs) -> Planner:
+    """A planner backend by name (an unknown name gets "did you mean")."""
     if name not in _REGISTRY:
         raise UnknownNameError("planner", name, list(_REGISTRY))
     mod, cls = _REGISTRY[name][0].split(":")

@@ -41,6 +41,7 @@ _UNSOLVABLE_CODES = {10, 11, 12}  # translate unsolvable, search unsolvable, sea
 
 
 def fd_root() -> Path:
+    """Where the up-fast-downward wheel keeps Fast Downward (found without importing it)."""
     import importlib.util
 
     # find the wheel without importing it (its __init__ imports unified-planning)
@@ -51,6 +52,7 @@ def fd_root() -> Path:
 
 
 def search_binary() -> Path:
+    """Fast Downward's search binary, or a clear error naming the reinstall."""
     b = fd_root() / "builds" / "release" / "bin" / "downward"
     if not b.exists():
         raise MissingDependencyError(
@@ -83,6 +85,7 @@ def _run(cmd: list[str], timeout: float, stdin: str | None = None, cwd: str | No
 
 
 def parse_plan(text: str) -> list[Step]:
+    """Steps from a plan file's text (comments and costs skipped)."""
     steps = []
     for line in text.splitlines():
         line = line.strip()

@@ -31,6 +31,8 @@ __all__ = ["GroundAction", "GroundTask", "ground", "static_predicates", "strips_
 
 @dataclass(frozen=True)
 class GroundAction:
+    """A ground STRIPS action: its preconditions, adds and deletes."""
+
     name: str
     args: tuple[str, ...]
     pre_pos: tuple[Fact, ...]
@@ -58,11 +60,13 @@ def _effects(e: Effect, where: str) -> list[Literal]:
 
 
 def static_predicates(d: Domain) -> set[str]:
+    """Predicates no action changes (pruned once in grounding)."""
     changed = {l.atom.pred for a in d.actions.values() for l in _effects(a.effect, a.name)}
     return set(d.predicates) - changed
 
 
 def strips_goal(goal: Condition) -> list[Fact]:
+    """A conjunctive positive goal as facts (the fast path's goal form)."""
     lits = _literals(goal, "goal")
     if any(not pos for _, pos in lits) or any(a.pred == "=" for a, _ in lits):
         raise UnsupportedFeatureError("goal: the fast path takes a conjunction of positive atoms")
@@ -180,6 +184,7 @@ def _relevant(acts: list[GroundAction], goal: list[Fact]) -> list[GroundAction]:
 
 
 def ground(domain: Domain, problem: Problem) -> GroundTask:
+    """The grounding task of a problem (objects, static facts, goal), grounded lazily."""
     u = Universe(domain, problem.objects)
     sp = static_predicates(domain)
     static = frozenset(f for f in problem.init if f[0] in sp)

@@ -62,6 +62,7 @@ class SasTask:
         self.tail = "\n".join(tail) + "\n"
 
     def text(self, init: frozenset[Fact] | set[Fact]) -> str:
+        """The SAS task with ``init`` as its initial state, for the search binary."""
         state = "\n".join("0" if f in init else "1" for f in self.atoms)
         return f"{self.head}begin_state\n{state}\nend_state\n{self.tail}"
 

@@ -39,6 +39,7 @@ def render_scene(
     fov: float = 90.0,
     pose: tuple[float, float, float, float] | None = None,
 ) -> Path:
+    """Render one view of a scene to a PNG."""
     from PIL import Image
 
     sim = HouseSim(

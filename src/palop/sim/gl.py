@@ -46,6 +46,7 @@ def choose_backend() -> str:
 
 
 def import_mujoco():
+    """MuJoCo, imported after the OpenGL backend was chosen; a clear error when it is missing."""
     if "mujoco" not in sys.modules:
         choose_backend()
     try:

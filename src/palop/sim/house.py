@@ -66,6 +66,7 @@ class SimConfig:
     shadows: bool = False  # shadow maps cost about 4x on a CPU renderer; off unless asked for
 
     def validate(self) -> None:
+        """Sizes and angles must be in range; the message names the flag."""
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
             raise ConfigError(
                 f"width/height must be 16..4096 pixels, got {self.width}x{self.height} (--width/--height)"
@@ -78,6 +79,8 @@ class SimConfig:
 
 @dataclass
 class Frame:
+    """One rendering: RGB, depth, instance indices, intrinsics, camera pose."""
+
     rgb: np.ndarray
     depth: np.ndarray | None
     instance: np.ndarray | None  # object index a pixel, -1 for none
@@ -104,6 +107,7 @@ def _f(v) -> str:
 
 
 def scene_xml(spec: SceneSpec, cfg: SimConfig) -> str:
+    """The MJCF text of a scene: room, walls, door, furniture, objects, lights."""
     w, d = spec.size
     wr, fr = _f(spec.wall_rgba), _f(spec.floor_rgba)
     L = spec.light
@@ -274,6 +278,7 @@ class HouseSim:
         return Frame(rgb, depth, inst, self.intrinsics(), self.cam_to_world())
 
     def intrinsics(self) -> np.ndarray:
+        """The pinhole camera matrix K for the configured size and field of view."""
         h, w = self.cfg.height, self.cfg.width
         f = (h / 2) / math.tan(math.radians(self.cfg.fieldOfView) / 2)
         return np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])
@@ -306,6 +311,7 @@ class HouseSim:
         return max(0.0, float(np.hypot(o.center[0] - self.pose[0], o.center[1] - self.pose[1])) - r)
 
     def in_view(self, i: int, frame: Frame) -> bool:
+        """True when object i has at least minVisiblePixels in the frame."""
         assert frame.instance is not None
         return int((frame.instance == i).sum()) >= self.cfg.minVisiblePixels
 
@@ -388,6 +394,7 @@ class HouseSim:
         self.mj.mj_forward(self.model, self.data)
 
     def metadata(self, frame: Frame | None = None) -> list[dict]:
+        """Objects' ground truth: id, type, centre, extent, properties, visible, distance."""
         vis = self.visible_objects(frame) if frame is not None and frame.instance is not None else {}
         return [
             {

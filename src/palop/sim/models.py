@@ -20,6 +20,8 @@ HIDDEN: RGBA = (0.0, 0.0, 0.0, 0.0)
 
 @dataclass
 class Visual:
+    """A geom whose colour shows a property (one colour for true, one for false)."""
+
     geom: str
     prop: str
     when_true: RGBA
@@ -28,6 +30,8 @@ class Visual:
 
 @dataclass
 class JointSwitch:
+    """A joint whose position shows a property (open or shut)."""
+
     joint: str
     prop: str
     when_true: float
@@ -36,6 +40,8 @@ class JointSwitch:
 
 @dataclass
 class ObjectModel:
+    """An object's MJCF body and the parts that show its properties."""
+
     xml: str  # the body's contents; the scene wraps them in a placed <body>
     half_extent: tuple[float, float, float]  # of the closed object, in its frame
     visuals: list[Visual] = field(default_factory=list)
@@ -158,6 +164,7 @@ def _door(b: _B, prop: str, w, d, h, color, z0=0.0, angle=-1.6, extra: list[str]
 
 
 def cabinet(b: _B):
+    """The cabinet, from MuJoCo primitives; is_open shows in its parts."""
     w, d, h = b.rng.uniform(0.25, 0.4), 0.25, b.rng.uniform(0.3, 0.45)
     col = b.color((0.55, 0.4, 0.25))
     _carcass(b, w, d, h, col)
@@ -168,6 +175,7 @@ def cabinet(b: _B):
 
 
 def fridge(b: _B):
+    """The fridge, from MuJoCo primitives; is_open shows in its parts."""
     w, d, h = 0.35, 0.33, b.rng.uniform(0.8, 0.95)
     col = b.color((0.9, 0.9, 0.92), 0.05)
     _carcass(b, w, d, h, col)
@@ -180,6 +188,7 @@ def fridge(b: _B):
 
 
 def microwave(b: _B):
+    """The microwave, from MuJoCo primitives; is_open, toggled show in its parts."""
     w, d, h = 0.24, 0.18, 0.14
     col = b.color((0.25, 0.25, 0.27), 0.06)
     _carcass(b, w, d, h, col)
@@ -207,6 +216,7 @@ def microwave(b: _B):
 
 
 def drawer(b: _B):
+    """The drawer, from MuJoCo primitives; is_open shows in its parts."""
     w, d, h = b.rng.uniform(0.25, 0.4), 0.25, b.rng.uniform(0.25, 0.4)
     col = b.color((0.5, 0.36, 0.22))
     b.geom("box", (0.02, w, h), (-d + 0.02, 0, h), col)
@@ -225,6 +235,7 @@ def drawer(b: _B):
 
 
 def box(b: _B):
+    """The box, from MuJoCo primitives; is_open shows in its parts."""
     s = b.rng.uniform(0.15, 0.22)
     col = b.color((0.7, 0.55, 0.35))
     _carcass(b, s, s, s * 0.6, col, t=0.01)
@@ -236,6 +247,7 @@ def box(b: _B):
 
 
 def toilet(b: _B):
+    """The toilet, from MuJoCo primitives; is_open shows in its parts."""
     white = b.color((0.95, 0.95, 0.95), 0.03)
     b.geom("box", (0.1, 0.18, 0.2), (-0.2, 0, 0.35), white)  # tank
     b.geom("cylinder", (0.17, 0.2), (0.05, 0, 0.2), white)
@@ -247,6 +259,7 @@ def toilet(b: _B):
 
 
 def laptop(b: _B):
+    """The laptop, from MuJoCo primitives; is_open, toggled show in its parts."""
     w, d = 0.17, 0.12
     col = b.color((0.3, 0.3, 0.33), 0.08)
     b.geom("box", (d, w, 0.01), (0, 0, 0.01), col)
@@ -269,6 +282,7 @@ def laptop(b: _B):
 
 
 def book(b: _B):
+    """The book, from MuJoCo primitives; is_open shows in its parts."""
     w, d, t = 0.1, 0.07, 0.02
     col = b.color(tuple(b.rng.uniform(0.1, 0.9, 3)), 0.0)
     b.geom("box", (d, w, t), (0, 0, t), (0.95, 0.93, 0.85, 1))  # pages
@@ -281,6 +295,7 @@ def book(b: _B):
 
 
 def showerdoor(b: _B):
+    """The showerdoor, from MuJoCo primitives; is_open shows in its parts."""
     w, h = 0.4, 0.9
     frame = b.color((0.7, 0.7, 0.72), 0.05)
     b.geom("box", (0.02, 0.02, h), (0, w, h), frame)
@@ -293,6 +308,7 @@ def showerdoor(b: _B):
 
 
 def showercurtain(b: _B):
+    """The showercurtain, from MuJoCo primitives; is_open shows in its parts."""
     w, h = 0.45, 0.8
     col = b.color(tuple(b.rng.uniform(0.3, 0.95, 3)), 0.0)
     b.geom("cylinder", (0.012, w + 0.05), (0, 0, 0), (0.8, 0.8, 0.8, 1), euler=(90, 0, 0))  # rail
@@ -304,6 +320,7 @@ def showercurtain(b: _B):
 
 
 def television(b: _B):
+    """The television, from MuJoCo primitives; toggled shows in its parts."""
     w, h = b.rng.uniform(0.3, 0.45), 0.2
     b.geom("box", (0.05, 0.08, 0.01), (0, 0, 0.01), (0.1, 0.1, 0.1, 1))
     b.geom("box", (0.01, 0.02, 0.05), (0, 0, 0.06), (0.1, 0.1, 0.1, 1))
@@ -322,6 +339,7 @@ def television(b: _B):
 
 
 def desktop(b: _B):
+    """The desktop, from MuJoCo primitives; toggled shows in its parts."""
     w, h = 0.22, 0.15
     b.geom("box", (0.05, 0.07, 0.008), (0, 0, 0.008), (0.2, 0.2, 0.22, 1))
     b.geom("box", (0.01, 0.015, 0.06), (-0.01, 0, 0.07), (0.2, 0.2, 0.22, 1))
@@ -339,6 +357,7 @@ def desktop(b: _B):
 
 
 def cellphone(b: _B):
+    """The cellphone, from MuJoCo primitives; toggled shows in its parts."""
     b.geom("box", (0.035, 0.07, 0.006), (0, 0, 0.006), b.color((0.15, 0.15, 0.18), 0.1))
     b.visual(
         "box", (0.031, 0.064, 0.001), (0, 0, 0.0125), "toggled", b.color((0.5, 0.75, 1.0), 0.1), (0.02, 0.02, 0.02, 1)
@@ -347,6 +366,7 @@ def cellphone(b: _B):
 
 
 def candle(b: _B):
+    """The candle, from MuJoCo primitives; toggled shows in its parts."""
     r, h = b.rng.uniform(0.025, 0.04), b.rng.uniform(0.05, 0.1)
     b.geom("cylinder", (r, h), (0, 0, h), b.color((0.95, 0.92, 0.8), 0.05))
     b.geom("cylinder", (0.002, 0.008), (0, 0, 2 * h + 0.008), (0.1, 0.1, 0.1, 1))
@@ -356,6 +376,7 @@ def candle(b: _B):
 
 
 def desklamp(b: _B):
+    """The desklamp, from MuJoCo primitives; toggled shows in its parts."""
     col = b.color((0.2, 0.3, 0.5), 0.2)
     b.geom("cylinder", (0.06, 0.01), (0, 0, 0.01), col)
     b.geom("cylinder", (0.008, 0.15), (0, 0, 0.16), col)
@@ -367,6 +388,7 @@ def desklamp(b: _B):
 
 
 def floorlamp(b: _B):
+    """The floorlamp, from MuJoCo primitives; toggled shows in its parts."""
     col = b.color((0.15, 0.15, 0.15), 0.1)
     b.geom("cylinder", (0.14, 0.015), (0, 0, 0.015), col)
     b.geom("cylinder", (0.012, 0.7), (0, 0, 0.72), col)
@@ -384,6 +406,7 @@ def floorlamp(b: _B):
 
 
 def faucet(b: _B):
+    """The faucet, from MuJoCo primitives; toggled shows in its parts."""
     metal = (0.75, 0.75, 0.78, 1)
     b.geom("box", (0.18, 0.25, 0.02), (0.05, 0, 0.02), (0.9, 0.9, 0.92, 1))  # basin rim
     b.geom("box", (0.15, 0.22, 0.005), (0.05, 0, 0.026), (0.6, 0.62, 0.65, 1))
@@ -395,6 +418,7 @@ def faucet(b: _B):
 
 
 def showerhead(b: _B):
+    """The showerhead, from MuJoCo primitives; toggled shows in its parts."""
     metal = (0.75, 0.75, 0.78, 1)
     b.geom("cylinder", (0.012, 0.1), (0.1, 0, 0), metal, euler=(0, 90, 0))
     b.geom("cylinder", (0.06, 0.015), (0.2, 0, -0.02), metal)
@@ -405,6 +429,7 @@ def showerhead(b: _B):
 
 
 def coffeemachine(b: _B):
+    """The coffeemachine, from MuJoCo primitives; toggled shows in its parts."""
     col = b.color((0.15, 0.15, 0.17), 0.08)
     b.geom("box", (0.12, 0.1, 0.03), (0, 0, 0.03), col)
     b.geom("box", (0.05, 0.1, 0.17), (-0.07, 0, 0.2), col)
@@ -416,6 +441,7 @@ def coffeemachine(b: _B):
 
 
 def toaster(b: _B):
+    """The toaster, from MuJoCo primitives; toggled shows in its parts."""
     col = b.color((0.75, 0.75, 0.78), 0.15)
     b.geom("box", (0.08, 0.13, 0.09), (0, 0, 0.09), col)
     for dy in (-0.05, 0.05):
@@ -466,30 +492,35 @@ def _vessel(
 
 
 def cup(b: _B):
+    """The cup, from MuJoCo primitives; dirty, filled show in its parts."""
     r, h = 0.04, 0.055
     _vessel(b, r, h, (0.85, 0.92, 0.95, 0.5), (0.9, 0.5, 0.1, 1))
     return (r, r, h), 0.0
 
 
 def mug(b: _B):
+    """The mug, from MuJoCo primitives; dirty, filled show in its parts."""
     r, h = 0.045, 0.05
     _vessel(b, r, h, b.color(tuple(b.rng.uniform(0.2, 0.9, 3)), 0.0), (0.3, 0.18, 0.08, 1), handle=True)
     return (r, r, h), 0.0
 
 
 def bowl(b: _B):
+    """The bowl, from MuJoCo primitives; dirty, filled show in its parts."""
     r, h = 0.07, 0.03
     _vessel(b, r, h, b.color((0.9, 0.9, 0.85), 0.1), (0.95, 0.9, 0.75, 1))
     return (r, r, h), 0.0
 
 
 def pot(b: _B):
+    """The pot, from MuJoCo primitives; dirty, filled show in its parts."""
     r, h = 0.1, 0.06
     _vessel(b, r, h, b.color((0.55, 0.55, 0.58), 0.08), (0.5, 0.65, 0.85, 1), handle=True)
     return (r, r, h), 0.0
 
 
 def pan(b: _B):
+    """The pan, from MuJoCo primitives; dirty shows in its parts."""
     r = 0.11
     col = b.color((0.15, 0.15, 0.15), 0.05)
     b.geom("cylinder", (r, 0.008), (0, 0, 0.008), col)
@@ -499,6 +530,7 @@ def pan(b: _B):
 
 
 def plate(b: _B):
+    """The plate, from MuJoCo primitives; dirty shows in its parts."""
     r = 0.1
     b.geom("cylinder", (r, 0.006), (0, 0, 0.006), b.color((0.95, 0.95, 0.95), 0.05))
     b.stains("dirty", (0, 0), (r * 0.6, r * 0.6), 0.0125, n=6, color=(0.6, 0.3, 0.1), r=(0.01, 0.03))
@@ -506,6 +538,7 @@ def plate(b: _B):
 
 
 def bottle(b: _B):
+    """The bottle, from MuJoCo primitives; filled shows in its parts."""
     r, h = 0.03, 0.1
     glass = (0.6, 0.85, 0.7, 0.35)
     b.geom("cylinder", (r, h), (0, 0, h), glass)
@@ -515,6 +548,7 @@ def bottle(b: _B):
 
 
 def kettle(b: _B):
+    """The kettle, from MuJoCo primitives; filled shows in its parts."""
     r, h = 0.08, 0.09
     col = b.color((0.7, 0.7, 0.72), 0.15)
     b.geom("cylinder", (r, h), (0, 0, h), col)
@@ -526,6 +560,7 @@ def kettle(b: _B):
 
 
 def houseplant(b: _B):
+    """The houseplant, from MuJoCo primitives; filled shows in its parts."""
     r, h = 0.1, 0.1
     pot_col = b.color((0.7, 0.35, 0.2), 0.1)
     b.geom("cylinder", (r, h), (0, 0, h), pot_col)
@@ -546,6 +581,7 @@ def houseplant(b: _B):
 
 
 def bed(b: _B):
+    """The bed, from MuJoCo primitives; dirty shows in its parts."""
     w, d = b.rng.uniform(0.45, 0.6), b.rng.uniform(0.9, 1.0)
     frame = b.color((0.4, 0.28, 0.18))
     b.geom("box", (d, w, 0.12), (0, 0, 0.12), frame)
@@ -558,6 +594,7 @@ def bed(b: _B):
 
 
 def cloth(b: _B):
+    """The cloth, from MuJoCo primitives; dirty shows in its parts."""
     w, d = b.rng.uniform(0.12, 0.2), b.rng.uniform(0.12, 0.2)
     col = b.color(tuple(b.rng.uniform(0.3, 0.95, 3)), 0.0)
     b.geom("box", (d, w, 0.006), (0, 0, 0.006), col)
@@ -567,6 +604,7 @@ def cloth(b: _B):
 
 
 def mirror(b: _B):
+    """The mirror, from MuJoCo primitives; dirty shows in its parts."""
     w, h = b.rng.uniform(0.2, 0.3), b.rng.uniform(0.25, 0.35)
     b.geom("box", (0.015, w + 0.02, h + 0.02), (0.015, 0, 0), b.color((0.4, 0.3, 0.2)))
     b.geom("box", (0.002, w, h), (0.032, 0, 0), (0.8, 0.88, 0.92, 1))
@@ -614,6 +652,7 @@ BUILDERS: dict[str, Callable[[_B], tuple]] = {
 
 
 def build_object(name: str, type_: str, rng: np.random.Generator) -> ObjectModel:
+    """The model of an object of a type, its sizes and colours drawn from ``rng``."""
     b = _B(name, rng)
     half, _ = BUILDERS[type_](b)
     return b.done(half)

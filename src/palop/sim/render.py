@@ -12,6 +12,8 @@ __all__ = ["Offscreen"]
 
 
 class Offscreen:
+    """An offscreen MuJoCo renderer: colour and depth from one pass, segmentation from a second."""
+
     def __init__(self, mujoco, model, width: int, height: int, max_geom: int = 10000) -> None:
         self.mj, self.model = mujoco, model
         self.w, self.h = width, height

@@ -23,6 +23,8 @@ WALL_H, WALL_T = 2.5, 0.1
 
 @dataclass
 class Furniture:
+    """A box of furniture: name, centre, half extents, colour."""
+
     name: str
     center: tuple[float, float, float]
     half: tuple[float, float, float]
@@ -32,6 +34,8 @@ class Furniture:
 
 @dataclass
 class PlacedObject:
+    """An object placed in a scene: id, type, pose, model, initial property values."""
+
     id: str
     type: str
     pos: tuple[float, float, float]
@@ -42,6 +46,8 @@ class PlacedObject:
 
 @dataclass
 class SceneSpec:
+    """A generated scene: room size, colours, light, door, furniture, objects."""
+
     name: str
     kind: str
     seed: int
@@ -56,6 +62,7 @@ class SceneSpec:
 
 
 def scene_names() -> list[str]:
+    """The 120 scene names, 30 a room kind."""
     return [f"{k}_{i:02d}" for k in ROOM_KINDS for i in range(30)]
 
 
@@ -160,6 +167,7 @@ def _furniture(kind: str, rng, w: float, d: float, lay: _Layout) -> list[Furnitu
 
 
 def generate_scene(name: str) -> SceneSpec:
+    """The deterministic scene of a name (its kind and index give the seed)."""
     kind, idx = _parse(name)
     seed = zlib.crc32(name.encode())
     rng = np.random.default_rng(seed)
