@@ -10,6 +10,7 @@ import typer
 
 from .config import DEFAULT_CLASSIFIER, DEFAULT_ITERATIONS
 from .errors import PalopError
+from .rundir import RunDir
 
 # rich markup off: help texts hold brackets such as G[t,p] and rho[t,p], which rich would swallow
 app = typer.Typer(
@@ -224,7 +225,7 @@ def demo(
                     bar.update(tasks["evaluate"], completed=1)
 
             r = run_scene(cfg, out, progress=progress)
-        page = write_report(r["run"], out / "report.html")
+        page = write_report(r["run"], out / RunDir.REPORT)
     except PalopError as err:
         _fail(err)
     _print_summary(r["summary"], r["run"])
@@ -436,8 +437,8 @@ def dataset_export(
     """Export a run's crops as DIR/TYPE-PROP/VALUE/*.png."""
     from .learn import Dataset
 
-    if not (run_dir / "dataset.sqlite").exists():
-        _fail(PalopError(f"no dataset in {run_dir} (expected {run_dir / 'dataset.sqlite'})"))
+    if not RunDir(run_dir).dataset.exists():
+        _fail(PalopError(f"no dataset in {run_dir} (expected {RunDir(run_dir).dataset})"))
     ds = Dataset(run_dir)
     try:
         n = ds.export_imagefolder(imagefolder, link=link)
@@ -453,8 +454,8 @@ def dataset_stats(run_dir: Path = typer.Argument(..., help="run directory")) -> 
     """Samples per pair and value, and the label audit."""
     from .learn import Dataset
 
-    if not (run_dir / "dataset.sqlite").exists():
-        _fail(PalopError(f"no dataset in {run_dir} (expected {run_dir / 'dataset.sqlite'})"))
+    if not RunDir(run_dir).dataset.exists():
+        _fail(PalopError(f"no dataset in {run_dir} (expected {RunDir(run_dir).dataset})"))
     ds = Dataset(run_dir)
     try:
         c = ds.counts()
@@ -743,7 +744,7 @@ def experiment_run(
         cells = plan_cells(cfg)
         with Progress() as bar:
             task = bar.add_task("cells", total=len(cells))
-            done0 = sum((Path(cfg.out) / c.key / "done.json").exists() for c in cells)
+            done0 = sum(RunDir(Path(cfg.out) / c.key).done.exists() for c in cells)
             bar.update(task, completed=done0)
 
             def progress(r: dict) -> None:

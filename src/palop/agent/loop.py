@@ -29,6 +29,7 @@ from ..pddl.ast import Domain
 from ..pddl.semantics import Universe, apply_action
 from ..perception import Anchorer, Detector
 from ..planning import Plan, make_planner
+from ..rundir import RunDir
 from .executor import Executor, OutOfBudget
 from .knowledge import Knowledge
 from .navigation import Navigator
@@ -145,7 +146,7 @@ class Agent:
         self.obs: Any = None
         self.nav: Navigator = None  # type: ignore[assignment]  # made by run_loop at the episode's start
         self.sightings: list = []
-        self.trace_fh = trace if trace is not None else open(self.run_dir / "trace.jsonl", "a", buffering=1)
+        self.trace_fh = trace if trace is not None else open(RunDir(self.run_dir).trace, "a", buffering=1)
 
     # --- the Body the navigator moves -----------------------------------------------------------
     @property
@@ -218,7 +219,7 @@ class Agent:
         m = self.nav.map
         conf = [a for a in self.anchorer.anchors if a.name in self.k.objects]
         np.savez_compressed(
-            self.run_dir / f"map-{self.segment}.npz",
+            RunDir(self.run_dir).map(self.segment),
             grid=m.grid,
             res=m.res,
             x0=m.x0,

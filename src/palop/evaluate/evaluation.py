@@ -44,8 +44,8 @@ def evaluate_run(
     """
     run_dir, gt_dir = Path(run_dir), Path(gt_dir)
     for d, what in ((run_dir, "run"), (gt_dir, "ground-truth")):
-        if not (d / "dataset.sqlite").exists():
-            raise ConfigError(f"no dataset in {d} (expected {d / 'dataset.sqlite'}; is it a {what} directory?)")
+        if not RunDir(d).dataset.exists():
+            raise ConfigError(f"no dataset in {d} (expected {RunDir(d).dataset}; is it a {what} directory?)")
     T, G = Dataset(run_dir), Dataset(gt_dir)
     try:
         check_disjoint(G, T)
@@ -96,7 +96,7 @@ def evaluate_run(
             "pairs": rows,
             "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())} | {"all": weighted_average(rows)},
         }
-        _write(out or run_dir / "evaluation.json", res)
+        _write(out or RunDir(run_dir).evaluation, res)
         return res
     finally:
         T.close()

@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import ConfigError, PalopError
 from ..learn.datasets import Dataset
 from ..perception import GroundTruthDetector
+from ..rundir import RunDir
 
 __all__ = ["collect_gt", "check_disjoint", "SharedFrameError"]
 
@@ -57,7 +58,7 @@ def collect_gt(
     from ..envs.base import SimulatorEnv
 
     out = Path(out)
-    if out.exists() and (out / "dataset.sqlite").exists():
+    if RunDir(out).dataset.exists():
         raise ConfigError(f"{out} already holds a dataset; choose another --out")
     rng = np.random.default_rng(seed)
     size = {k: v for k, v in (("width", width), ("height", height), ("fieldOfView", fov)) if v is not None}

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..rundir import RunDir
 
 __all__ = ["write_report", "screenshot"]
 
@@ -58,11 +59,12 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
     from ..learn.datasets import Dataset
 
     run_dir = Path(run_dir)
-    if not (run_dir / "dataset.sqlite").exists():
+    rd = RunDir(run_dir)
+    if not rd.dataset.exists():
         raise ConfigError(f"{run_dir} is not a run directory (no dataset.sqlite)")
-    out = Path(out) if out else run_dir / "report.html"
-    summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else {}
-    ev = json.loads((run_dir / "evaluation.json").read_text()) if (run_dir / "evaluation.json").exists() else None
+    out = Path(out) if out else rd.report
+    summary = rd.read_json(rd.summary) if rd.summary.exists() else {}
+    ev = rd.read_json(rd.evaluation) if rd.evaluation.exists() else None
     plt = _plt()
     T = Dataset(run_dir)
     parts = [f"<h1>palop run {html.escape(run_dir.name)}</h1>"]
@@ -108,7 +110,7 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
             )
         # --- crops -----------------------------------------------------------------------------
         G = None
-        if ev and Path(ev["gt"]).joinpath("dataset.sqlite").exists():
+        if ev and RunDir(ev["gt"]).dataset.exists():
             G = Path(ev["gt"])
         parts.append("<h2>Crops per pair</h2>")
         counts = T.counts()
@@ -142,7 +144,7 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
             ax.set_title("labels collected over iterations (12 largest pairs)")
             parts.append(f'<h2>Labels over iterations</h2><img src="{_png(fig)}">')
         # --- training curves --------------------------------------------------------------------
-        hist = sorted((run_dir / "models").glob("*.json")) if (run_dir / "models").exists() else []
+        hist = sorted(rd.models.glob("*.json")) if rd.models.exists() else []
         if hist:
             fig, ax = plt.subplots(figsize=(9, 4))
             for h in hist:
@@ -155,7 +157,7 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
             ax.legend(fontsize=7, ncol=2)
             parts.append(f'<h2>Training curves</h2><img src="{_png(fig)}">')
         # --- the map and the path ---------------------------------------------------------------
-        maps = sorted(run_dir.glob("map-*.npz"))
+        maps = rd.maps()
         if maps:
             m = np.load(maps[-1])
             g = m["grid"]

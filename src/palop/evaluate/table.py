@@ -7,6 +7,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..rundir import RunDir
 from .metrics import aggregate_scenes
 
 __all__ = ["load_results", "build_table", "render_table", "paper_table"]
@@ -25,7 +26,7 @@ def load_results(paths: list[Path]) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {}
     for p in paths:
         p = Path(p)
-        files = sorted(p.rglob("evaluation.json")) if p.is_dir() else [p]
+        files = sorted(p.rglob(RunDir.EVALUATION)) if p.is_dir() else [p]
         if not files:
             raise ConfigError(f"no evaluation.json under {p}")
         for f in files:

@@ -45,9 +45,7 @@ def noise_sweep(
         rd = RunDir(out / f"noise-{x:g}" / "run")
         if not rd.evaluation.exists():
             run_scene(rc, out / f"noise-{x:g}", gt=out / "G", gt_poses=gt_poses, gt_seed=7, variant=f"noise-{x:g}")
-        d = rd.root
-        ev = json.loads((d / "evaluation.json").read_text())
-        s = json.loads((d / "summary.json").read_text())
+        ev, s = rd.read_json(rd.evaluation), rd.read_json(rd.summary)
         w = ev["weighted"]["all"]
         rows.append(
             {

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ..config import RunConfig, from_dict
 from ..errors import ConfigError, MissingDependencyError
+from ..rundir import RunDir, write_json
 
 __all__ = ["ExperimentConfig", "load_config", "plan_cells", "run_cell", "run_experiment", "aggregate", "Cell"]
 
@@ -253,9 +254,9 @@ def run_experiment(
     """Run every cell not yet done, then aggregate. Returns the aggregate (also ``OUT/aggregate.json``)."""
     root = Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
-    (root / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    write_json(RunDir(root).config, asdict(cfg))
     cells = plan_cells(cfg)
-    todo = [c for c in cells if not (root / c.key / "done.json").exists()]
+    todo = [c for c in cells if not RunDir(root / c.key).done.exists()]
     results: list[dict] = []
     if executor == "local":
         workers = workers or max(1, min(os.cpu_count() or 1, len(todo)))
@@ -315,8 +316,8 @@ def aggregate(cfg: ExperimentConfig) -> dict:
     failed, times = [], []
     for c in plan_cells(cfg):
         d = root / c.key
-        if (d / "done.json").exists():
-            done = json.loads((d / "done.json").read_text())
+        if RunDir(d).done.exists():
+            done = RunDir(d).read_json(RunDir(d).done)
             ev = json.loads(Path(done["evaluation"]).read_text())
             by_variant.setdefault(ev["variant"], []).append(ev)
             times.append({"key": c.key, **done["seconds"]})

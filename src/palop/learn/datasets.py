@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
+from ..rundir import RunDir
 
 __all__ = ["Dataset", "Sample", "SCHEMA"]
 
@@ -78,7 +79,7 @@ class Dataset:
         self.root = Path(root)
         self.images = self.root / "images"
         self.images.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(self.root / "dataset.sqlite", isolation_level=None)
+        self.db = sqlite3.connect(self.root / RunDir.DATASET, isolation_level=None)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=FULL")
         self.db.executescript(SCHEMA)

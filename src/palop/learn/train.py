@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..pddl import Pair
+from ..rundir import RunDir
 from .classifiers import ClassifierConfig, FeatureCache, PropertyClassifier
 from .datasets import Dataset
 
@@ -22,8 +23,6 @@ __all__ = ["TorchTrainer", "train_run", "load_crops", "model_path"]
 
 def model_path(run_dir: Path, pair: Pair) -> Path:
     """Where rho[t,p] of a run is saved (the run directory owns the name)."""
-    from ..rundir import RunDir
-
     return RunDir(run_dir).model(pair.type, pair.prop)
 
 
@@ -106,8 +105,8 @@ def train_run(
 ) -> list[dict]:
     """Train every pair of a run that has both values in T; pairs of one type share a worker (and its features)."""
     run_dir = Path(run_dir)
-    if not (run_dir / "dataset.sqlite").exists():
-        raise ConfigError(f"no dataset in {run_dir} (expected {run_dir / 'dataset.sqlite'})")
+    if not RunDir(run_dir).dataset.exists():
+        raise ConfigError(f"no dataset in {run_dir} (expected {RunDir(run_dir).dataset})")
     cfg = config or ClassifierConfig()
     cfg.validate()
     ds = Dataset(run_dir)
