@@ -190,7 +190,9 @@ r = CliRunner().invoke(app, ["run", "--env", "grid", "--iterations", "120", "--c
                              "--out", {str(tmp_path / 'run')!r}])
 assert r.exit_code == 0, r.output
 r = CliRunner().invoke(app, ["run", "--env", "grid", "--iterations", "20", "--out", {str(tmp_path / 'run2')!r}])
-assert r.exit_code == 1 and "pip install" in r.output, r.output
+assert r.exit_code == 1 and "palop[learn]" in r.output, r.output
+r = CliRunner().invoke(app, ["run", "--iterations", "5", "--classifier", "none", "--out", {str(tmp_path / 'run3')!r}])
+assert r.exit_code == 1 and "palop[sim]" in r.output, r.output
 print("ok")
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -201,3 +203,31 @@ def test_grid_observations_have_the_household_layout():
     env = make("grid", scene="grid_1")
     o = env.reset(seed=1)
     assert o.rgb.shape == (128, 128, 3) and o.depth.dtype == np.float32 and (o.depth > 0).all()
+
+
+def test_a_failed_start_leaves_nothing_behind(tmp_path):
+    r = runner.invoke(app, ["run", "--env", "grid", "--scene", "kitchen_99", "--iterations", "5", "--out", str(tmp_path / "r")])
+    assert r.exit_code == 1 and "grid scene" in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "r").exists()
+    r = runner.invoke(app, ["run", "--env", "grid", "--scene", "grid_4", "--iterations", "5", "--classifier", "none",
+                            "--out", str(tmp_path / "r")])
+    assert r.exit_code == 0, r.output
+
+
+def test_any_object_with_detect_is_a_detector(tmp_path):
+    import palop
+    from palop.perception.detector import DetectorLike, GroundTruthDetector
+
+    class Duck:  # no palop base class
+        name = "duck"
+
+        def __init__(self):
+            self.inner = GroundTruthDetector()
+
+        def detect(self, obs):
+            return self.inner.detect(obs)
+
+    assert isinstance(Duck(), DetectorLike)
+    s = palop.learn_properties("grid", "lamp:lit", env="grid", out=tmp_path / "r", detector=Duck(),
+                               classifier="none", iterations=120, scene="grid_3")
+    assert s["iterations"] <= 120 and s["samples"] > 0 and s["label_accuracy"] == 1.0

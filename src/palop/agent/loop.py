@@ -27,7 +27,8 @@ from ..learn.datasets import Dataset
 from ..pddl import Pair, compile_learning_domain
 from ..pddl.ast import Domain
 from ..pddl.semantics import Universe, apply_action
-from ..perception import Anchorer, Detector
+from ..perception import Anchorer
+from ..perception.detector import DetectorLike
 from ..planning import Plan, make_planner
 from ..rundir import RunDir
 from .executor import Executor, OutOfBudget
@@ -92,7 +93,7 @@ class Agent:
         run_dir: Path,
         run_name: str,
         dataset: Dataset,
-        detector: Detector,
+        detector: DetectorLike,
         trainer: Trainer | None = None,
         segment: int = 0,
         start_iteration: int = 0,

@@ -180,6 +180,9 @@ def run_agent(
 
             detector = make_detector(config.detector)
         if not resume:
+            # start the episode once before anything is written: a bad scene or a missing extra fails
+            # here and leaves no directory behind to block the retry
+            env.reset(seed=config.agent.seed, scene=config.env.scene)
             rd.root.mkdir(parents=True, exist_ok=True)
             rd.write_config(
                 {

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -17,6 +18,7 @@ __all__ = [
     "make_detector",
     "detector_names",
     "DETECTORS",
+    "DetectorLike",
     "register_detector",
 ]
 
@@ -34,6 +36,21 @@ class Detection:
     mask: np.ndarray
     score: float = 1.0
     truth: int | None = None
+
+
+@runtime_checkable
+class DetectorLike(Protocol):
+    """What the agent needs of a detector: a ``name`` (recorded with each sample) and ``detect``.
+
+    Any object with both works (no subclassing needed); :class:`Detector` is the base class palop's
+    own detectors share.
+    """
+
+    name: str
+
+    def detect(self, obs) -> list[Detection]:
+        """Detections in an observation."""
+        ...
 
 
 class Detector(ABC):

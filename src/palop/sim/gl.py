@@ -52,5 +52,5 @@ def import_mujoco():
     try:
         import mujoco
     except ImportError as e:  # pragma: no cover - mujoco is a dependency
-        raise MissingDependencyError("MuJoCo is missing: pip install mujoco") from e
+        raise MissingDependencyError("MuJoCo is missing: pip install 'palop[sim]'") from e
     return mujoco
