@@ -9,7 +9,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Observation", "Environment", "Action", "Binding", "SimulatorEnv", "NAVIGATION"]
+__all__ = ["Observation", "Environment", "Action", "Binding", "SimulatorEnv", "NAVIGATION", "parse_action"]
 
 Action = dict[str, Any]
 # base-domain action name -> the low-level action that carries it out on an object in view; the
@@ -17,6 +17,23 @@ Action = dict[str, Any]
 Binding = Mapping[str, Action]
 # the low-level moves every environment understands (AI2-THOR's names): the agent navigates with them
 NAVIGATION = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown")
+
+
+def parse_action(action: Action | str, known: tuple[str, ...], on_objects: Any) -> tuple[str, dict[str, Any]]:
+    """(name, arguments) of an action given as a name or a dict; raises ConfigError when malformed.
+
+    An unknown name, or an action on objects (``name in on_objects``) without an objectId or screen
+    coordinates x and y, is malformed: the caller's mistake, not an outcome.
+    """
+    from ..errors import ConfigError
+
+    a = {"action": action} if isinstance(action, str) else dict(action)
+    name = a.pop("action", None)
+    if name not in known:
+        raise ConfigError(f"unknown action {name!r}; actions: {', '.join(known)}")
+    if name in on_objects and "objectId" not in a and not ("x" in a and "y" in a):
+        raise ConfigError(f"{name} needs an objectId or screen coordinates x and y")
+    return str(name), a
 
 
 @dataclass

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import ConfigError
-from .base import NAVIGATION, Action, Environment, Observation
+from .base import NAVIGATION, Action, Environment, Observation, parse_action
 from .gridworld import OBJECT_ACTIONS, GridConfig, GridFrame, GridWorld
 
 __all__ = ["GridEnv"]
@@ -77,12 +77,7 @@ class GridEnv(Environment):
     def step(self, action: Action | str) -> Observation:
         if self.world is None:
             raise ConfigError("call reset() before step()")
-        a = {"action": action} if isinstance(action, str) else dict(action)
-        name = a.pop("action", None)
-        if name not in self.actions:
-            raise ConfigError(f"unknown action {name!r}; actions: {', '.join(self.actions)}")
-        if name in OBJECT_ACTIONS and "objectId" not in a and not ("x" in a and "y" in a):
-            raise ConfigError(f"{name} needs an objectId or screen coordinates x and y")
+        name, a = parse_action(action, self.actions, OBJECT_ACTIONS)
         ok, err = self.world.act(name, self._frame, **a)
         self._step += 1
         return self._observe(name, ok, err)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
+from ..sim.motion import MOVES, camera_to_world, intrinsics, move
 
 __all__ = [
     "GridConfig",
@@ -241,20 +242,11 @@ class GridWorld:
     # --- camera ---------------------------------------------------------------------------------
     def intrinsics(self) -> np.ndarray:
         """The pinhole camera matrix K for the configured size and field of view."""
-        h, w = self.cfg.height, self.cfg.width
-        f = (h / 2) / math.tan(math.radians(self.cfg.fieldOfView) / 2)
-        return np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])
+        return intrinsics(self.cfg.width, self.cfg.height, self.cfg.fieldOfView)
 
     def cam_to_world(self) -> np.ndarray:
         """OpenCV convention: x right, y down, z forward (as the household simulator's)."""
-        x, y, yaw, hor = self.pose
-        yr, pr = math.radians(yaw), math.radians(-hor)
-        fwd = np.array([math.cos(pr) * math.cos(yr), math.cos(pr) * math.sin(yr), math.sin(pr)])
-        right = np.cross(fwd, [0, 0, 1.0])
-        right /= np.linalg.norm(right)
-        T = np.eye(4)
-        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, np.cross(fwd, right), fwd, (x, y, self.cfg.cameraHeight)
-        return T
+        return camera_to_world(self.pose, self.cfg.cameraHeight)
 
     def _rays(self) -> np.ndarray:
         """Camera-frame ray directions (z = 1) through every pixel centre, (h, w, 3); computed once."""
@@ -339,34 +331,8 @@ class GridWorld:
     # --- actions --------------------------------------------------------------------------------
     def act(self, action: str, frame: GridFrame | None, **kw) -> tuple[bool, str]:
         """Execute one action; returns (success, error message). Unknown names are the caller's to refuse."""
-        g, cfg = self.cfg.gridSize, self.cfg
-        x, y, yaw, hor = self.pose
-        if action in ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight"):
-            ang = math.radians(yaw + {"MoveAhead": 0, "MoveBack": 180, "MoveLeft": 90, "MoveRight": -90}[action])
-            nx, ny = x + g * math.cos(ang), y + g * math.sin(ang)
-            if not self.free(nx, ny):
-                return False, "blocked: something is in the way"
-            self.pose[:2] = nx, ny
-            return True, ""
-        if action in ("RotateLeft", "RotateRight"):
-            step = float(kw.get("degrees", cfg.rotateStepDegrees))
-            self.pose[2] = (yaw + (step if action == "RotateLeft" else -step)) % 360
-            return True, ""
-        if action in ("LookUp", "LookDown"):
-            nh = hor + float(kw.get("degrees", cfg.horizonStepDegrees)) * (1 if action == "LookDown" else -1)
-            if not -30 <= nh <= 60:
-                return False, "cannot look further " + ("up" if action == "LookUp" else "down")
-            self.pose[3] = nh
-            return True, ""
-        if action == "Teleport":
-            pos = kw.get("position", {})
-            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))  # type: ignore[assignment]
-            if not self.free(nx, ny):
-                return False, "cannot teleport there: not free"
-            self.pose[:] = nx, ny, float(kw.get("rotation", yaw)) % 360, float(kw.get("horizon", hor))
-            return True, ""
-        if action == "Pass":
-            return True, ""
+        if action in MOVES:
+            return move(self.pose, action, kw, self.cfg, self.free)
         return self._object_action(action, frame, kw)
 
     def _object_action(self, action: str, frame: GridFrame | None, kw: dict) -> tuple[bool, str]:

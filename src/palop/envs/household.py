@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import ConfigError
 from ..sim.house import NAV_ACTIONS, OBJECT_ACTIONS, Frame, HouseSim, SimConfig
-from .base import Action, Environment, Observation
+from .base import Action, Environment, Observation, parse_action
 from .bindings import HOUSEHOLD_BINDING
 
 __all__ = ["HouseholdEnv"]
@@ -56,12 +56,7 @@ class HouseholdEnv(Environment):
     def step(self, action: Action | str) -> Observation:
         if self.sim is None:
             raise ConfigError("call reset() before step()")
-        a = {"action": action} if isinstance(action, str) else dict(action)
-        name = a.pop("action", None)
-        if name not in self.actions:
-            raise ConfigError(f"unknown action {name!r}; actions: {', '.join(self.actions)}")
-        if name in OBJECT_ACTIONS and "objectId" not in a and not ("x" in a and "y" in a):
-            raise ConfigError(f"{name} needs an objectId or screen coordinates x and y")
+        name, a = parse_action(action, self.actions, OBJECT_ACTIONS)
         ok, err = self.sim.act(name, self._frame, **a)
         self._step += 1
         return self._observe(name, ok, err)

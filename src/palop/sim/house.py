@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import ConfigError, MissingDependencyError
 from .catalog import ACTIONS, TYPE_PROPERTIES
 from .gl import import_mujoco
+from .motion import MOVES, camera_to_world, intrinsics, move
 from .render import Offscreen
 from .scene import WALL_H, WALL_T, SceneSpec, generate_scene
 
@@ -279,19 +280,11 @@ class HouseSim:
 
     def intrinsics(self) -> np.ndarray:
         """The pinhole camera matrix K for the configured size and field of view."""
-        h, w = self.cfg.height, self.cfg.width
-        f = (h / 2) / math.tan(math.radians(self.cfg.fieldOfView) / 2)
-        return np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])
+        return intrinsics(self.cfg.width, self.cfg.height, self.cfg.fieldOfView)
 
     def cam_to_world(self) -> np.ndarray:
         """OpenCV convention: x right, y down, z forward."""
-        eye, fwd = self._camera()
-        right = np.cross(fwd, [0, 0, 1.0])
-        right /= np.linalg.norm(right)
-        down = np.cross(fwd, right)
-        T = np.eye(4)
-        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, down, fwd, eye
-        return T
+        return camera_to_world(self.pose, self.cfg.cameraHeight)
 
     # --- actions ------------------------------------------------------------------------------
     def visible_objects(self, frame: Frame) -> dict[int, int]:
@@ -317,35 +310,9 @@ class HouseSim:
 
     def act(self, action: str, frame: Frame | None, **kw) -> tuple[bool, str]:
         """Execute one action; returns (success, error message)."""
-        g, cfg = self.cfg.gridSize, self.cfg
-        x, y, yaw, hor = self.pose
-        if action in ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight"):
-            ang = yaw + {"MoveAhead": 0, "MoveBack": 180, "MoveLeft": 90, "MoveRight": -90}[action]
-            nx, ny = x + g * math.cos(math.radians(ang)), y + g * math.sin(math.radians(ang))
-            if not self.free(nx, ny):
-                return False, "blocked: something is in the way"
-            self.pose[:2] = nx, ny
-            return True, ""
-        if action in ("RotateLeft", "RotateRight"):
-            step = float(kw.get("degrees", cfg.rotateStepDegrees))
-            self.pose[2] = (yaw + (step if action == "RotateLeft" else -step)) % 360
-            return True, ""
-        if action in ("LookUp", "LookDown"):
-            step = float(kw.get("degrees", cfg.horizonStepDegrees))
-            nh = hor + (step if action == "LookDown" else -step)
-            if not -30 <= nh <= 60:
-                return False, "cannot look further " + ("up" if action == "LookUp" else "down")
-            self.pose[3] = nh
-            return True, ""
-        if action == "Teleport":
-            pos = kw.get("position", {})
-            nx, ny = float(pos.get("x", x)), float(pos.get("y", y))  # type: ignore[assignment]
-            if not self.free(nx, ny):
-                return False, "cannot teleport there: not free"
-            self.pose[:] = nx, ny, float(kw.get("rotation", yaw)) % 360, float(kw.get("horizon", hor))
-            return True, ""
-        if action == "Pass":
-            return True, ""
+        if action in MOVES:
+            return move(self.pose, action, kw, self.cfg, self.free)
+        cfg = self.cfg
         prop, value = OBJECT_ACTIONS[action]
         if "objectId" in kw:
             oid = kw["objectId"]
