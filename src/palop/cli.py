@@ -774,7 +774,7 @@ def experiment_run(
 def experiment_noise_sweep(
     scene: str = typer.Option("bathroom_25", "--scene"),
     levels: str = typer.Option("0,0.1,0.2,0.3,0.5", "--levels", help="noise levels, comma-separated"),
-    iterations: int = typer.Option(2000, "--iterations", min=1),
+    iterations: int = typer.Option(DEFAULT_ITERATIONS, "--iterations", min=1, help="each run's budget"),
     out: Path = typer.Option(Path("runs/noise-sweep"), "--out"),
 ) -> None:
     """Weighted precision and recall against detector noise (JSON, then sweep.png)."""

@@ -11,6 +11,8 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+from ..config import DEFAULT_CLASSIFIER, DEFAULT_ITERATIONS
+
 __all__ = ["noise_sweep", "plot_sweep"]
 
 
@@ -18,10 +20,10 @@ def noise_sweep(
     scene: str,
     levels: list[float],
     out: Path,
-    iterations: int = 2000,
+    iterations: int = DEFAULT_ITERATIONS,
     seed: int = 0,
     gt_poses: int = 600,
-    classifier: str = "efficientnet-lite0-linear",
+    classifier: str = DEFAULT_CLASSIFIER,
     pairs: str = "all",
     progress: Callable[[str], None] | None = None,
 ) -> dict:

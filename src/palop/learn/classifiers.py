@@ -19,14 +19,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, MissingDependencyError, UnknownNameError
+from ..config import DEFAULT_CLASSIFIER
+from ..errors import ConfigError, MissingDependencyError
 from ..perception.backbone import effnet_lite0 as _effnet_lite0
 from ..perception.backbone import torch_module as _torch
+from ..registry import Registry
 
 __all__ = [
     "ClassifierConfig",
@@ -35,6 +37,7 @@ __all__ = [
     "classifier_names",
     "FeatureCache",
     "load_classifier",
+    "CLASSIFIERS",
 ]
 
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
@@ -50,7 +53,7 @@ KINDS = {
 class ClassifierConfig:
     """How rho[t,p] is built and trained (the kind, input size, epochs, learning rates, threshold)."""
 
-    kind: str = "efficientnet-lite0-linear"
+    kind: str = DEFAULT_CLASSIFIER
     input_size: int = 96
     epochs: int = 10
     lr: float = 1e-4
@@ -65,8 +68,7 @@ class ClassifierConfig:
 
     def validate(self) -> None:
         """The kind must be registered, sizes and rates in range; the message names the flag."""
-        if self.kind not in KINDS:
-            raise UnknownNameError("classifier (--classifier)", self.kind, list(KINDS))
+        CLASSIFIERS.entry(self.kind)  # an unknown kind gets "did you mean"
         if not 32 <= self.input_size <= 512:
             raise ConfigError(f"input_size must be 32..512, got {self.input_size} (--input-size)")
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
@@ -75,7 +77,7 @@ class ClassifierConfig:
 
 def classifier_names() -> dict[str, str]:
     """Classifier kinds and what each is."""
-    return dict(KINDS)
+    return CLASSIFIERS.docs()
 
 
 def preprocess(images: Sequence[np.ndarray], size: int) -> np.ndarray:
@@ -343,10 +345,25 @@ class PropertyClassifier:
 
 
 def make_classifier(
-    kind: str = "efficientnet-lite0-linear", pair: str = "", features: FeatureCache | None = None, **kw
+    kind: str = DEFAULT_CLASSIFIER, pair: str = "", features: FeatureCache | None = None, **kw
 ) -> PropertyClassifier:
     """An untrained classifier of a kind."""
     return PropertyClassifier(ClassifierConfig(kind=kind, **kw), pair, features)
+
+
+def _kind(kind: str):
+    def make(config: ClassifierConfig | None = None, pair: str = "", features: FeatureCache | None = None):
+        cfg = replace(config, kind=kind) if config is not None else ClassifierConfig(kind=kind)
+        return PropertyClassifier(cfg, pair, features)
+
+    return make
+
+
+# a kind is made with (config, pair, features) and gives an object with fit, predict_proba, save and
+# cfg.threshold, as PropertyClassifier; the built-in kinds are PropertyClassifier's three
+CLASSIFIERS: Registry[PropertyClassifier] = Registry("classifier", "--classifier")
+for _name, _doc in KINDS.items():
+    CLASSIFIERS.register(_name, _kind(_name), _doc)
 
 
 def load_classifier(path: Path, features: FeatureCache | None = None) -> PropertyClassifier:

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..pddl import Pair
 from ..rundir import RunDir
-from .classifiers import ClassifierConfig, FeatureCache, PropertyClassifier
+from .classifiers import CLASSIFIERS, ClassifierConfig, FeatureCache, PropertyClassifier
 from .datasets import Dataset
 
 __all__ = ["TorchTrainer", "train_run", "load_crops", "model_path"]
@@ -57,7 +57,7 @@ class TorchTrainer:
             return rec
         files = [s.file for s in samples]
         cache = self.features.setdefault(str(dataset.root), FeatureCache(self.cfg.input_size, self.cfg.threads))
-        clf = PropertyClassifier(self.cfg, f"{pair.type}:{pair.prop}", cache)
+        clf = CLASSIFIERS.make(self.cfg.kind, config=self.cfg, pair=f"{pair.type}:{pair.prop}", features=cache)
         t0 = time.perf_counter()
         clf.fit(
             load_crops(dataset, files),

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import importlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
-from ..errors import UnknownNameError
 from ..pddl.ast import Domain, Problem
+from ..registry import Registry
 
 __all__ = [
     "Plan",
@@ -19,6 +18,7 @@ __all__ = [
     "make_planner",
     "planner_names",
     "Step",
+    "PLANNERS",
 ]
 
 Step = tuple[str, tuple[str, ...]]
@@ -74,25 +74,22 @@ class Planner(ABC):
         """Release resources (caches, processes)."""
 
 
-_REGISTRY: dict[str, tuple[str, str]] = {}
+PLANNERS: Registry[Planner] = Registry("planner", "--planner")
 
 
-def register(name: str, entry_point: str, doc: str) -> None:
+def register(name: str, entry_point: str, doc: str, replace: bool = False) -> None:
     """Register a backend by ``"module:Class"``; imported only when chosen."""
-    _REGISTRY[name] = (entry_point, doc)
+    PLANNERS.register(name, entry_point, doc, replace=replace)
 
 
 def planner_names() -> dict[str, str]:
     """Planner backends and what each is."""
-    return {n: doc for n, (_, doc) in _REGISTRY.items()}
+    return PLANNERS.docs()
 
 
 def make_planner(name: str, **kwargs) -> Planner:
     """A planner backend by name (an unknown name gets "did you mean")."""
-    if name not in _REGISTRY:
-        raise UnknownNameError("planner", name, list(_REGISTRY))
-    mod, cls = _REGISTRY[name][0].split(":")
-    return getattr(importlib.import_module(mod), cls)(**kwargs)
+    return PLANNERS.make(name, **kwargs)
 
 
 register(
