@@ -110,7 +110,7 @@ def extend(
             close_to=close_to,
         )  # type: ignore[arg-type]
         out.mkdir(parents=True, exist_ok=True)
-        (out / "domain.pddl").write_text(write_domain(c.domain))
+        (out / "domain.pddl").write_text(write_domain(c.strict_domain()))
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {out / 'domain.pddl'}: {len(c.pairs)} pairs, encoding {encoding}")

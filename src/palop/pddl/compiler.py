@@ -43,6 +43,7 @@ from .ast import (
     When,
     effect_literals,
 )
+from .normalize import base_action_name, expand_either
 from .pairs import Pair
 
 __all__ = [
@@ -174,6 +175,11 @@ class CompiledDomain:
                     out.add(("all_viewed", tc, v))
         return out
 
+    def strict_domain(self) -> Domain:
+        """The domain as strict planners read it: no (either ...) parameter (one copy a type, named
+        ``ACTION__TYPE``; :meth:`map_plan` maps copies back)."""
+        return expand_either(self.domain)
+
     def problem(
         self, objects: dict[str, str] | Iterable[TypedName], facts: Iterable[Fact], name: str = "learn"
     ) -> Problem:
@@ -193,6 +199,8 @@ class CompiledDomain:
         for name, args in plan:
             if name in aux:
                 continue
+            if name not in self.domain.actions:  # a copy made by expand_either for a strict planner
+                name = base_action_name(name)
             if name in LEARNING_ACTIONS:
                 out.append(PlanStep(name, tuple(self.base_name(a) for a in args), "learning"))
             else:
@@ -439,8 +447,10 @@ def compile_learning_domain(
     if clashes:
         raise NameClashError(clashes)
 
+    # observe's object is typed as the proximity predicate's argument, so that every atom is well typed
+    # (FF refuses (close_to ?o) for an ?o of type object when close_to takes item)
     par_o, par_t, par_v, par_w = (
-        TypedName("?o", "object"),
+        TypedName("?o", cp.params[0].type),
         TypedName("?t", TYPE_META),
         TypedName("?v", VALUE_META),
         TypedName("?w", VALUE_META),

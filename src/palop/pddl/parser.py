@@ -32,6 +32,7 @@ from .ast import (
     TypedName,
     When,
     is_variable,
+    type_set,
 )
 from .sexpr import SAtom, SExpr, SList, parse_sexprs
 
@@ -305,6 +306,7 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
                 raise _at(r, f"{where}: unknown type {x!r}", tn.loc)
 
     names = {c.name for c in dom.constants}
+    const_types = {c.name: type_set(c.type) for c in dom.constants}
     for c in dom.constants:
         check_type(c, f"constant {c.name!r}")
     for p in dom.predicates.values():
@@ -329,6 +331,63 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
                 raise _at(
                     r, f"action {act.name!r}: {at.pred!r} takes {pd.arity} arguments, given {len(at.args)}", at.loc
                 )
+        for at, scope in _scoped_atoms(act):
+            if at.pred != "=":
+                _check_args(r, dom, at, scope, const_types, f"action {act.name!r}")
+
+
+def _scoped_atoms(act) -> list[tuple[Atom, dict[str, tuple[str, ...]]]]:
+    """Every atom of an action's precondition and effect with the types of the variables in scope."""
+    out: list[tuple[Atom, dict[str, tuple[str, ...]]]] = []
+    top = {p.name: type_set(p.type) for p in act.params}
+
+    def cond(c, scope) -> None:
+        if isinstance(c, Atom):
+            out.append((c, scope))
+        elif isinstance(c, Not):
+            cond(c.cond, scope)
+        elif isinstance(c, (And, Or)):
+            for x in c.parts:
+                cond(x, scope)
+        elif isinstance(c, Imply):
+            cond(c.left, scope)
+            cond(c.right, scope)
+        elif isinstance(c, (Forall, Exists)):
+            cond(c.cond, {**scope, **{p.name: type_set(p.type) for p in c.params}})
+
+    def eff(e, scope) -> None:
+        if isinstance(e, Literal):
+            out.append((e.atom, scope))
+        elif isinstance(e, AndEffect):
+            for x in e.parts:
+                eff(x, scope)
+        elif isinstance(e, When):
+            cond(e.cond, scope)
+            eff(e.effect, scope)
+        elif isinstance(e, ForallEffect):
+            eff(e.effect, {**scope, **{p.name: type_set(p.type) for p in e.params}})
+
+    cond(act.precondition, top)
+    eff(act.effect, top)
+    return out
+
+
+def _check_args(r: _Reader, dom: Domain, at: Atom, scope: dict, named: dict, where: str) -> None:
+    """Each argument's type must lie within the predicate's parameter type (what FF and VAL require)."""
+    pd = dom.predicates[at.pred]
+    for i, (arg, prm) in enumerate(zip(at.args, pd.params)):
+        have = scope.get(arg) if is_variable(arg) else named.get(arg)
+        if have is None:
+            continue  # an undeclared name is reported by the caller's own check
+        bad = [t for t in have if not dom.is_subtype(t, prm.type)]
+        if bad:
+            want = prm.type if isinstance(prm.type, str) else f"(either {' '.join(prm.type)})"
+            raise _at(
+                r,
+                f"{where}: argument {i + 1} of ({at.pred} {' '.join(at.args)}) is {arg} of type "
+                f"{bad[0]!r}, but {at.pred!r} takes {want} there",
+                at.loc,
+            )
 
 
 def parse_problem(text: str, file: str | None = None, domain: Domain | None = None) -> Problem:
@@ -392,11 +451,13 @@ def _check_problem(r: _Reader, prob: Problem, dom: Domain, top: SList, init_locs
         raise r.err(f"the problem is for domain {prob.domain_name!r}, not {dom.name!r}", top)
     types = dom.all_types()
     names = {c.name for c in dom.constants}
+    obj_types = {c.name: type_set(c.type) for c in dom.constants}
     for o in prob.objects:
         for t in o.type if isinstance(o.type, tuple) else (o.type,):
             if t not in types:
                 raise _at(r, f"object {o.name!r} has unknown type {t!r}", o.loc)
         names.add(o.name)
+        obj_types[o.name] = type_set(o.type)
     for f in sorted(prob.init, key=lambda f: (init_locs[f].line, init_locs[f].column)):
         loc = init_locs[f]
         pd = dom.predicates.get(f[0])
@@ -407,12 +468,17 @@ def _check_problem(r: _Reader, prob: Problem, dom: Domain, top: SList, init_locs
         for a in f[1:]:
             if a not in names:
                 raise _at(r, f"(:init): unknown object {a!r} in ({' '.join(f)})", loc)
+        _check_args(r, dom, Atom(f[0], tuple(f[1:]), loc), {}, obj_types, "(:init)")
     for at, _ in atoms_of(prob.goal):
         if at.pred != "=" and at.pred not in dom.predicates:
             raise _at(r, f"(:goal): undeclared predicate {at.pred!r}", at.loc)
         for a in at.args:
             if not a.startswith("?") and a not in names:
                 raise _at(r, f"(:goal): unknown object {a!r}", at.loc)
+    goal_act = Action("goal", (), prob.goal)
+    for at, scope in _scoped_atoms(goal_act):
+        if at.pred != "=" and dom.predicates[at.pred].arity == len(at.args):
+            _check_args(r, dom, at, scope, obj_types, "(:goal)")
 
 
 def read_domain(path: str | Path) -> Domain:

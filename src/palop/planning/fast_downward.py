@@ -9,6 +9,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Collection
 from contextlib import redirect_stdout
 from pathlib import Path
 
@@ -84,15 +85,22 @@ def _run(cmd: list[str], timeout: float, stdin: str | None = None, cwd: str | No
     return p.returncode, out
 
 
-def parse_plan(text: str) -> list[Step]:
-    """Steps from a plan file's text (comments and costs skipped)."""
+def parse_plan(text: str, actions: Collection[str] | None = None) -> list[Step]:
+    """Steps from a plan file's text (comments and costs skipped).
+
+    With ``actions`` (the domain's action names), a name that is not one of them is a copy made by
+    :func:`~palop.pddl.normalize.expand_either` and is mapped back to its action.
+    """
     steps = []
     for line in text.splitlines():
         line = line.strip()
         if not line.startswith("("):
             continue
         words = line.strip("()").split()
-        steps.append((base_action_name(words[0]), tuple(words[1:])))
+        name = words[0]
+        if actions is not None and name not in actions:
+            name = base_action_name(name)
+        steps.append((name, tuple(words[1:])))
     return steps
 
 
@@ -149,7 +157,7 @@ class FastDownwardCLI(Planner):
             code, out = got
             plan_file = Path(tmp, "plan")
             if code == 0 and plan_file.exists():
-                return Plan(tuple(parse_plan(plan_file.read_text())), self.name, dt)
+                return Plan(tuple(parse_plan(plan_file.read_text(), domain.actions)), self.name, dt)
             if code in _UNSOLVABLE_CODES:
                 return Unsolvable(f"Fast Downward: no plan (exit {code})", self.name, dt)
             if code in (21, 23, 24):  # translate / search out of time (FD's exit codes)
@@ -236,4 +244,4 @@ class FastDownwardTranslate(Planner):
             return Timeout(dt, self.name)
         if kind == "unsolvable":
             return Unsolvable(str(got), self.name, dt)
-        return Plan(tuple(parse_plan("\n".join(got))), self.name, dt)
+        return Plan(tuple(parse_plan("\n".join(got), domain.actions)), self.name, dt)
