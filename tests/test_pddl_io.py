@@ -87,17 +87,20 @@ _household = write_domain(BASE)
 @st.composite
 def _mutations(draw):
     text = _household
-    kind = draw(st.sampled_from(["delete", "insert", "replace", "truncate"]))
+    kind = draw(st.sampled_from(["delete", "insert", "replace", "truncate", "retype"]))
     i = draw(st.integers(0, len(text) - 1))
     if kind == "delete":
         j = draw(st.integers(i, min(len(text), i + 40)))
         return text[:i] + text[j:]
     if kind == "insert":
-        s = draw(st.text(alphabet="()?- abc:;\n", min_size=1, max_size=8))
+        s = draw(st.text(alphabet="()?- abc:;\n/.öé1", min_size=1, max_size=8))
         return text[:i] + s + text[i:]
     if kind == "replace":
-        s = draw(st.sampled_from(["(", ")", "?z", "- nosuch", "(either)", ":foo", "(when)", "(not)"]))
+        s = draw(st.sampled_from(["(", ")", "?z", "- nosuch", "(either)", ":foo", "(when)", "(not)", "../x", "a/b",
+                                  "appröach", "9lives", "(and " * 300]))
         return text[:i] + s + text[i + 1:]
+    if kind == "retype":  # a parameter's type swapped for another declared type: an ill-typed atom
+        return text.replace("(?o - (either bottle bowl cup houseplant kettle mug pot))", "(?o - object)", 1)
     return text[:i]
 
 

@@ -96,3 +96,54 @@ def test_init_and_goal_atoms_are_type_checked(tmp_path):
     assert e.value.line == 2
     with pytest.raises(PDDLError, match=r"\(:goal\)"):
         parse_problem("(define (problem q) (:domain d) (:objects x - b) (:init) (:goal (p x)))", "q.pddl", dom)
+
+
+def test_written_domains_declare_what_they_use(tmp_path):
+    import warnings
+
+    from palop.errors import PDDLWarning
+
+    for name in ("household", "grid"):
+        for enc in ("fast", "paper"):
+            out = tmp_path / f"{name}-{enc}"
+            assert runner.invoke(app, ["extend", name, "--encoding", enc, "-o", str(out)]).exit_code == 0
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", PDDLWarning)
+                read_domain(out / "domain.pddl")
+    with pytest.warns(PDDLWarning, match="negative-preconditions"):
+        parse_domain("(define (domain d) (:requirements :strips) (:predicates (p)) "
+                     "(:action f :parameters () :precondition (not (p)) :effect (p)))", "w.pddl")
+
+
+@pytest.mark.parametrize("text, message, where", [
+    ("(define (domain d) (:types item - jar jar - item))", "cycle: item - jar - item", (1, 28)),
+    ("(define (domain appröach))", "'appröach' is not a valid domain name", (1, 17)),
+    ("(define (domain d) (:types ../../x))", "'../../x' is not a valid name", (1, 28)),
+    ("(define (domain d) (:predicates (a/b ?x)))", "'a/b' is not a valid predicate name", (1, 34)),
+    ("(define (domain d) (:predicates (p ?x)) (:action 1go :parameters (?x) :effect (p ?x)))",
+     "'1go' is not a valid action name", (1, 50)),
+    ("(define (domain d)\n  (:predicates (p ?x))\n  (:action a\n    :parameters (?x)\n    :effect (and (p ?x)\n"
+     "  (:action b :parameters (?x) :effect (p ?x)))", "never closed", (5, 13)),
+    ("(define (domain d) (:predicates (p)) (:action a :parameters () :precondition "
+     + "(and " * 500 + "(p)" + ")" * 500 + " :effect (p)))", "nested deeper than 200", (1, None)),
+])
+def test_malformed_names_types_parens_and_depth_are_located(text, message, where):
+    with pytest.raises(PDDLError, match=message) as e:
+        parse_domain(text, "t.pddl")
+    assert e.value.line == where[0] and (where[1] is None or e.value.column == where[1])
+
+
+def test_repeated_pairs_and_subtype_operators_are_named(tmp_path):
+    from palop.errors import ConfigError, LearnabilityError
+    from palop.pddl import Pair, parse_pairs
+
+    with pytest.raises(PDDLError, match="repeats line 1"):
+        parse_pairs("cup dirty\ncup dirty\n", "p.txt")
+    with pytest.raises(PDDLError, match="not a PDDL name"):
+        parse_pairs("../x dirty\n", "p.txt")
+    base = parse_domain(WORKSHOP, "w.pddl")
+    with pytest.raises(ConfigError, match="given twice"):
+        compile_learning_domain(base, [Pair("jar", "sealed"), Pair("jar", "sealed")], close_to="at_bench")
+    with pytest.raises(LearnabilityError, match="pry_open makes it true for jar") as e:
+        compile_learning_domain(base, [Pair("part", "cracked")], close_to="at_bench")
+    assert "(part, cracked): no operator makes cracked true for every object of type part" in str(e.value)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 __all__ = [
     "PalopError",
+    "PDDLWarning",
     "PDDLError",
     "LearnabilityError",
     "NameClashError",
@@ -17,6 +18,10 @@ __all__ = [
     "PlanValidationError",
     "ConfigError",
 ]
+
+
+class PDDLWarning(UserWarning):
+    """PDDL palop reads but that strict readers may refuse (a feature used without its requirement)."""
 
 
 class PalopError(Exception):

@@ -265,9 +265,29 @@ def check_learnability(dom: Domain, pairs: Iterable[Pair]) -> None:
                     makes[lit.positive].append(a.name)
         missing = [word for word, ok in (("true", makes[True]), ("false", makes[False])) if not ok]
         if missing:
-            problems.append((t, p, f"no operator makes {p} {' or '.join(missing)} for an object of type {t}"))
+            why = f"no operator makes {p} {' or '.join(missing)} for every object of type {t}"
+            below = _subtype_makers(dom, p, t, [w == "true" for w in missing])
+            if below:
+                why += "; " + "; ".join(below) + f": give the pair for the subtype, or an operator for all of {t}"
+            problems.append((t, p, why))
     if problems:
         raise LearnabilityError(problems)
+
+
+def _subtype_makers(dom: Domain, p: str, t: str, values: list[bool]) -> list[str]:
+    """Operators that make ``p`` take a value for some strict subtypes of ``t`` (said in the error)."""
+    out = []
+    subs = [s for s in sorted(dom.all_types()) if s != t and dom.is_subtype(s, t)]
+    for value in values:
+        for a in dom.actions.values():
+            for lit in effect_literals(a.effect):
+                if lit.atom.pred != p or lit.positive != value:
+                    continue
+                lt = _literal_types(a, lit)
+                held = [s for s in subs if lt is not None and _param_admits(dom, lt, s)]
+                if held:
+                    out.append(f"{a.name} makes it {'true' if value else 'false'} for {', '.join(held)}")
+    return out
 
 
 def _add_known(e: Effect, props: set[str], value: dict[tuple[str, bool], str]) -> Effect:
@@ -368,7 +388,11 @@ def compile_learning_domain(
         NameClashError: an added name is already used by the base domain.
         ConfigError: an unknown encoding or explored_for mode.
     """
-    pairs = tuple(sorted(set(pairs)))
+    given = list(pairs)
+    pairs = tuple(sorted(set(given)))
+    if len(pairs) != len(given):
+        dup = next(p for p in given if given.count(p) > 1)
+        raise ConfigError(f"pair {dup} is given twice (--pairs)")
     if encoding not in ENCODINGS:
         raise ConfigError(f"unknown encoding {encoding!r}: use one of {', '.join(ENCODINGS)} (--encoding)")
     if explored_for not in EXPLORED_FOR_MODES:

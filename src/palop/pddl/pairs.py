@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import PDDLError
 
 __all__ = ["Pair", "parse_pairs", "read_pairs", "format_pairs"]
+
+_NAME = re.compile(r"[a-z][a-z0-9_-]*")
 
 
 @dataclass(frozen=True, order=True)
@@ -34,6 +37,14 @@ def parse_pairs(text: str, file: str | None = None) -> list[Pair]:
             col = len(raw) - len(raw.lstrip()) + 1
             raise PDDLError(f"expected 'TYPE PROPERTY', found {body.strip()!r}", file, ln, col)
         p = Pair(words[0].lower(), words[1].lower())
+        for w in (p.type, p.prop):
+            if not _NAME.fullmatch(w):
+                raise PDDLError(
+                    f"{w!r} is not a PDDL name (a letter, then letters, digits, '-' or '_')",
+                    file,
+                    ln,
+                    raw.lower().find(w) + 1,
+                )
         if p in seen:
             raise PDDLError(f"pair {p} repeats line {seen[p]}", file, ln, raw.find(words[0]) + 1)
         seen[p] = ln

@@ -7,6 +7,7 @@ Every error carries file, line and column.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from ..errors import PDDLError
@@ -52,6 +53,11 @@ _SUPPORTED_REQUIREMENTS = {
 }
 
 
+# PDDL's names: a letter, then letters, digits, '-' and '_' (text is lower-cased by then). Names
+# become file names later (models, crops), so nothing else gets through: no path, no non-ASCII.
+_NAME = re.compile(r"[a-z][a-z0-9_-]*")
+
+
 def _err(msg: str, node: SExpr | None, file: str | None) -> PDDLError:
     if node is None:
         return PDDLError(msg, file)
@@ -69,6 +75,14 @@ class _Reader:
         if not isinstance(node, SAtom):
             raise self.err(f"expected {what}, found a parenthesised list", node)
         return node.text
+
+    def name(self, node: SExpr, what: str, variable: bool = False) -> str:
+        """A word that must be a PDDL name (a variable: '?' and a name)."""
+        w = self.word(node, what)
+        bare = w[1:] if variable and w.startswith("?") else w
+        if not _NAME.fullmatch(bare):
+            raise self.err(f"{w!r} is not a valid {what}: a name is a letter, then letters, digits, '-' or '_'", node)
+        return w
 
     def lst(self, node: SExpr, what: str) -> SList:
         if not isinstance(node, SList):
@@ -99,17 +113,17 @@ class _Reader:
                 if isinstance(tnode, SList):
                     if self.head(tnode) != "either" or not either_ok:
                         raise self.err("a type is a name or (either TYPE ...)", tnode)
-                    types = tuple(self.word(x, "a type name") for x in tnode.items[1:])
+                    types = tuple(self.name(x, "type name") for x in tnode.items[1:])
                     if not types:
                         raise self.err("(either) needs at least one type", tnode)
                     t: str | tuple[str, ...] = types if len(types) > 1 else types[0]
                 else:
-                    t = tnode.text
+                    t = self.name(tnode, "type name")
                 out.extend(TypedName(p.text, t, p.loc) for p in pending)
                 pending = []
                 i += 2
                 continue
-            w = self.word(it, "a name")
+            w = self.name(it, "variable" if variables else "name", variable=variables)
             if variables and not is_variable(w):
                 raise self.err(f"expected a variable starting with '?', found {w!r}", it)
             if not variables and is_variable(w):
@@ -127,9 +141,11 @@ class _Reader:
     # conditions ---------------------------------------------------------------------------
     def atom(self, node: SList, scope: set[str]) -> Atom:
         pred = self.head(node)
+        if pred != "=":
+            self.name(node.items[0], "predicate name")
         args = []
         for a in node.items[1:]:
-            w = self.word(a, "a term")
+            w = self.name(a, "term", variable=True)
             if is_variable(w) and w not in scope:
                 raise self.err(f"variable {w!r} is not bound here", a)
             args.append(w)
@@ -214,7 +230,7 @@ def parse_domain(text: str, file: str | None = None) -> Domain:
     """Parse domain text. Raises :class:`PDDLError` with a location on malformed input."""
     r = _Reader(file)
     top = _check_define(r, parse_sexprs(text, file), "domain")
-    name = r.word(r.lst(top.items[1], "").items[1], "a domain name")
+    name = r.name(r.lst(top.items[1], "").items[1], "domain name")
     dom = Domain(name=name, source=file)
     seen_sections: set[str] = set()
     for sec in top.items[2:]:
@@ -241,14 +257,21 @@ def parse_domain(text: str, file: str | None = None) -> Domain:
                 if parent != "object" and parent not in dom.types:
                     dom.types.setdefault(parent, "object")
             for t in dom.types:
-                if t in dom.ancestors(t)[1:]:
-                    raise r.err(f"type {t!r} is its own ancestor", s)
+                seen, cur = [t], t
+                while cur in dom.types and dom.types[cur] != "object":
+                    cur = dom.types[cur]
+                    if cur in seen:
+                        decl = next((x for x in body if isinstance(x, SAtom) and x.text == t), s)
+                        chain = " - ".join([*seen[seen.index(cur) :], cur])
+                        raise r.err(f"the type hierarchy has a cycle: {chain}", decl)
+                    seen.append(cur)
         elif key == ":constants":
             dom.constants = tuple(r.typed_list(body, variables=False))
         elif key == ":predicates":
             for p in body:
                 pl = r.lst(p, "a predicate declaration (NAME ?x - TYPE ...)")
                 pname = r.head(pl)
+                r.name(pl.items[0], "predicate name")
                 if pname in dom.predicates:
                     raise r.err(f"predicate {pname!r} is declared twice", pl)
                 dom.predicates[pname] = Predicate(pname, tuple(r.typed_list(pl.items[1:], True)))
@@ -262,13 +285,14 @@ def parse_domain(text: str, file: str | None = None) -> Domain:
         else:
             raise r.err(f"unknown domain section {key!r}", s)
     _check_domain(r, dom, top)
+    _warn_requirements(r, dom, top)
     return dom
 
 
 def _parse_action(r: _Reader, s: SList) -> Action:
     if len(s.items) < 2:
         raise r.err("(:action NAME ...) needs a name", s)
-    name = r.word(s.items[1], "an action name")
+    name = r.name(s.items[1], "action name")
     params: tuple[TypedName, ...] = ()
     pre: Condition = TRUE
     eff: Effect = AndEffect(())
@@ -390,11 +414,90 @@ def _check_args(r: _Reader, dom: Domain, at: Atom, scope: dict, named: dict, whe
             )
 
 
+_IMPLIED = {
+    ":adl": {
+        ":strips",
+        ":typing",
+        ":negative-preconditions",
+        ":disjunctive-preconditions",
+        ":equality",
+        ":existential-preconditions",
+        ":universal-preconditions",
+        ":conditional-effects",
+    },
+    ":quantified-preconditions": {":existential-preconditions", ":universal-preconditions"},
+}
+
+
+def _warn_requirements(r: _Reader, dom: Domain, top: SList) -> None:
+    """Warn (PDDLWarning) for each feature the domain uses without declaring its requirement.
+
+    Real domains often omit requirements and palop reads them anyway; strict readers may not.
+    """
+    import warnings
+
+    from ..errors import PDDLWarning
+
+    have = set(dom.requirements)
+    for q in list(have):
+        have |= _IMPLIED.get(q, set())
+    used: set[str] = set()
+    if dom.types or any(p.type != "object" for p in dom.constants):
+        used.add(":typing")
+
+    def cond(c, in_pre: bool = True) -> None:
+        if isinstance(c, Not):
+            if not isinstance(c.cond, Atom) or c.cond.pred != "=":
+                used.add(":negative-preconditions")
+            cond(c.cond)
+        elif isinstance(c, Atom):
+            if c.pred == "=":
+                used.add(":equality")
+        elif isinstance(c, And):
+            for x in c.parts:
+                cond(x)
+        elif isinstance(c, (Or, Imply)):
+            used.add(":disjunctive-preconditions")
+            for x in c.parts if isinstance(c, Or) else (c.left, c.right):
+                cond(x)
+        elif isinstance(c, Forall):
+            used.add(":universal-preconditions")
+            cond(c.cond)
+        elif isinstance(c, Exists):
+            used.add(":existential-preconditions")
+            cond(c.cond)
+
+    def eff(e) -> None:
+        if isinstance(e, When):
+            used.add(":conditional-effects")
+            cond(e.cond)
+            eff(e.effect)
+        elif isinstance(e, ForallEffect):
+            used.add(":conditional-effects")
+            eff(e.effect)
+        elif isinstance(e, AndEffect):
+            for x in e.parts:
+                eff(x)
+
+    for a in dom.actions.values():
+        cond(a.precondition)
+        eff(a.effect)
+    missing = sorted(used - have)
+    if missing:
+        warnings.warn(
+            PDDLWarning(
+                f"{r.file or '<string>'}:{top.loc.line}:{top.loc.column}: domain {dom.name!r} uses "
+                f"{', '.join(missing)} without declaring it in :requirements (read anyway)"
+            ),
+            stacklevel=3,
+        )
+
+
 def parse_problem(text: str, file: str | None = None, domain: Domain | None = None) -> Problem:
     """Parse problem text; with ``domain``, also check names against it."""
     r = _Reader(file)
     top = _check_define(r, parse_sexprs(text, file), "problem")
-    name = r.word(r.lst(top.items[1], "").items[1], "a problem name")
+    name = r.name(r.lst(top.items[1], "").items[1], "problem name")
     prob = Problem(name=name, domain_name="", source=file)
     init: set[Fact] = set()
     init_locs: dict[Fact, object] = {}
@@ -418,7 +521,9 @@ def parse_problem(text: str, file: str | None = None, domain: Domain | None = No
                     continue  # closed world: a negative initial literal says nothing new
                 if r.head(fl) == "=":
                     raise r.err("numeric fluents are not supported in :init", fl)
-                args = tuple(r.word(x, "an object name") for x in fl.items[1:])
+                if r.head(fl) != "=":
+                    r.name(fl.items[0], "predicate name")
+                args = tuple(r.name(x, "object name", variable=True) for x in fl.items[1:])
                 for x, a in zip(fl.items[1:], args):
                     if is_variable(a):
                         raise r.err(f"variable {a!r} in :init (facts are ground)", x)
