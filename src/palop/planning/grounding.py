@@ -26,7 +26,15 @@ from ..pddl.ast import (
 )
 from ..pddl.semantics import Universe
 
-__all__ = ["GroundAction", "GroundTask", "ground", "static_predicates", "strips_goal"]
+__all__ = [
+    "GroundAction",
+    "GroundTask",
+    "GroundingTimeout",
+    "ground",
+    "static_predicates",
+    "strips_goal",
+    "binding_estimate",
+]
 
 
 @dataclass(frozen=True)
@@ -95,7 +103,42 @@ class GroundTask:
         return [a for a in self.actions if not any(f in missing for f in a.pre_pos)]
 
 
-def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds: set[str]) -> list[GroundAction]:
+class GroundingTimeout(Exception):
+    """Grounding passed its deadline (the planner answers Timeout)."""
+
+
+class _StaticIndex:
+    """Static facts indexed by (predicate, bound positions) -> bound values -> values at a position."""
+
+    def __init__(self, static: frozenset[Fact]) -> None:
+        self.by_pred: dict[str, list[Fact]] = {}
+        for f in static:
+            self.by_pred.setdefault(f[0], []).append(f)
+        self._memo: dict[tuple, dict[tuple, set[str]]] = {}
+
+    def values(self, pred: str, bound: tuple[int, ...], at: int, key: tuple[str, ...]) -> set[str]:
+        """Values at argument ``at`` of the static facts of ``pred`` whose ``bound`` arguments are ``key``."""
+        mk = (pred, bound, at)
+        table = self._memo.get(mk)
+        if table is None:
+            table = {}
+            for f in self.by_pred.get(pred, ()):
+                table.setdefault(tuple(f[1 + k] for k in bound), set()).add(f[1 + at])
+            self._memo[mk] = table
+        return table.get(key, set())
+
+
+def _ground_action(
+    a: Action, u: Universe, static: frozenset[Fact], static_preds: set[str], deadline: float = float("inf")
+) -> list[GroundAction]:
+    """Every binding of ``a`` whose static preconditions hold, as ground actions.
+
+    Static literals prune as early as they can: a positive one restricts each parameter to the values
+    the static facts allow given the parameters bound before it (a semi-join), and every static
+    literal is checked as soon as all its variables are bound. Raises GroundingTimeout after ``deadline``.
+    """
+    import time
+
     pre = _literals(a.precondition, f"action {a.name}")
     eff = _effects(a.effect, f"action {a.name}")
     params = list(a.params)
@@ -103,16 +146,34 @@ def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds
     # check each literal as soon as its variables are bound
     checks: list[list[tuple[Atom, bool]]] = [[] for _ in params]
     always: list[tuple[Atom, bool]] = []
+    # for each parameter: positive static literals that mention it (joins narrow its candidates)
+    joins: list[list[tuple[str, tuple[str, ...], int]]] = [[] for _ in params]
     for at, pos in pre:
         idx = [names.index(x) for x in at.args if x.startswith("?")]
         if at.pred == "=" or at.pred in static_preds:
             (checks[max(idx)] if idx else always).append((at, pos))
+        if pos and at.pred in static_preds:
+            for k, x in enumerate(at.args):
+                if x.startswith("?"):
+                    joins[names.index(x)].append((at.pred, at.args, k))
     b: dict[str, str] = {}
     for at, pos in always:
         if _check(at, pos, b, static) is False:
             return []
     out: list[GroundAction] = []
     pools = [u.of_type(p.type) for p in params]
+    index = _StaticIndex(static)
+    count = [0]
+
+    def candidates(i: int) -> list[str]:
+        cands: set[str] | None = None
+        for pred, args, k in joins[i]:
+            bound = tuple(j for j, x in enumerate(args) if j != k and (not x.startswith("?") or x in b))
+            vals = index.values(pred, bound, k, tuple(b.get(args[j], args[j]) for j in bound))
+            cands = set(vals) if cands is None else cands & vals
+            if not cands:
+                return []
+        return pools[i] if cands is None else [o for o in pools[i] if o in cands]
 
     def rec(i: int) -> None:
         if i == len(params):
@@ -136,7 +197,10 @@ def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds
                 )
             )
             return
-        for o in pools[i]:
+        for o in candidates(i):
+            count[0] += 1
+            if count[0] % 4096 == 0 and time.perf_counter() > deadline:
+                raise GroundingTimeout(a.name)
             b[names[i]] = o
             if all(_check(at, pos, b, static) for at, pos in checks[i]):
                 rec(i + 1)
@@ -144,6 +208,14 @@ def _ground_action(a: Action, u: Universe, static: frozenset[Fact], static_preds
 
     rec(0)
     return out
+
+
+def binding_estimate(a: Action, u: Universe) -> int:
+    """The bindings a naive grounding of ``a`` would try: the product of its parameter pools."""
+    n = 1
+    for p in a.params:
+        n *= max(len(u.of_type(p.type)), 1)
+    return n
 
 
 def _check(at: Atom, pos: bool, b: dict[str, str], static: frozenset[Fact]) -> bool:

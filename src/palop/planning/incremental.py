@@ -19,7 +19,15 @@ from ..pddl.semantics import Universe
 from .agenda import AgendaPlanner
 from .base import Plan, Planner, PlanResult, Timeout, Unsolvable
 from .fast_downward import FF_LAZY, FastDownwardTranslate, run_search
-from .grounding import GroundAction, _ground_action, _literals, _relevant, static_predicates, strips_goal
+from .grounding import (
+    GroundAction,
+    GroundingTimeout,
+    _ground_action,
+    _literals,
+    _relevant,
+    static_predicates,
+    strips_goal,
+)
 from .sas import SasTask
 
 __all__ = ["IncrementalPlanner"]
@@ -34,6 +42,7 @@ class IncrementalPlanner(Planner):
         self.search = search or FF_LAZY
         self.use_agenda = use_agenda
         self.agenda_share = 0.5
+        self.agenda_max_s = 1.0
         self.cache_size = cache_size
         self._schemas: OrderedDict[tuple, list[GroundAction]] = OrderedDict()
         self._tasks: OrderedDict[tuple, SasTask] = OrderedDict()
@@ -59,8 +68,12 @@ class IncrementalPlanner(Planner):
         if len(cache) > self.cache_size:
             cache.popitem(last=False)
 
-    def task(self, domain: Domain, problem: Problem) -> SasTask:
-        """The SAS task for ``problem`` (cached; exposed for tests and benchmarks)."""
+    def task(self, domain: Domain, problem: Problem, deadline: float = float("inf")) -> SasTask:
+        """The SAS task for ``problem`` (cached; exposed for tests and benchmarks).
+
+        Raises:
+            GroundingTimeout: grounding passed ``deadline``.
+        """
         sp, checked = self._info(domain)
         goal = strips_goal(problem.goal)
         u = Universe(domain, problem.objects)
@@ -76,7 +89,7 @@ class IncrementalPlanner(Planner):
             key = (id(domain), a.name, pools, stat)
             got = self._schemas.get(key)
             if got is None:
-                got = _ground_action(a, u, stat, sp)
+                got = _ground_action(a, u, stat, sp, deadline)
                 self._put(self._schemas, key, got)
                 self.stats["schema_groundings"] += 1
             else:
@@ -97,7 +110,9 @@ class IncrementalPlanner(Planner):
         t0 = time.perf_counter()
         self.stats["calls"] += 1
         try:
-            task = self.task(domain, problem)
+            task = self.task(domain, problem, deadline=t0 + timeout)
+        except GroundingTimeout:
+            return Timeout(time.perf_counter() - t0, self.name)
         except UnsupportedFeatureError:
             self.stats["fallbacks"] += 1
             if self._fallback is None:
@@ -114,8 +129,9 @@ class IncrementalPlanner(Planner):
             if ag is None or ag.actions is not task.actions:
                 ag = AgendaPlanner(task.actions, goal)
                 self._put(self._agendas, id(task), ag)
-            # the agenda gets a share of the time; the full search keeps the rest
-            got_plan = ag.plan(init, deadline=t0 + timeout * self.agenda_share)
+            # the agenda gets a share of the time, capped (a failing agenda must not cost more when the
+            # limit is raised); the full search keeps the rest
+            got_plan = ag.plan(init, deadline=t0 + min(timeout * self.agenda_share, self.agenda_max_s))
             if got_plan is not None:
                 return Plan(
                     tuple((a.name, a.args) for a in got_plan),
