@@ -1,6 +1,7 @@
 import shutil
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 
@@ -141,3 +142,34 @@ def test_unknown_planner_suggests():
     with pytest.raises(UnknownNameError) as e:
         make_planner("fd-translat")
     assert "did you mean 'fd-translate'" in str(e.value)
+
+
+BENCH = Path(__file__).resolve().parents[2] / "shared" / "pddl-bench"
+
+
+@pytest.mark.parametrize("planner", ["palop", "fd", "fd-translate"])
+def test_every_time_limit_is_kept_on_foreign_and_learning_tasks(planner):
+    """A limit too short for the task: the planner answers within the limit + 0.5 s, whatever the stage."""
+    import time
+
+    from palop.pddl import read_domain, read_problem
+    from palop.planning import Plan, Timeout, make_planner
+
+    cases = []
+    if (BENCH / "freecell").is_dir():
+        d = read_domain(BENCH / "freecell" / "domain.pddl")
+        cases.append((d, read_problem(BENCH / "freecell" / "task03.pddl", d)))
+    from helpers import compiled, random_state
+
+    c = compiled("fast")
+    objs, facts = random_state(c, 1500, seed=3)  # grounding alone takes longer than the limit
+    cases.append((c.domain, c.problem(objs, facts)))
+    for dom, prob in cases:
+        pl = make_planner(planner)
+        for limit in (0.05, 0.3):
+            t = time.perf_counter()
+            r = pl.plan(dom, prob, limit)
+            took = time.perf_counter() - t
+            assert isinstance(r, (Plan, Timeout))
+            assert took <= limit + 0.5, (planner, limit, took, r)
+        pl.close()

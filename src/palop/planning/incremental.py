@@ -13,7 +13,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Hashable
 
-from ..errors import UnsupportedFeatureError
+from ..errors import ConfigError, UnsupportedFeatureError
 from ..pddl.ast import Domain, Fact, Problem
 from ..pddl.semantics import Universe
 from .agenda import AgendaPlanner
@@ -38,7 +38,12 @@ class IncrementalPlanner(Planner):
 
     name = "palop"
 
-    def __init__(self, search: list[str] | None = None, cache_size: int = 256, use_agenda: bool = True) -> None:
+    def __init__(
+        self, search: list[str] | None = None, cache_size: int = 256, use_agenda: bool = True, fast_path: str = "auto"
+    ) -> None:
+        if fast_path not in ("auto", "always", "never"):
+            raise ConfigError(f"fast_path must be auto, always or never, not {fast_path!r}")
+        self.fast_path = fast_path
         self.search = search or FF_LAZY
         self.use_agenda = use_agenda
         self.agenda_share = 0.5
@@ -49,7 +54,14 @@ class IncrementalPlanner(Planner):
         self._agendas: OrderedDict[int, AgendaPlanner] = OrderedDict()
         self._domain_info: dict[int, tuple[Domain, set[str], dict[str, set[str]]]] = {}
         self._fallback: FastDownwardTranslate | None = None
-        self.stats = {"calls": 0, "schema_groundings": 0, "task_builds": 0, "fallbacks": 0, "agenda_fallbacks": 0}
+        self.stats = {
+            "calls": 0,
+            "schema_groundings": 0,
+            "task_builds": 0,
+            "fallbacks": 0,
+            "agenda_fallbacks": 0,
+            "handed_to_fd": 0,
+        }
 
     def _info(self, domain: Domain) -> tuple[set[str], dict[str, set[str]]]:
         got = self._domain_info.get(id(domain))
@@ -106,18 +118,33 @@ class IncrementalPlanner(Planner):
             self._tasks.move_to_end(tkey)
         return task
 
+    def _fd(self, domain: Domain, problem: Problem, timeout: float) -> PlanResult:
+        if self._fallback is None:
+            self._fallback = FastDownwardTranslate()
+        return self._fallback.plan(domain, problem, timeout)
+
     def plan(self, domain: Domain, problem: Problem, timeout: float = 60.0) -> PlanResult:
+        """Plan on the fast path for a learning domain; hand any other task to Fast Downward at once.
+
+        The fast path pays off when the same domain is planned for again and again with a changing
+        state (the agent's replanning: groundings and the SAS text are cached, the goal agenda
+        answers in milliseconds). A one-off task of another shape gains nothing from the cache, and
+        Fast Downward's own translator and search (in-process, ``fd-translate``) are the right tool
+        for it: ``fast_path="auto"`` (default) decides by the domain's shape, ``"always"`` and
+        ``"never"`` force one path.
+        """
         t0 = time.perf_counter()
         self.stats["calls"] += 1
+        if self.fast_path == "never" or (self.fast_path == "auto" and not _learning_shaped(domain)):
+            self.stats["handed_to_fd"] += 1
+            return self._fd(domain, problem, timeout)
         try:
             task = self.task(domain, problem, deadline=t0 + timeout)
         except GroundingTimeout:
             return Timeout(time.perf_counter() - t0, self.name)
         except UnsupportedFeatureError:
             self.stats["fallbacks"] += 1
-            if self._fallback is None:
-                self._fallback = FastDownwardTranslate()
-            return self._fallback.plan(domain, problem, timeout)
+            return self._fd(domain, problem, timeout - (time.perf_counter() - t0))
         goal = strips_goal(problem.goal)
         init = problem.init
         if not all(f in task.atoms for f in goal if f not in init):
@@ -161,3 +188,10 @@ class IncrementalPlanner(Planner):
             dt,
             {"method": "search", "build_s": t_build, "operators": len(task.actions), "variables": len(task.atoms)},
         )
+
+
+def _learning_shaped(domain: Domain) -> bool:
+    """True for a domain palop's compiler made (its reified types and values), the fast path's shape."""
+    from ..pddl.compiler import TYPE_META, VALUE_META
+
+    return TYPE_META in domain.types and VALUE_META in domain.types
