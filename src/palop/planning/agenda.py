@@ -102,9 +102,11 @@ class _SubTask:
                     s = prev
                 return path[::-1]
             expansions += 1
-            if expansions % 128 == 0 and time.perf_counter() > deadline:
+            if time.perf_counter() > deadline:  # each expansion may cost milliseconds on a big task
                 return None
-            for i in self.applicable(s):
+            for k, i in enumerate(self.applicable(s)):
+                if k % 32 == 31 and time.perf_counter() > deadline:
+                    return None
                 a = self.actions[i]
                 t = (s - set(a.delete)) | set(a.add)
                 if t in parent:
@@ -194,7 +196,7 @@ class AgendaPlanner:
         self.actions = actions
         self.goal = list(goal)
         self.index = {id(a): i for i, a in enumerate(actions)}
-        self.subtasks = {g: _SubTask(_relevant(actions, [g]), g) for g in self.goal}
+        self.subtasks: dict[Fact, _SubTask] = {}  # built on first need (each is a relevance pass)
         self.memo: OrderedDict[tuple, tuple[GroundAction, ...]] = OrderedDict()
         self.memo_size = memo_size
         self.stats = {"searches": 0, "memo_hits": 0, "search_s": 0.0}
@@ -206,7 +208,11 @@ class AgendaPlanner:
         for g in self.goal:
             if g in s:
                 continue
-            st = self.subtasks[g]
+            if time.perf_counter() > deadline:
+                return None
+            st = self.subtasks.get(g)
+            if st is None:
+                st = self.subtasks[g] = _SubTask(_relevant(self.actions, [g]), g)
             proj = s & st.atoms
             key = (g, proj)
             sub = self.memo.get(key)

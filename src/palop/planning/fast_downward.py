@@ -165,8 +165,9 @@ class FastDownwardCLI(Planner):
             raise PlannerError(f"Fast Downward failed (exit {code}):\n{out[-3000:]}")
 
 
-class _TranslateTimeout(Exception):
-    pass
+class _TranslateTimeout(BaseException):
+    """The translator's time is up (a BaseException: the translator's own ``except Exception`` must not
+    swallow it)."""
 
 
 def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -> str | None:
@@ -177,10 +178,19 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
     """
     import threading
 
+    t0 = time.perf_counter()
+    from fast_downward.translate import main as _fdmain  # noqa: F401  (imported before the clock starts)
+
+    timeout -= time.perf_counter() - t0
+    if timeout <= 0:
+        return None
     main = threading.current_thread() is threading.main_thread()
     if main:
 
         def _alarm(signum, frame):
+            # raised where the interpreter happens to be; if that is a place that swallows it (a gc
+            # callback, an unraisable context), the timer fires again shortly
+            signal.setitimer(signal.ITIMER_REAL, 0.05)
             raise _TranslateTimeout()
 
         old = signal.signal(signal.SIGALRM, _alarm)

@@ -145,6 +145,8 @@ class IncrementalPlanner(Planner):
         except UnsupportedFeatureError:
             self.stats["fallbacks"] += 1
             return self._fd(domain, problem, timeout - (time.perf_counter() - t0))
+        if time.perf_counter() - t0 >= timeout:
+            return Timeout(time.perf_counter() - t0, self.name)
         goal = strips_goal(problem.goal)
         init = problem.init
         if not all(f in task.atoms for f in goal if f not in init):
