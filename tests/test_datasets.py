@@ -44,15 +44,50 @@ def test_add_count_unique_export(tmp_path):
     again.close()
 
 
-def test_repair_removes_half_written_files(tmp_path):
+def test_repair_removes_only_its_own_temporary_files(tmp_path):
     ds = Dataset.open(tmp_path)
     _add(ds, 1)
     (ds.images / "cup").mkdir(exist_ok=True)
     (ds.images / "cup" / "x.png.tmp").write_bytes(b"partial")
-    (ds.images / "cup" / "orphan.png").write_bytes(b"no row")
-    assert ds.repair() == 2
-    assert len(list(ds.images.rglob("*.png"))) == 1
+    (ds.images / "cup" / "orphan.png").write_bytes(b"no row")  # not provably this run's: kept
+    (ds.images / "notes.txt").write_text("someone else's")
+    assert ds.repair() == 1
+    assert len(list(ds.images.rglob("*.png"))) == 2 and (ds.images / "notes.txt").exists()
     ds.close()
+
+
+def test_resume_refuses_what_is_not_a_run_and_deletes_nothing(tmp_path):
+    from helpers import run_config
+    from palop.agent import run_agent
+    from palop.errors import ConfigError
+
+    folder = tmp_path / "collected"
+    (folder / "images").mkdir(parents=True)
+    for i in range(5):
+        (folder / "images" / f"{i}.png").write_bytes(b"png")
+    with pytest.raises(ConfigError, match="not a run directory"):
+        run_agent(run_config("grid_0", 20, env="grid"), folder, resume=True)
+    assert len(list((folder / "images").glob("*.png"))) == 5
+    run = tmp_path / "run"
+    run_agent(run_config("grid_0", 40, "lamp:lit", env="grid"), run)
+    n = len(list((run / "images").rglob("*.png")))
+    assert n > 0
+    (run / "dataset.sqlite").unlink()  # the index lost: images remain
+    for extra in ("dataset.sqlite-wal", "dataset.sqlite-shm"):
+        (run / extra).unlink(missing_ok=True)
+    with pytest.raises(ConfigError, match="index"):
+        run_agent(run_config("grid_0", 80, env="grid"), run, resume=True)
+    assert len(list((run / "images").rglob("*.png"))) == n
+    import sqlite3
+
+    from palop.learn.datasets import SCHEMA
+
+    con = sqlite3.connect(run / "dataset.sqlite")  # an empty index is no better
+    con.executescript(SCHEMA)
+    con.close()
+    with pytest.raises(ConfigError, match="missing or empty"):
+        run_agent(run_config("grid_0", 80, env="grid"), run, resume=True)
+    assert len(list((run / "images").rglob("*.png"))) == n
 
 
 WRITER = textwrap.dedent("""

@@ -121,6 +121,22 @@ def make_trainer(classifier: str) -> Trainer | None:
     return TorchTrainer(ClassifierConfig(kind=classifier))
 
 
+def _indexed(rd: RunDir) -> int:
+    """Rows in the run's dataset index (0 when it is missing, empty or unreadable)."""
+    import sqlite3
+
+    if not rd.dataset.exists():
+        return 0
+    try:
+        con = sqlite3.connect(f"file:{rd.dataset}?mode=ro", uri=True)
+        try:
+            return int(con.execute("SELECT COUNT(*) FROM samples").fetchone()[0])
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
+
+
 def _saved(rd: RunDir) -> tuple[RunConfig, list[Pair]]:
     raw = rd.read_config()
     if "run" not in raw:
@@ -151,6 +167,11 @@ def run_agent(
     if resume:
         if not rd.is_run():
             raise ConfigError(f"{rd.root} is not a run directory (no {RunDir.CONFIG}); nothing to resume")
+        if any((rd.root / "images").rglob("*.png")) and _indexed(rd) == 0:
+            raise ConfigError(
+                f"{rd.root} has images but no index of them ({rd.dataset} missing or empty); "
+                "refusing to resume over them (restore the index, or start a new run with another --out)"
+            )
         config, pairs = _saved(rd)
     elif not rd.is_empty():
         raise RunExistsError(f"run directory {rd.root} exists; use --resume to continue it or choose another --out")

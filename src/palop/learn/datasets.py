@@ -95,15 +95,17 @@ class Dataset:
         return ds
 
     def repair(self) -> int:
-        """Delete temporary files and PNGs that no row refers to; returns how many."""
-        known = {r[0] for r in self.db.execute("SELECT DISTINCT file FROM samples")}
+        """Delete this dataset's own temporary files (``*.png.tmp`` a killed writer left); returns how many.
+
+        Nothing else is deleted: a PNG that no row refers to (renamed into place just before a kill)
+        is harmless and is overwritten if the same sample is saved again; a file of anyone else's
+        under ``images/`` is left alone.
+        """
         removed = 0
-        for p in self.images.rglob("*"):
+        for p in self.images.rglob("*.png.tmp"):
             if p.is_file():
-                rel = p.relative_to(self.root).as_posix()
-                if p.name.endswith(".tmp") or rel not in known:
-                    p.unlink()
-                    removed += 1
+                p.unlink()
+                removed += 1
         return removed
 
     def close(self) -> None:
