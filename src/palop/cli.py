@@ -768,6 +768,8 @@ def experiment_run(
     )
     for f in agg["failed"]:
         typer.echo(f"  failed {f['key']}: {f['error']}")
+    if agg["failed"]:
+        raise typer.Exit(1)  # a failed cell fails the command (the others' results are kept)
 
 
 @experiment_app.command("noise-sweep")
