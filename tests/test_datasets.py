@@ -127,3 +127,40 @@ def test_kill_minus_nine_loses_no_reported_sample(tmp_path):
         assert Image.open(ds.root / s.file).size == (40, 40)
     assert not list(ds.images.rglob("*.tmp"))
     ds.close()
+
+
+def test_an_altered_index_cannot_reach_outside_the_run(tmp_path):
+    import sqlite3
+
+    from palop.errors import ConfigError
+
+    ds = Dataset.open(tmp_path / "run")
+    _add(ds, 2)
+    ds.close()
+    con = sqlite3.connect(tmp_path / "run" / "dataset.sqlite")
+    con.execute("UPDATE samples SET file='../../../etc/hostname', type='<script>x</script>' WHERE id=1")
+    con.commit()
+    con.close()
+    ds = Dataset(tmp_path / "run")
+    with pytest.raises(ConfigError, match="outside"):
+        ds.export_imagefolder(tmp_path / "export")
+    ds.close()
+    assert not any((tmp_path / "export").rglob("*.png"))
+
+
+def test_a_type_name_from_the_index_cannot_name_a_file_outside(tmp_path):
+    import sqlite3
+
+    from palop.learn.train import train_run
+
+    ds = Dataset.open(tmp_path / "run")
+    _add(ds, 4)
+    _add(ds, 5, positive=False)
+    ds.close()
+    con = sqlite3.connect(tmp_path / "run" / "dataset.sqlite")
+    con.execute("UPDATE samples SET type='../../x'")
+    con.commit()
+    con.close()
+    res = train_run(tmp_path / "run", workers=1)
+    assert len(res) == 1 and not res[0]["trained"] and "not a PDDL name" in res[0]["reason"]
+    assert not list(tmp_path.rglob("*.pt"))

@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
 
 __all__ = ["RunDir", "write_json"]
+
+_NAME = re.compile(r"[a-z][a-z0-9_-]*")
 
 
 def write_json(path: Path, data: Any, indent: int = 1) -> None:
@@ -84,7 +87,10 @@ class RunDir:
         return self.root / self.DATASET
 
     def model(self, type_name: str, prop: str) -> Path:
-        """The weights file of rho[type, prop]."""
+        """The weights file of rho[type, prop]; names outside PDDL's grammar (``../x``) are refused."""
+        for n in (type_name, prop):
+            if not _NAME.fullmatch(n):
+                raise ConfigError(f"{n!r} is not a PDDL name, so it cannot name a model file in {self.models}")
         return self.models / f"{type_name}-{prop}.pt"
 
     def map(self, segment: int) -> Path:

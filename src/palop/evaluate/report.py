@@ -30,6 +30,14 @@ def _png(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
+def _inside(root: Path, rel: str) -> Path:
+    """A crop file named by a result file, refused when it lies outside ``root/images``."""
+    p = (Path(root) / rel).resolve()
+    if not p.is_relative_to((Path(root) / "images").resolve()):
+        raise ConfigError(f"evaluation names a crop outside {root}/images: {rel!r}")
+    return p
+
+
 def _img(path: Path, size: int = 72) -> str:
     from PIL import Image
 
@@ -119,15 +127,17 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
             pos = [s for s in ss if s.positive][:: max(1, sum(s.positive for s in ss) // max_crops)][:max_crops]
             neg = [s for s in ss if not s.positive][:: max(1, sum(not s.positive for s in ss) // max_crops)][:max_crops]
             parts.append(
-                f"<h3>{t} {p}</h3><div>T, {p}: " + "".join(_img(run_dir / s.file) for s in pos) + "</div>"
-                f"<div>T, not {p}: " + "".join(_img(run_dir / s.file) for s in neg) + "</div>"
+                f"<h3>{html.escape(t)} {html.escape(p)}</h3><div>T, {html.escape(p)}: "
+                + "".join(_img(T.file_path(s.file)) for s in pos)
+                + "</div>"
+                f"<div>T, not {html.escape(p)}: " + "".join(_img(T.file_path(s.file)) for s in neg) + "</div>"
             )
             if ev and G is not None and f"{t}:{p}" in ev["pairs"]:
                 r = ev["pairs"][f"{t}:{p}"]
                 if r.get("right") is not None:
                     parts.append(
-                        "<div>G, right: " + "".join(_img(G / f) for f in r["right"][:max_crops]) + "</div>"
-                        "<div>G, wrong: " + "".join(_img(G / f) for f in r["wrong"][:max_crops]) + "</div>"
+                        "<div>G, right: " + "".join(_img(_inside(G, f)) for f in r["right"][:max_crops]) + "</div>"
+                        "<div>G, wrong: " + "".join(_img(_inside(G, f)) for f in r["wrong"][:max_crops]) + "</div>"
                     )
         # --- labels over iterations -------------------------------------------------------------
         rows = T.db.execute("SELECT segment, step, type, prop, positive FROM samples ORDER BY segment, step").fetchall()

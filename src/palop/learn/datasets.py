@@ -231,6 +231,20 @@ class Dataset:
         ).fetchone()
         return int(r[0] or 0), int(r[1] or 0)
 
+    def file_path(self, rel: str) -> Path:
+        """The crop file of a sample, refused when the index points outside this dataset's images/.
+
+        An index is data from disk: a name such as ``../../etc/hostname`` in it must not make palop
+        read (or copy) a file elsewhere.
+        """
+        p = (self.root / rel).resolve()
+        if not p.is_relative_to(self.images.resolve()):
+            raise ConfigError(
+                f"{self.root / RunDir.DATASET}: sample file {rel!r} lies outside {self.images}; "
+                "the index was altered or is not palop's"
+            )
+        return p
+
     def export_imagefolder(self, out: Path, link: bool = False) -> int:
         """``OUT/TYPE-PROP/VALUE/*.png`` (torchvision's ImageFolder layout, one folder a pair)."""
         out = Path(out)
@@ -240,7 +254,7 @@ class Dataset:
         for s in self.samples():
             d = out / f"{s.type}-{s.prop}" / s.value
             d.mkdir(parents=True, exist_ok=True)
-            src = self.root / s.file
+            src = self.file_path(s.file)
             dst = d / f"{s.id:07d}.png"
             if link:
                 os.link(src, dst)

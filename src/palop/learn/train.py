@@ -30,7 +30,7 @@ def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:
     """The crops of a dataset's files as RGB arrays."""
     from PIL import Image
 
-    return [np.asarray(Image.open(ds.root / f).convert("RGB")) for f in files]
+    return [np.asarray(Image.open(ds.file_path(f)).convert("RGB")) for f in files]
 
 
 class TorchTrainer:
@@ -114,12 +114,18 @@ def train_run(
     ds.close()
     have = sorted({(t, p) for t, p, _ in counts if counts.get((t, p, True)) and counts.get((t, p, False))})
     chosen = [Pair(t, p) for t, p in have if pairs is None or Pair(t, p) in pairs]
+    out: list[dict] = []
+    for p in list(chosen):  # a pair whose names cannot name a file is reported and skipped, not fatal
+        try:
+            RunDir(run_dir).model(p.type, p.prop)
+        except ConfigError as e:
+            chosen.remove(p)
+            out.append({"pair": str(p), "trained": False, "reason": str(e), "positives": 0, "negatives": 0})
     groups: dict[str, list[Pair]] = {}
     for p in chosen:
         groups.setdefault(p.type, []).append(p)
     workers = workers or min(2, os.cpu_count() or 1)
     jobs = [(str(run_dir), ps, cfg) for ps in groups.values()]
-    out: list[dict] = []
     if workers <= 1 or len(jobs) <= 1:
         for j in jobs:
             for r in _train_group(j):
