@@ -231,3 +231,19 @@ def test_any_object_with_detect_is_a_detector(tmp_path):
     s = palop.learn_properties("grid", "lamp:lit", env="grid", out=tmp_path / "r", detector=Duck(),
                                classifier="none", iterations=120, scene="grid_3")
     assert s["iterations"] <= 120 and s["samples"] > 0 and s["label_accuracy"] == 1.0
+
+
+def test_evaluate_checks_its_ground_truth_set_and_keeps_earlier_results(tmp_path):
+    from palop.evaluate.evaluation import evaluate_run
+    from palop.evaluate.groundtruth import collect_gt
+
+    run_agent(run_config("grid_0", 60, "lamp:lit", env="grid"), tmp_path / "run")
+    collect_gt("grid_0", tmp_path / "g0", poses=20, env="grid")
+    collect_gt("grid_1", tmp_path / "g1", poses=20, env="grid")
+    with pytest.raises(ConfigError, match="same scene"):
+        evaluate_run(tmp_path / "run", tmp_path / "g1")
+    with pytest.raises(ConfigError, match="not a ground-truth set"):
+        evaluate_run(tmp_path / "run", tmp_path / "run")
+    evaluate_run(tmp_path / "run", tmp_path / "g0")
+    evaluate_run(tmp_path / "run", tmp_path / "g0")
+    assert (tmp_path / "run" / "evaluation.json").exists() and (tmp_path / "run" / "evaluation.1.json").exists()

@@ -48,6 +48,18 @@ def evaluate_run(
             raise ConfigError(f"no dataset in {d} (expected {RunDir(d).dataset}; is it a {what} directory?)")
     T, G = Dataset(run_dir), Dataset(gt_dir)
     try:
+        g_scenes, g_sources = G.scenes_and_sources()
+        if g_sources and g_sources != {"gt"}:
+            raise ConfigError(
+                f"{gt_dir} is not a ground-truth set (its samples come from {', '.join(sorted(g_sources))}); "
+                "make one with palop collect-gt (--gt)"
+            )
+        t_scenes, _ = T.scenes_and_sources()
+        if g_scenes and t_scenes and not (t_scenes <= g_scenes):
+            raise ConfigError(
+                f"the ground-truth set {gt_dir} is of scene {', '.join(sorted(g_scenes))}, the run "
+                f"{run_dir} of {', '.join(sorted(t_scenes))}: give G of the same scene (--gt)"
+            )
         check_disjoint(G, T)
         rd = RunDir(run_dir)
         detector = rd.detector()
@@ -96,7 +108,13 @@ def evaluate_run(
             "pairs": rows,
             "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())} | {"all": weighted_average(rows)},
         }
-        _write(out or RunDir(run_dir).evaluation, res)
+        target = Path(out) if out else RunDir(run_dir).evaluation
+        if target.exists():  # an earlier evaluation is kept beside the new one, never overwritten
+            n = 1
+            while target.with_name(f"{target.stem}.{n}{target.suffix}").exists():
+                n += 1
+            os.replace(target, target.with_name(f"{target.stem}.{n}{target.suffix}"))
+        _write(target, res)
         return res
     finally:
         T.close()

@@ -183,6 +183,12 @@ class Dataset:
     def __len__(self) -> int:
         return sum(self._counts.values())
 
+    def scenes_and_sources(self) -> tuple[set[str], set[str]]:
+        """The scenes and the sources ('gt', 'observe', 'passive', ...) the samples come from."""
+        sc = {r[0] for r in self.db.execute("SELECT DISTINCT scene FROM samples")}
+        so = {r[0] for r in self.db.execute("SELECT DISTINCT source FROM samples")}
+        return sc, so
+
     def samples(self, type: str | None = None, prop: str | None = None) -> list[Sample]:
         """The samples, optionally of one type and property, in insertion order."""
         q, args = "SELECT * FROM samples", []
