@@ -247,3 +247,21 @@ def test_evaluate_checks_its_ground_truth_set_and_keeps_earlier_results(tmp_path
     evaluate_run(tmp_path / "run", tmp_path / "g0")
     evaluate_run(tmp_path / "run", tmp_path / "g0")
     assert (tmp_path / "run" / "evaluation.json").exists() and (tmp_path / "run" / "evaluation.1.json").exists()
+
+
+def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path):
+    import os
+
+    from palop.rundir import RunDir, RunLockedError
+
+    run_agent(run_config("grid_0", 30, "lamp:lit", env="grid"), tmp_path / "run")
+    rd = RunDir(tmp_path / "run")
+    with rd.lock():
+        with pytest.raises(RunLockedError, match=f"pid {os.getpid()}"):
+            run_agent(run_config("grid_0", 60, env="grid"), tmp_path / "run", resume=True)
+        r = runner.invoke(app, ["run", "--out", str(tmp_path / "run"), "--resume"])
+        assert r.exit_code == 1 and "in use by another palop process" in r.output
+    from palop.agent.run import RunExistsError
+
+    with pytest.raises(RunExistsError, match="already spent"):  # released: the resume gets past the lock
+        run_agent(run_config(), tmp_path / "run", resume=True)

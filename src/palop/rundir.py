@@ -25,7 +25,7 @@ from typing import Any
 
 from .errors import ConfigError
 
-__all__ = ["RunDir", "write_json"]
+__all__ = ["RunDir", "RunLock", "RunLockedError", "write_json"]
 
 _NAME = re.compile(r"[a-z][a-z0-9_-]*")
 
@@ -38,11 +38,55 @@ def write_json(path: Path, data: Any, indent: int = 1) -> None:
     os.replace(tmp, path)
 
 
+class RunLockedError(ConfigError):
+    """A run directory (or experiment cell) is being written by another process."""
+
+
+class RunLock:
+    """``fcntl.flock`` on a directory's lock file, held for as long as the writer runs.
+
+    The kernel drops the lock when the holder dies (``kill -9`` too), so a stale lock file never
+    blocks a retry; the file keeps the last holder's pid for the message.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._fh = None
+
+    def __enter__(self) -> RunLock:
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise RunLockedError(
+                f"{self.path.parent} is in use by another palop process (pid {holder}); "
+                "wait for it to finish or stop it"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        self._fh = fh  # type: ignore[assignment]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._fh is not None:
+            self._fh.close()  # closing releases the flock
+            self._fh = None
+
+
 class RunDir:
     """The files of one run directory (see the module docstring)."""
 
     CONFIG, TRACE, SUMMARY, DONE = "config.json", "trace.jsonl", "summary.json", "done.json"
     EVALUATION, REPORT, MODELS, DATASET = "evaluation.json", "report.html", "models", "dataset.sqlite"
+    LOCK = ".lock"
 
     def __init__(self, root: Path | str) -> None:
         self.root = Path(root)
@@ -86,6 +130,18 @@ class RunDir:
     def dataset(self) -> Path:
         return self.root / self.DATASET
 
+    @property
+    def lockfile(self) -> Path:
+        return self.root / self.LOCK
+
+    def lock(self) -> RunLock:
+        """An exclusive lock on the directory for its writer (``with rd.lock(): ...``).
+
+        Raises:
+            RunLockedError: another live process holds it (the message names its pid).
+        """
+        return RunLock(self.lockfile)
+
     def model(self, type_name: str, prop: str) -> Path:
         """The weights file of rho[type, prop]; names outside PDDL's grammar (``../x``) are refused."""
         for n in (type_name, prop):
@@ -108,7 +164,7 @@ class RunDir:
 
     def is_empty(self) -> bool:
         """True when the directory is missing or empty."""
-        return not self.root.exists() or not any(self.root.iterdir())
+        return not self.root.exists() or not any(p.name != self.LOCK for p in self.root.iterdir())
 
     def read_json(self, path: Path) -> dict:
         """A JSON file of the run, or ConfigError naming it when it is missing or cut."""

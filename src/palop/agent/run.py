@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -164,6 +165,7 @@ def run_agent(
     iterations it has left. ``executor`` is an Executor subclass (a seam for tests and extensions).
     """
     rd = RunDir(out)
+    locks = ExitStack()
     if resume:
         if not rd.is_run():
             raise ConfigError(f"{rd.root} is not a run directory (no {RunDir.CONFIG}); nothing to resume")
@@ -172,9 +174,16 @@ def run_agent(
                 f"{rd.root} has images but no index of them ({rd.dataset} missing or empty); "
                 "refusing to resume over them (restore the index, or start a new run with another --out)"
             )
+        locks.enter_context(rd.lock())  # before anything is read for writing: a second writer stops here
         config, pairs = _saved(rd)
     elif not rd.is_empty():
         raise RunExistsError(f"run directory {rd.root} exists; use --resume to continue it or choose another --out")
+
+    with locks:
+        return _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, domain, locks)
+
+
+def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, domain, locks) -> dict:
     from ..envs import make
 
     own_env = env is None
@@ -205,6 +214,9 @@ def run_agent(
             # here and leaves no directory behind to block the retry
             env.reset(seed=config.agent.seed, scene=config.env.scene)
             rd.root.mkdir(parents=True, exist_ok=True)
+            locks.enter_context(rd.lock())
+            if rd.is_run():  # another process started a run here meanwhile
+                raise RunExistsError(f"run directory {rd.root} was started by another process; use --resume")
             rd.write_config(
                 {
                     "run": config.to_dict(),

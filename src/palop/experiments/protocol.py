@@ -170,16 +170,25 @@ def _run_config(cfg: ExperimentConfig, scene: str, detector: str = "gt", seed: i
 
 def run_cell(cfg: ExperimentConfig, cell: Cell, progress: Callable[[str, dict], None] | None = None) -> dict:
     """One cell, start to end (:func:`palop.pipeline.run_scene`); returns what it wrote to ``done.json``."""
-    from ..evaluate.evaluation import offline_baseline
-    from ..learn.classifiers import ClassifierConfig
-    from ..pipeline import ground_truth_set, run_scene
-    from ..rundir import RunDir, write_json
+    from ..rundir import RunDir
 
     root = Path(cfg.out)
     cdir = RunDir(root / cell.key)
     if cdir.done.exists():
         return cdir.read_json(cdir.done)
     cdir.root.mkdir(parents=True, exist_ok=True)
+    with cdir.lock():  # one writer a cell: a second run of the experiment stops here with the holder's pid
+        return _run_cell(cfg, cell, cdir, root, progress)
+
+
+def _run_cell(cfg: ExperimentConfig, cell: Cell, cdir, root: Path, progress) -> dict:
+    from ..evaluate.evaluation import offline_baseline
+    from ..learn.classifiers import ClassifierConfig
+    from ..pipeline import ground_truth_set, run_scene
+    from ..rundir import RunDir, write_json
+
+    if cdir.done.exists():  # finished by another process while this one waited
+        return cdir.read_json(cdir.done)
     t0 = time.perf_counter()
     rc = _run_config(cfg, cell.scene)
     if cell.kind == "baseline":
