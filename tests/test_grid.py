@@ -265,3 +265,59 @@ def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path):
 
     with pytest.raises(RunExistsError, match="already spent"):  # released: the resume gets past the lock
         run_agent(run_config(), tmp_path / "run", resume=True)
+
+
+RESUMER = """
+import sys
+from pathlib import Path
+from palop.agent import run_agent
+from palop.config import AgentConfig, EnvConfig, RunConfig
+out = Path(sys.argv[1])
+def progress(p):
+    print(p["iteration"], flush=True)
+cfg = RunConfig(env=EnvConfig("grid", "grid_3"), agent=AgentConfig(iterations=400), classifier="none")
+run_agent(cfg, out, progress=progress, resume=(out / "config.json").exists())
+"""
+
+
+def test_resume_after_kill_continues_the_episode(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    script = tmp_path / "r.py"
+    script.write_text(RESUMER)
+    out = tmp_path / "run"
+    for kill_at in (50, 150, None):
+        p = subprocess.Popen([sys.executable, str(script), str(out)], stdout=subprocess.PIPE, text=True)
+        for line in p.stdout:
+            if kill_at is not None and int(line) >= kill_at:
+                os.kill(p.pid, signal.SIGKILL)
+                break
+        p.wait()
+    s = json.loads((out / "summary.json").read_text())
+    events = [json.loads(x)["event"] for x in (out / "trace.jsonl").read_text().splitlines()]
+    assert events.count("resumed") == 2  # both resumes continued from the checkpoint
+    assert s["stop"] == "goal" and len(s["learned"]) == 4 and s["label_accuracy"] == 1.0
+    uninterrupted = run_agent(run_config("grid_3", 400, env="grid"), tmp_path / "full")
+    assert s["samples"] >= 0.9 * uninterrupted["samples"]
+    assert s["iterations"] <= 400
+
+
+def test_a_checkpoint_cannot_carry_code(tmp_path):
+    import pickle
+
+    from palop.agent.checkpoint import load_checkpoint
+
+    class Evil:
+        def __reduce__(self):
+            return (os_system, ("echo pwned",))
+
+    import os
+
+    os_system = os.system
+    bad = tmp_path / "checkpoint.pkl"
+    bad.write_bytes(pickle.dumps({"version": 1, "x": Evil()}))
+    with pytest.raises(ConfigError, match="not a readable palop checkpoint"):
+        load_checkpoint(bad)

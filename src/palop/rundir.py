@@ -8,6 +8,7 @@ A run directory holds one agent run on one scene::
     models/          TYPE-PROP.pt (weights only) and TYPE-PROP.json (how it was trained)
     map-K.npz        the occupancy map, path and anchors at the end of segment K
     summary.json     what the run did (counts, objects, pairs, label audit)
+    checkpoint.pkl   the episode's state after the last high-level action (resume continues from it)
     evaluation.json  precision, recall, F1 per pair on a ground-truth set
     report.html      the run's report
     done.json        a pipeline step (an experiment cell) finished
@@ -87,6 +88,7 @@ class RunDir:
     CONFIG, TRACE, SUMMARY, DONE = "config.json", "trace.jsonl", "summary.json", "done.json"
     EVALUATION, REPORT, MODELS, DATASET = "evaluation.json", "report.html", "models", "dataset.sqlite"
     LOCK = ".lock"
+    CHECKPOINT = "checkpoint.pkl"
 
     def __init__(self, root: Path | str) -> None:
         self.root = Path(root)
@@ -141,6 +143,10 @@ class RunDir:
             RunLockedError: another live process holds it (the message names its pid).
         """
         return RunLock(self.lockfile)
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.root / self.CHECKPOINT
 
     def model(self, type_name: str, prop: str) -> Path:
         """The weights file of rho[type, prop]; names outside PDDL's grammar (``../x``) are refused."""

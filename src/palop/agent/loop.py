@@ -182,16 +182,33 @@ class Agent:
         """True when the pair's goal disjunct holds (learned, or explored for)."""
         return self.k.pair_done(p.type, p.prop)
 
-    def run_loop(self) -> dict:
-        """Run until the goal holds, the budget is spent, or the planner gives up; returns the summary."""
+    def run_loop(self, resume: dict | None = None) -> dict:
+        """Run until the goal holds, the budget is spent, or the planner gives up; returns the summary.
+
+        ``resume`` is a checkpoint (:mod:`palop.agent.checkpoint`): the episode continues from it (the
+        environment's state, the map, anchors, knowledge and counters come back) instead of starting anew.
+        """
+        from .checkpoint import agent_state, restore_agent, save_checkpoint
+
         t0 = time.perf_counter()
-        self.obs = self.env.reset(seed=self.cfg.seed + 1000 * self.segment, scene=self.scene)
-        self.nav = Navigator(self, self.obs.pose[:2], self.obs.pose[2], self.cfg.nav_budget, self.cfg.map_radius)
-        self.sense(self.obs)
+        self.checkpoint_path = RunDir(self.run_dir).checkpoint
+        self.save_checkpoint = lambda: save_checkpoint(self.checkpoint_path, agent_state(self))
         stop = "budget"
+        if resume is not None:
+            self.env.reset(seed=self.cfg.seed, scene=self.scene)
+            self.obs = self.env.set_state(resume["env"])
+            restore_agent(self, resume)
+            counters = resume["counters"]
+            counters.iteration = self.n.iteration
+            self.n = counters
+        else:
+            self.obs = self.env.reset(seed=self.cfg.seed + 1000 * self.segment, scene=self.scene)
+            self.nav = Navigator(self, self.obs.pose[:2], self.obs.pose[2], self.cfg.nav_budget, self.cfg.map_radius)
+            self.sense(self.obs)
         try:
-            self.nav.scan()
-            self.nav.visited.add((float(self.obs.pose[0]), float(self.obs.pose[1])))
+            if resume is None:
+                self.nav.scan()
+                self.nav.visited.add((float(self.obs.pose[0]), float(self.obs.pose[1])))
             while True:
                 if all(self.pair_done(p) for p in self.pairs):
                     stop = "goal"
@@ -267,6 +284,8 @@ class Agent:
                 "pose": [round(float(v), 3) for v in self.obs.pose],
             }
         )
+        if hasattr(self.env, "get_state"):  # saved before progress is reported: what was reported is kept
+            self.save_checkpoint()
         if self.progress:
             self.progress(
                 {

@@ -226,10 +226,19 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
                 }
             )
         segment, done = rd.segments()
+        checkpoint = None
+        if resume and rd.checkpoint.exists() and hasattr(env, "set_state"):
+            from .checkpoint import load_checkpoint
+
+            # the episode continues from the last whole action; the iterations spent after it before the
+            # stop still count against the budget (done comes from the trace)
+            checkpoint = load_checkpoint(rd.checkpoint)
         remaining = config.agent.iterations - done
         if remaining <= 0:
             raise RunExistsError(f"run {rd.root} has already spent its {config.agent.iterations} iterations")
         trainer = trainer or make_trainer(config.classifier)
+        if checkpoint is not None and hasattr(trainer, "restore"):
+            trainer.restore(rd.root)  # the classifiers trained before the stop set beliefs again
         ds = Dataset.open(rd.root)
         agent = None
         try:
@@ -254,7 +263,9 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
                 **({"executor": executor} if executor else {}),
             )
             agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
-            summary = agent.run_loop()
+            if checkpoint is not None:
+                agent._trace({"event": "resumed", "iteration": done, "from": "checkpoint"})
+            summary = agent.run_loop(resume=checkpoint)
             summary["config"] = config.to_dict()
             rd.write_summary(summary)
             return summary

@@ -67,6 +67,19 @@ class HouseholdEnv(Environment):
         return self.sim.metadata(self._frame)
 
     # --- simulator powers (SimulatorEnv) -------------------------------------------------------
+    def get_state(self) -> dict:
+        """The world's state (the agent's pose, every object's property values), JSON-able."""
+        assert self.sim is not None
+        return {"pose": [float(v) for v in self.sim.pose], "props": {o.id: dict(o.props) for o in self.sim.objects}}
+
+    def set_state(self, state: dict) -> Observation:
+        """Put the world back in a state from :meth:`get_state` (after ``reset``); returns the view."""
+        assert self.sim is not None
+        for oid, props in state["props"].items():
+            self.set_properties(oid, props)
+        self.sim.pose[:] = state["pose"]
+        return self._observe("Restore", True, "")
+
     @property
     def camera_height(self) -> float:
         return self.config.cameraHeight

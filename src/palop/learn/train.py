@@ -45,6 +45,18 @@ class TorchTrainer:
         self.features: dict[str, FeatureCache] = {}  # one cache a dataset root: features shared across properties
         self.models: dict[str, PropertyClassifier] = {}
 
+    def restore(self, run_dir: Path) -> int:
+        """Load the classifiers a run trained before it stopped (so a resumed run's beliefs use them)."""
+        from .classifiers import load_classifier
+
+        n = 0
+        for pt in sorted(RunDir(run_dir).models.glob("*.pt")):
+            t, _, p = pt.stem.partition("-")
+            cache = self.features.setdefault(str(Path(run_dir)), FeatureCache(self.cfg.input_size, self.cfg.threads))
+            self.models[f"{t}:{p}"] = load_classifier(pt, cache)
+            n += 1
+        return n
+
     def train(
         self, pair: Pair, dataset: Dataset, run_dir: Path, progress: Callable[[dict], None] | None = None
     ) -> dict:
