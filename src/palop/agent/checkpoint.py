@@ -67,6 +67,9 @@ def agent_state(agent) -> dict:
             "resets": k.resets,
         },
         "anchorer": agent.anchorer,
+        # pickled with the anchorer, so a sighting still points at its anchor after the restore
+        "sightings": agent.sightings,
+        "last_crop": agent.last_crop,
         "nav": {
             "map": nav.map,
             "lattice": nav.lattice,
@@ -116,6 +119,8 @@ def restore_agent(agent, state: dict) -> None:
     for name, value in state["knowledge"].items():
         setattr(k, name, value)
     agent.anchorer = state["anchorer"]
+    agent.sightings = state["sightings"]  # what the last frame showed: the next routine faces and acts on it
+    agent.last_crop = state["last_crop"]
     k.alias = agent.anchorer.alias
     nav = Navigator.__new__(Navigator)
     nav.body, nav.nav_budget = agent, agent.cfg.nav_budget

@@ -122,6 +122,21 @@ def make_trainer(classifier: str) -> Trainer | None:
     return TorchTrainer(ClassifierConfig(kind=classifier))
 
 
+def _redone(rd: RunDir) -> int:
+    """Iterations spent after a checkpoint by processes that were stopped, summed over the run."""
+    import json
+
+    total = 0
+    for line in rd.trace.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if rec.get("event") == "resumed":
+            total += int(rec.get("redone", 0))
+    return total
+
+
 def _indexed(rd: RunDir) -> int:
     """Rows in the run's dataset index (0 when it is missing, empty or unreadable)."""
     import sqlite3
@@ -230,9 +245,11 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
         if resume and rd.checkpoint.exists() and hasattr(env, "set_state"):
             from .checkpoint import load_checkpoint
 
-            # the episode continues from the last whole action; the iterations spent after it before the
-            # stop still count against the budget (done comes from the trace)
+            # the episode continues from the last whole action: the budget counts the episode's own
+            # iterations, so the part of an action cut by the stop is redone (and reported as redone)
             checkpoint = load_checkpoint(rd.checkpoint)
+            redone = max(0, done - int(checkpoint["iteration"]))
+            done = int(checkpoint["iteration"])
         remaining = config.agent.iterations - done
         if remaining <= 0:
             raise RunExistsError(f"run {rd.root} has already spent its {config.agent.iterations} iterations")
@@ -264,9 +281,10 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
             )
             agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
             if checkpoint is not None:
-                agent._trace({"event": "resumed", "iteration": done, "from": "checkpoint"})
+                agent._trace({"event": "resumed", "iteration": done, "from": "checkpoint", "redone": redone})
             summary = agent.run_loop(resume=checkpoint)
             summary["config"] = config.to_dict()
+            summary["iterations_redone"] = _redone(rd)
             rd.write_summary(summary)
             return summary
         finally:
