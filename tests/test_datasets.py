@@ -164,3 +164,18 @@ def test_a_type_name_from_the_index_cannot_name_a_file_outside(tmp_path):
     res = train_run(tmp_path / "run", workers=1)
     assert len(res) == 1 and not res[0]["trained"] and "not a PDDL name" in res[0]["reason"]
     assert not list(tmp_path.rglob("*.pt"))
+
+
+def test_a_truncated_crop_is_skipped_and_counted_not_fatal(tmp_path):
+    pytest.importorskip("torch")
+    from palop.learn.train import TorchTrainer
+    from palop.pddl import Pair
+
+    ds = Dataset.open(tmp_path / "run")
+    for i in range(6):
+        _add(ds, i, positive=bool(i % 2))
+    first = ds.samples()[0]
+    (tmp_path / "run" / first.file).write_bytes(b"\x89PNG\r\n\x1a\n truncated")
+    rec = TorchTrainer().train(Pair("cup", "dirty"), ds, tmp_path / "run")
+    ds.close()
+    assert rec["trained"] and rec["skipped_unreadable"] == 1 and rec["skipped_example"] == first.file

@@ -321,3 +321,15 @@ def test_a_checkpoint_cannot_carry_code(tmp_path):
     bad.write_bytes(pickle.dumps({"version": 1, "x": Evil()}))
     with pytest.raises(ConfigError, match="not a readable palop checkpoint"):
         load_checkpoint(bad)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--planner", "foo"], "unknown planner"),
+    (["--detector", "noisy:abc"], "noisy"),
+    (["--detector", "nosuch"], "unknown detector"),
+    (["--classifier", "resnet"], "did you mean 'resnet18'"),
+])
+def test_bad_flags_fail_before_anything_is_written(tmp_path, flags, message):
+    r = runner.invoke(app, ["run", "--env", "grid", "--iterations", "5", "--out", str(tmp_path / "r"), *flags])
+    assert r.exit_code == 1 and message in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "r").exists()

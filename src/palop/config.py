@@ -83,6 +83,9 @@ class AgentConfig:
                 raise ConfigError(f"{name} must be at least {low}, got {getattr(self, name)} ({flag})")
         if self.seed < 0:
             raise ConfigError(f"seed must be 0 or more, got {self.seed} (--seed)")
+        from .planning.base import PLANNERS
+
+        PLANNERS.entry(self.planner)  # an unknown planner fails here, before a run directory exists
         if self.plan_timeout <= 0 or self.close_distance <= 0 or self.map_radius < 0:
             raise ConfigError("plan_timeout and close_distance must be positive, map_radius not negative")
 

@@ -34,6 +34,7 @@ def ground_truth_set(
     if (out / GT_COMPLETE).exists():
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale(out.parent, out.name)
     tmp = out.parent / f".{out.name}-{os.getpid()}-{time.time_ns()}"
     try:
         collect_gt(
@@ -53,6 +54,21 @@ def ground_truth_set(
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+def _remove_stale(parent: Path, name: str) -> None:
+    """Temporary G folders (``.NAME-PID-NS``) of processes that no longer live: a kill's leftovers."""
+    for d in parent.glob(f".{name}-*-*"):
+        try:
+            pid = int(d.name.split("-")[-2])
+        except ValueError:
+            continue
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except PermissionError:
+            pass
 
 
 def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] | None = None) -> list[dict]:

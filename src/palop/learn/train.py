@@ -18,12 +18,27 @@ from ..rundir import RunDir
 from .classifiers import CLASSIFIERS, ClassifierConfig, FeatureCache, PropertyClassifier
 from .datasets import Dataset
 
-__all__ = ["TorchTrainer", "train_run", "load_crops", "model_path"]
+__all__ = ["TorchTrainer", "train_run", "load_crops", "readable_crops", "model_path"]
 
 
 def model_path(run_dir: Path, pair: Pair) -> Path:
     """Where rho[t,p] of a run is saved (the run directory owns the name)."""
     return RunDir(run_dir).model(pair.type, pair.prop)
+
+
+def readable_crops(ds: Dataset, files: list[str]) -> tuple[list[np.ndarray], list[int]]:
+    """The crops that read, and the indices of those that do not (a truncated or missing PNG is
+    skipped and counted, never the end of a training)."""
+    from PIL import Image, UnidentifiedImageError
+
+    out, bad = [], []
+    for i, f in enumerate(files):
+        try:
+            with Image.open(ds.file_path(f)) as im:
+                out.append(np.asarray(im.convert("RGB")))
+        except (OSError, UnidentifiedImageError, SyntaxError):
+            bad.append(i)
+    return out, bad
 
 
 def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:
@@ -67,12 +82,22 @@ class TorchTrainer:
         if pos < self.min_per_value or neg < self.min_per_value:
             rec["reason"] = f"needs at least {self.min_per_value} of each value"
             return rec
+        crops, bad = readable_crops(dataset, [s.file for s in samples])
+        if bad:
+            rec["skipped_unreadable"] = len(bad)
+            rec["skipped_example"] = samples[bad[0]].file
+            skip = set(bad)
+            samples = [s for i, s in enumerate(samples) if i not in skip]
+            pos = sum(s.positive for s in samples)
+            if pos < self.min_per_value or len(samples) - pos < self.min_per_value:
+                rec["reason"] = f"{len(bad)} crops unreadable (e.g. {rec['skipped_example']}); too few of a value left"
+                return rec
         files = [s.file for s in samples]
         cache = self.features.setdefault(str(dataset.root), FeatureCache(self.cfg.input_size, self.cfg.threads))
         clf = CLASSIFIERS.make(self.cfg.kind, config=self.cfg, pair=f"{pair.type}:{pair.prop}", features=cache)
         t0 = time.perf_counter()
         clf.fit(
-            load_crops(dataset, files),
+            crops,
             [s.positive for s in samples],
             keys=[str(dataset.root / f) for f in files],
             progress=progress,
