@@ -229,6 +229,8 @@ class Agent:
         except OutOfBudget:
             stop = "budget"
         summary = self.summary(stop, time.perf_counter() - t0)
+        if hasattr(self.env, "get_state"):  # the episode's end: a resume of a finished run has nothing left
+            self.save_checkpoint()
         self._save_map()
         self._trace({"event": "end", **summary})
         return summary
