@@ -439,7 +439,10 @@ def dataset_export(
 
     if not RunDir(run_dir).dataset.exists():
         _fail(PalopError(f"no dataset in {run_dir} (expected {RunDir(run_dir).dataset})"))
-    ds = Dataset(run_dir)
+    try:
+        ds = Dataset(run_dir)
+    except PalopError as e:
+        _fail(e)
     try:
         n = ds.export_imagefolder(imagefolder, link=link)
     except PalopError as e:
@@ -456,7 +459,10 @@ def dataset_stats(run_dir: Path = typer.Argument(..., help="run directory")) -> 
 
     if not RunDir(run_dir).dataset.exists():
         _fail(PalopError(f"no dataset in {run_dir} (expected {RunDir(run_dir).dataset})"))
-    ds = Dataset(run_dir)
+    try:
+        ds = Dataset(run_dir)
+    except PalopError as e:
+        _fail(e)
     try:
         c = ds.counts()
         for t, p in sorted({(t, p) for t, p, _ in c}):

@@ -26,6 +26,8 @@ def load_results(paths: list[Path]) -> dict[str, list[dict]]:
     out: dict[str, list[dict]] = {}
     for p in paths:
         p = Path(p)
+        if not p.exists():
+            raise ConfigError(f"{p} does not exist (give evaluation.json files or folders that hold them)")
         files = sorted(p.rglob(RunDir.EVALUATION)) if p.is_dir() else [p]
         if not files:
             raise ConfigError(f"no evaluation.json under {p}")

@@ -327,7 +327,12 @@ class PropertyClassifier:
     def load(cls, path: Path, features: FeatureCache | None = None) -> PropertyClassifier:
         """Load a classifier saved by :meth:`save`; pickled code is refused."""
         torch = _torch()
-        data = torch.load(path, map_location="cpu", weights_only=True)
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # noqa: BLE001 - torch raises several kinds for a damaged or foreign file
+            raise ConfigError(
+                f"{path} is not a readable palop weights file ({type(e).__name__}); retrain it with palop train"
+            ) from e
         c = cls(ClassifierConfig(**data["config"]), data["pair"], features)
         c.history, c.pretrained = data["history"], data["pretrained"]
         if "head" in data:

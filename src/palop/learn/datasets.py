@@ -80,9 +80,16 @@ class Dataset:
         self.images = self.root / "images"
         self.images.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(self.root / RunDir.DATASET, isolation_level=None)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=FULL")
-        self.db.executescript(SCHEMA)
+        try:
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=FULL")
+            self.db.executescript(SCHEMA)
+        except sqlite3.DatabaseError as e:
+            self.db.close()
+            raise ConfigError(
+                f"{self.root / RunDir.DATASET} is not a readable dataset index ({e}); "
+                "restore it from a copy, or start a new run"
+            ) from e
         self._counts: dict[tuple[str, str, bool], int] = {}
         for t, p, pos, n in self.db.execute("SELECT type, prop, positive, COUNT(*) FROM samples GROUP BY 1, 2, 3"):
             self._counts[(t, p, bool(pos))] = n

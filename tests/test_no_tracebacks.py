@@ -1,0 +1,94 @@
+"""Every subcommand against bad flags, bad configs and corrupted run directories: a non-zero exit,
+one line saying what is wrong, no traceback, nothing changed outside the given directories."""
+
+import pytest
+from typer.testing import CliRunner
+
+from helpers import run_config
+from palop.cli import app
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def grid_run(tmp_path_factory):
+    from palop.agent import run_agent
+
+    root = tmp_path_factory.mktemp("nt")
+    run_agent(run_config("grid_0", 60, "lamp:lit", env="grid"), root / "run")
+    from palop.evaluate.groundtruth import collect_gt
+
+    collect_gt("grid_0", root / "G", poses=10, env="grid")
+    return root
+
+
+def _check(args, cwd_files_before=None):
+    r = runner.invoke(app, args)
+    assert r.exit_code != 0, (args, r.output)
+    assert r.exception is None or isinstance(r.exception, SystemExit), (args, repr(r.exception))
+    assert "Traceback" not in r.output, (args, r.output)
+    errors = [line for line in r.output.splitlines() if line.lower().startswith("error:")]  # ours or click's
+    assert len(errors) == 1, (args, r.output)
+    return r
+
+
+@pytest.mark.parametrize("args", [
+    ["extend", "nosuch.pddl", "-o", "{t}/o"],
+    ["extend", "grid", "--encoding", "fancy", "-o", "{t}/o"],
+    ["extend", "grid", "--pairs", "lamp:lit,lamp:lit", "-o", "{t}/o"],
+    ["plan", "{t}/missing.pddl", "{t}/missing.pddl"],
+    ["run", "--env", "grid", "--scene", "../../escaped", "--iterations", "5", "--out", "{t}/r"],
+    ["run", "--env", "grid", "--pairs", "lamp:lit,lamp:lit", "--iterations", "5", "--out", "{t}/r"],
+    ["run", "--env", "grid", "--iterations", "5", "--resume", "--out", "{t}/nothing-here"],
+    ["run", "--env", "nope", "--out", "{t}/r"],
+    ["run", "--env", "grid", "--domain", "{t}/missing.pddl", "--out", "{t}/r"],
+    ["trace", "{t}/nothing-here"],
+    ["dataset", "stats", "{t}/nothing-here"],
+    ["dataset", "export", "{t}/nothing-here", "--imagefolder", "{t}/x"],
+    ["train", "{t}/nothing-here"],
+    ["train", "{t}/nothing-here", "--workers", "-3"],
+    ["evaluate", "{t}/nothing-here", "--gt", "{t}/nothing-here"],
+    ["report", "{t}/nothing-here"],
+    ["table", "{t}/nothing-here"],
+    ["collect-gt", "--scene", "grid_0", "--env", "nope", "--out", "{t}/g"],
+    ["experiment", "run", "{t}/missing.toml"],
+    ["sim", "render", "kitchen_99", "-o", "{t}/k.png"],
+    ["detector", "eval", "--weights", "{t}/missing.pt", "--data", "{t}/nothing-here"],
+])
+def test_bad_flags_fail_in_one_line(tmp_path, args):
+    before = set(tmp_path.iterdir())
+    _check([a.format(t=tmp_path) for a in args])
+    assert not (tmp_path.parent / "escaped").exists()
+    new = set(tmp_path.iterdir()) - before
+    assert not [p for p in new if p.name in ("r", "o", "g")], new  # a failed command leaves no output folder
+
+
+@pytest.mark.parametrize("damage, args", [
+    ("config", ["run", "--resume", "--out", "{run}"]),
+    ("trace", ["trace", "{run}"]),
+    ("sqlite", ["dataset", "stats", "{run}"]),
+    ("sqlite", ["train", "{run}"]),
+    ("sqlite", ["evaluate", "{run}", "--gt", "{G}"]),
+    ("model", ["evaluate", "{run}", "--gt", "{G}"]),
+    ("summary", ["report", "{run}"]),
+])
+def test_corrupted_run_directories_fail_in_one_line(grid_run, tmp_path, damage, args):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(grid_run / "run", run)
+    f = {"config": run / "config.json", "trace": run / "trace.jsonl", "sqlite": run / "dataset.sqlite",
+         "summary": run / "summary.json", "model": run / "models" / "lamp-lit.pt"}[damage]
+    f.parent.mkdir(parents=True, exist_ok=True)
+    if damage == "trace":
+        f.write_bytes(b"\x00\x01 not json at all")
+    else:
+        f.write_bytes(b"{ truncated")
+    for extra in ("dataset.sqlite-wal", "dataset.sqlite-shm"):
+        (run / extra).unlink(missing_ok=True)
+    r = runner.invoke(app, [a.format(run=run, G=grid_run / "G") for a in args])
+    if damage == "trace" and r.exit_code == 0:
+        return  # a trace's unreadable lines are skipped by design (a kill can cut the last line)
+    assert r.exit_code != 0 and "Traceback" not in r.output, (args, r.output)
+    assert r.exception is None or isinstance(r.exception, SystemExit), (args, repr(r.exception))
+    assert str(f.name) in r.output, (args, r.output)  # the message names the damaged file
