@@ -1,6 +1,7 @@
 """Long integration tests (`make test-slow`): whole pipelines with real training."""
 
 import json
+from pathlib import Path
 import time
 
 import pytest
@@ -45,3 +46,68 @@ def test_smoke_experiment_on_the_household(tmp_path):
     assert r.exit_code == 0, r.output
     agg = json.loads((tmp_path / "e" / "aggregate.json").read_text())
     assert agg["done"] == agg["cells"] == 4 and not agg["failed"]
+
+
+RAY_SCRIPT = r"""
+set -e
+ip link set lo up
+export RAY_USAGE_STATS_ENABLED=0
+cd "$1"
+ray start --head --port=6390 --num-cpus=2 --include-dashboard=false --disable-usage-stats >"$1/raystart.log" 2>&1
+python - "$2" <<'PY' &
+import sys
+from palop.experiments import load_config, run_experiment
+agg = run_experiment(load_config(sys.argv[1]), "ray", None, "127.0.0.1:6390")
+print("AGG", agg["done"], agg["cells"], len(agg["failed"]), flush=True)
+PY
+DRIVER=$!
+for i in $(seq 1 240); do
+  PID=$(pgrep -f "ray::_cell_job" | head -1 || true)
+  if [ -n "$PID" ]; then sleep 6; kill -9 "$PID" && echo "KILLED_WORKER $PID"; break; fi
+  sleep 0.5
+done
+wait $DRIVER
+ray stop --force >/dev/null 2>&1 || true
+"""
+
+
+def test_ray_cluster_in_a_loopback_namespace_retries_a_killed_cell(tmp_path):
+    """A Ray head on loopback inside `unshare -n` (nothing reaches the network), a 2-cell experiment,
+    one worker killed mid-cell: the cell is retried, resumes from its checkpoint, the aggregate is whole."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    pytest.importorskip("ray")
+    pytest.importorskip("mujoco")
+    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
+        pytest.skip("needs root, unshare and ip for a loopback-only network namespace")
+    from palop.sim.gl import choose_backend
+
+    choose_backend()
+    (tmp_path / "tiny.toml").write_text(f"""
+[experiment]
+name = "tiny-ray"
+scenes = ["bathroom_25", "livingroom_25"]
+variants = ["gtd"]
+gt_poses = 60
+baseline = false
+out = "{tmp_path / 'out'}"
+[run]
+classifier = "none"
+[run.domain]
+pairs = "faucet:toggled,toilet:is_open,television:toggled"
+[run.agent]
+iterations = 500
+""")
+    (tmp_path / "ray.sh").write_text(RAY_SCRIPT)
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
+    r = subprocess.run(["unshare", "-n", "bash", str(tmp_path / "ray.sh"), str(tmp_path), str(tmp_path / "tiny.toml")],
+                       capture_output=True, text=True, timeout=600, env=env)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-3000:]
+    assert "KILLED_WORKER" in out and "AGG 2 2 0" in out, out[-3000:]
+    traces = list((tmp_path / "out").glob("*/*/run/trace.jsonl"))
+    resumed = [t for t in traces if '"resumed"' in t.read_text()]
+    assert len(traces) == 2 and resumed, "the retried cell resumed from its checkpoint"

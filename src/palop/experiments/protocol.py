@@ -287,6 +287,8 @@ def run_experiment(
                     if progress:
                         progress(r)
     elif executor == "ray":
+        # nothing of palop reaches the network: Ray's usage statistics off before Ray is imported
+        os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
         try:
             import ray
         except ImportError as e:
@@ -299,7 +301,8 @@ def run_experiment(
             )
             started = True
         try:
-            job = ray.remote(num_cpus=1)(_cell_job)
+            # a cell whose worker dies (killed, out of memory) is run again; its files resume it
+            job = ray.remote(num_cpus=1, max_retries=3)(_cell_job)
             refs = [job.remote((cfg, c)) for c in todo]
             pending = list(refs)
             while pending:
