@@ -16,7 +16,7 @@ from pathlib import Path
 from .config import RunConfig
 from .rundir import RunDir, write_json
 
-__all__ = ["run_scene", "ground_truth_set", "train_rest"]
+__all__ = ["run_scene", "ground_truth_set", "train_rest", "release_memory"]
 
 GT_COMPLETE = "complete"
 
@@ -54,6 +54,22 @@ def ground_truth_set(
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
+
+
+def release_memory() -> None:
+    """Free what a scene left behind before the next one: cycles (gc) and the C allocator's idle arenas.
+
+    Without it a process that runs scene after scene (an experiment's worker) grows by a few hundred
+    megabytes over the first cells: glibc keeps freed memory of torch and numpy in its arenas.
+    """
+    import ctypes
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: nothing to trim
+        pass
 
 
 def _remove_stale(parent: Path, name: str) -> None:
@@ -156,4 +172,5 @@ def run_scene(
     times["total"] = time.perf_counter() - t0
     result = {"run": str(rd.root), "gt": str(g), "seconds": times, "weighted": ev["weighted"]}
     write_json(rd.done, result)
+    release_memory()
     return {"summary": summary, "evaluation": ev, "seconds": times, "run": rd.root, "gt": g}
