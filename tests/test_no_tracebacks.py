@@ -47,6 +47,7 @@ def _check(args, cwd_files_before=None):
     ["dataset", "export", "{t}/nothing-here", "--imagefolder", "{t}/x"],
     ["train", "{t}/nothing-here"],
     ["train", "{t}/nothing-here", "--workers", "-3"],
+    ["experiment", "run", "experiments/smoke.toml", "--workers", "-3", "--out", "{t}/e"],
     ["evaluate", "{t}/nothing-here", "--gt", "{t}/nothing-here"],
     ["report", "{t}/nothing-here"],
     ["table", "{t}/nothing-here"],
@@ -92,3 +93,66 @@ def test_corrupted_run_directories_fail_in_one_line(grid_run, tmp_path, damage, 
     assert r.exit_code != 0 and "Traceback" not in r.output, (args, r.output)
     assert r.exception is None or isinstance(r.exception, SystemExit), (args, repr(r.exception))
     assert str(f.name) in r.output, (args, r.output)  # the message names the damaged file
+
+
+def test_a_machine_failure_is_one_line_too(tmp_path):
+    """The console entry point: a folder that cannot be made (here under /proc) is one line, no traceback."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "palop.cli", "run", "--env", "grid", "--iterations", "5",
+                        "--classifier", "none", "--out", "/proc/palop-cannot-be-here/run"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    assert [line for line in r.stderr.splitlines() if line.startswith("error:")], r.stderr
+
+
+def test_report_escapes_names_from_the_index(grid_run, tmp_path):
+    import shutil
+    import sqlite3
+
+    run = tmp_path / "run"
+    shutil.copytree(grid_run / "run", run)
+    con = sqlite3.connect(run / "dataset.sqlite")
+    con.execute("UPDATE samples SET prop='<script>alert(1)</script>'")
+    con.commit()
+    con.close()
+    r = runner.invoke(app, ["report", str(run)])
+    assert r.exit_code == 0, r.output
+    page = (run / "report.html").read_text()
+    assert "<script>alert(1)</script>" not in page and "&lt;script&gt;" in page
+
+
+def test_stale_temporary_ground_truth_folders_are_removed(tmp_path):
+    from palop.config import EnvConfig, RunConfig
+    from palop.pipeline import ground_truth_set
+
+    stale = tmp_path / ".G-999999-1"  # a pid that does not run
+    (stale / "images").mkdir(parents=True)
+    (stale / "images" / "x.png").write_bytes(b"half")
+    g = ground_truth_set(RunConfig(env=EnvConfig("grid", "grid_0")), tmp_path / "G", poses=5, seed=1)
+    assert g.is_dir() and not stale.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".G-")]
+
+
+def test_experiment_exits_non_zero_when_a_cell_failed(tmp_path):
+    pytest.importorskip("mujoco")
+    from palop.sim.gl import choose_backend
+
+    choose_backend()
+    cfg = tmp_path / "x.toml"
+    cfg.write_text(f"""
+[experiment]
+scenes = ["bathroom_25"]
+variants = ["broken"]
+detectors = {{broken = "no-such-detector"}}
+gt_poses = 5
+baseline = false
+out = "{tmp_path / 'out'}"
+[run]
+classifier = "none"
+[run.agent]
+iterations = 20
+""")
+    r = runner.invoke(app, ["experiment", "run", str(cfg), "--workers", "1"])
+    assert r.exit_code == 1 and "failed bathroom_25/broken-0" in r.output, r.output

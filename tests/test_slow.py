@@ -111,3 +111,5 @@ iterations = 500
     traces = list((tmp_path / "out").glob("*/*/run/trace.jsonl"))
     resumed = [t for t in traces if '"resumed"' in t.read_text()]
     assert len(traces) == 2 and resumed, "the retried cell resumed from its checkpoint"
+    agg = json.loads((tmp_path / "out" / "aggregate.json").read_text())
+    assert [d["from_checkpoint"] for d in agg["resumed"]] == [1]  # the aggregate marks the resumed cell

@@ -17,6 +17,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     rich_markup_mode=None,
+    pretty_exceptions_enable=False,
     help="palop: plan and act to learn object properties.",
 )
 
@@ -522,7 +523,7 @@ def train(
     epochs: int = typer.Option(10, "--epochs", min=1),
     lr: float = typer.Option(1e-4, "--lr"),
     input_size: int = typer.Option(96, "--input-size"),
-    workers: int | None = typer.Option(None, "--workers", help="parallel trainings (default: 2 on 2+ cores)"),
+    workers: int | None = typer.Option(None, "--workers", min=1, help="parallel trainings (default: 2 on 2+ cores)"),
 ) -> None:
     """Train rho[t,p] for every pair with both values in the run's T; models go to RUN/models."""
     from .learn.classifiers import ClassifierConfig
@@ -735,7 +736,7 @@ def experiment_run(
     config: Path = typer.Argument(..., help="experiment config (TOML), e.g. experiments/smoke.toml"),
     executor: str = typer.Option("local", "--executor", help="local (process pool) or ray"),
     address: str | None = typer.Option(None, "--address", help="Ray cluster address"),
-    workers: int | None = typer.Option(None, "--workers", help="parallel cells (default: the cores)"),
+    workers: int | None = typer.Option(None, "--workers", min=1, help="parallel cells (default: the cores)"),
     out: Path | None = typer.Option(None, "--out", help="override [experiment].out"),
 ) -> None:
     """Run every cell (scene x variant x seed, and the baseline) not yet done, then aggregate."""
@@ -774,6 +775,8 @@ def experiment_run(
     )
     for f in agg["failed"]:
         typer.echo(f"  failed {f['key']}: {f['error']}")
+    for d in agg.get("resumed", []):
+        typer.echo(f"  resumed {d['key']}: {d['segments']} segments, {d['from_checkpoint']} from a checkpoint")
     if agg["failed"]:
         raise typer.Exit(1)  # a failed cell fails the command (the others' results are kept)
 
@@ -803,10 +806,16 @@ def _f2(x) -> str:
     return "-" if x is None else f"{x:.2f}"
 
 
-def main() -> None:  # pragma: no cover
-    """The console entry point."""
-    app()
+def main() -> None:
+    """The console entry point: a failure of the machine itself (a full disk, a folder that cannot be
+    made) is one line too, naming the file; what was collected before it stays on disk."""
+    try:
+        app()
+    except OSError as e:
+        where = f" ({e.filename})" if getattr(e, "filename", None) else ""
+        typer.echo(f"error: {e.strerror or e}{where}", err=True)
+        sys.exit(1)
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(app())
+if __name__ == "__main__":
+    main()

@@ -325,7 +325,7 @@ def aggregate(cfg: ExperimentConfig) -> dict:
 
     root = Path(cfg.out)
     by_variant: dict[str, list[dict]] = {}
-    failed, times = [], []
+    failed, times, degraded = [], [], []
     for c in plan_cells(cfg):
         d = root / c.key
         if RunDir(d).done.exists():
@@ -333,6 +333,12 @@ def aggregate(cfg: ExperimentConfig) -> dict:
             ev = json.loads(Path(done["evaluation"]).read_text())
             by_variant.setdefault(ev["variant"], []).append(ev)
             times.append({"key": c.key, **done["seconds"]})
+            trace = RunDir(d / "run").trace
+            if trace.exists():
+                starts = sum('"event": "start"' in line for line in trace.read_text().splitlines())
+                resumed = sum('"event": "resumed"' in line for line in trace.read_text().splitlines())
+                if starts > 1:  # stopped and resumed: from its checkpoint, or as a new episode without one
+                    degraded.append({"key": c.key, "segments": starts, "from_checkpoint": resumed})
         elif (d / "failed.json").exists():
             failed.append(json.loads((d / "failed.json").read_text()))
     tab = build_table(by_variant) if by_variant else {"variants": [], "aggregated": {}, "pairs": []}
@@ -341,6 +347,7 @@ def aggregate(cfg: ExperimentConfig) -> dict:
         "cells": len(plan_cells(cfg)),
         "done": sum(len(v) for v in by_variant.values()),
         "failed": [{"key": f["key"], "error": f["error"]} for f in failed],
+        "resumed": degraded,  # cells that were stopped and resumed (and how)
         "times": times,
         "aggregated": tab["aggregated"],
     }
