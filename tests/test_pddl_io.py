@@ -113,3 +113,20 @@ def test_malformed_domains_raise_typed_errors(text):
         assert e.file == "m.pddl"
         if "cannot read" not in e.message:
             assert e.line is not None and e.column is not None, str(e)
+
+
+def test_undeclared_predicate_in_a_when_condition_is_located():
+    """A typo inside a conditional effect's condition is a PDDLError at its line, not a KeyError."""
+    text = """(define (domain d)
+  (:requirements :strips :typing :conditional-effects)
+  (:types item)
+  (:predicates (close_to ?o - item))
+  (:action go
+    :parameters (?o - item)
+    :effect (and (forall (?x - item)
+                   (when (c1lose_to ?x) (not (close_to ?x))))
+                 (close_to ?o))))
+"""
+    with pytest.raises(PDDLError, match="undeclared predicate 'c1lose_to'") as err:
+        parse_domain(text, "m.pddl")
+    assert err.value.line == 8

@@ -320,8 +320,6 @@ def _at(r: _Reader, msg: str, loc) -> PDDLError:
 
 def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
     """Check that predicates used exist with the right arity and that types are declared."""
-    from .ast import atoms_of, effect_literals
-
     types = dom.all_types()
 
     def check_type(tn, where: str) -> None:
@@ -339,8 +337,8 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
     for act in dom.actions.values():
         for prm in act.params:
             check_type(prm, f"action {act.name!r}")
-        used = [x for x, _ in atoms_of(act.precondition)] + [l.atom for l in effect_literals(act.effect)]
-        for at in used:
+        scoped = _scoped_atoms(act)  # every atom: precondition, effects, and the conditions of `when`
+        for at, _ in scoped:
             for t in at.args:
                 if not t.startswith("?") and t not in names:
                     raise _at(r, f"action {act.name!r}: {t!r} is not a declared constant", at.loc)
@@ -355,7 +353,7 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
                 raise _at(
                     r, f"action {act.name!r}: {at.pred!r} takes {pd.arity} arguments, given {len(at.args)}", at.loc
                 )
-        for at, scope in _scoped_atoms(act):
+        for at, scope in scoped:
             if at.pred != "=":
                 _check_args(r, dom, at, scope, const_types, f"action {act.name!r}")
 
