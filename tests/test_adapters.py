@@ -3,9 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from fake_ai2thor import FakeController
 from palop.envs import check_env, make
-from palop.envs.ai2thor import AI2ThorEnv, floorplan_split, floorplans
+from palop.envs.ai2thor import floorplan_split, floorplans
 from palop.envs.camera import AnnotationDetector, CameraEnv, ScriptedPerson, collect_with_person
 from palop.errors import ConfigError, MissingDependencyError, UnknownNameError
 
@@ -18,40 +17,6 @@ def test_floorplan_split_is_the_papers():
     assert floorplan_split("FloorPlan426") == "test" and floorplan_split("FloorPlan221") == "val"
     with pytest.raises(UnknownNameError):
         floorplan_split("FloorPlan31")
-
-
-def test_ai2thor_adapter_on_a_fake_controller():
-    env = AI2ThorEnv("FloorPlan26", controller=FakeController(), width=64, height=64)
-    check_env(env)
-    env = AI2ThorEnv("FloorPlan26", controller=FakeController(), width=64, height=64)
-    obs = env.reset(seed=0)
-    obs = env.step({"action": "Teleport", "position": {"x": 0.0, "y": 0.0}, "rotation": 90.0, "horizon": 0})
-    assert obs.pose[2] == pytest.approx(90.0)  # palop's yaw: facing +y, which is Unity's +z
-    assert obs.instance is not None and obs.instance_types
-    k = obs.instance_types.index("fridge")
-    assert (obs.instance == k).any() and obs.depth[obs.instance == k].min() > 1.0
-    gt = {g["objectType"]: g for g in env.ground_truth()}
-    assert gt["fridge"]["properties"] == {"is_open": False} and gt["mug"]["properties"]["dirty"] is True
-    # the agent acts by screen coordinates, as palop's agent does in its own simulator
-    ys, xs = np.nonzero(obs.instance == k)
-    obs = env.step({"action": "OpenObject", "x": (xs.mean() + 0.5) / 64, "y": (ys.mean() + 0.5) / 64})
-    assert obs.success, obs.error
-    assert {g["objectType"]: g for g in env.ground_truth()}["fridge"]["properties"]["is_open"] is True
-    obs = env.step({"action": "OpenObject", "objectId": env.ground_truth()[0]["objectId"]})
-    assert not obs.success and "already" in obs.error
-    # detections from the segmentation, back-projected, land on the fridge (Unity (1, 1.5) -> palop (1, 1.5))
-    from palop.perception import GroundTruthDetector, backproject
-
-    d = next(d for d in GroundTruthDetector(min_pixels=5).detect(obs) if d.type == "fridge")
-    c = np.median(backproject(obs.depth, obs.K, obs.cam_to_world, d.mask), axis=0)
-    assert abs(c[0] - 1.0) < 0.35 and abs(c[1] - 1.5) < 0.35
-    env.close()
-
-
-def test_ai2thor_missing_is_a_clear_error():
-    env = make("ai2thor", scene="FloorPlan1")
-    with pytest.raises(MissingDependencyError, match="ai2thor"):
-        env.reset()
 
 
 @pytest.fixture()

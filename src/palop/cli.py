@@ -9,7 +9,7 @@ from typing import NoReturn
 import typer
 
 from .config import DEFAULT_CLASSIFIER, DEFAULT_ITERATIONS
-from .errors import PalopError
+from .errors import ConfigError, PalopError
 from .rundir import RunDir
 
 # rich markup off: help texts hold brackets such as G[t,p] and rho[t,p], which rich would swallow
@@ -44,6 +44,22 @@ def _safe(text: str) -> str:
     import re
 
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("._") or "run"
+
+
+def _env_options(options: list[str] | None) -> dict:
+    """--env-option KEY=VALUE settings for the environment; VALUE read as JSON when it parses (30, true), else text."""
+    import json
+
+    out: dict = {}
+    for opt in options or []:
+        key, sep, value = opt.partition("=")
+        if not sep or not key.isidentifier():
+            raise ConfigError(f"--env-option {opt!r}: expected KEY=VALUE (e.g. platform=CloudRendering)")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
 
 
 def _fail(e: Exception, code: int = 1) -> NoReturn:
@@ -313,6 +329,11 @@ def run(
         None, "--scene", help="scene name (default: the environment's; see `palop sim scenes`)"
     ),
     env: str = typer.Option("household", "--env", help="environment (see `palop envs`)"),
+    env_option: list[str] | None = typer.Option(
+        None,
+        "--env-option",
+        help="an environment setting KEY=VALUE, repeatable (e.g. platform=CloudRendering for ai2thor)",
+    ),
     domain: str | None = typer.Option(
         None, "--domain", help="base domain: a shipped name or a PDDL file (default: the environment's)"
     ),
@@ -348,8 +369,12 @@ def run(
     from .agent import run_agent
     from .config import AgentConfig, DomainConfig, EnvConfig, RunConfig
 
+    try:
+        settings = _env_options(env_option)
+    except PalopError as e:
+        _fail(e)
     cfg = RunConfig(
-        env=EnvConfig(env, scene),
+        env=EnvConfig(env, scene, settings),
         domain=DomainConfig(domain, pairs, close_to),
         agent=AgentConfig(iterations=iterations, seed=seed, sufficient=sufficient, planner=planner),
         detector=detector,

@@ -1,9 +1,27 @@
 """The Environment interface on AI2-THOR's ``Controller`` (the paper's simulator).
 
 ``pip install 'palop[ai2thor]'``. AI2-THOR downloads a Unity build when a Controller starts and needs
-a display or a GPU, so it cannot start on palop's CPU machines; this adapter is tested against a
-fake controller that follows the ai2thor API (``step(action=..., **kw)`` returning events with
-``frame``, ``depth_frame``, ``instance_segmentation_frame``, ``color_to_object_id``, ``metadata``).
+a display (X server with GLX) or, headless, a GPU with ``platform="CloudRendering"``; it cannot start
+on palop's CPU machines, so this adapter is tested against ``tests/fake_ai2thor.py``, a controller that
+behaves as ai2thor 5.0.0 does where the adapter depends on it (each behaviour cites its source), and,
+where the installed ``ai2thor`` package can say so without Unity, against the package itself.
+
+What the adapter takes care of:
+
+- **Turning in 30-degree steps** (the paper's): AI2-THOR's ``Initialize`` refuses rotation steps that
+  are not multiples of 90 while ``snapToGrid`` is on, so the adapter starts with ``snapToGrid=False``.
+- **Filling** needs a liquid: the household binding sends ``fillLiquid="water"``.
+- **Ground truth**: every object's metadata carries ``isOpen``, ``isToggled``, ``isDirty`` and
+  ``isFilledWithLiquid``; the flags ``openable``, ``toggleable``, ``dirtyable`` and
+  ``canFillWithLiquid`` say which apply, and only those are properties of the object.
+- **Malformed actions**: the Controller raises ``ValueError`` for the error codes InvalidAction,
+  MissingArguments, AmbiguousAction and InvalidArgument; the adapter returns a failed observation.
+- **What an action tells**: ``OpenObject`` on an open object succeeds (no "already" answer), so the
+  agent learns a value from its own successful action (the state after it is the action's effect),
+  never from an error message; "already ..." answers, where AI2-THOR gives them (toggling, dirtying),
+  tell the same value.
+- **Frames** come read-only from ai2thor; the adapter copies them.
+- ``platform`` may be given by name (``"CloudRendering"``), looked up in ``ai2thor.platform``.
 
 Coordinates: AI2-THOR (Unity) has y up and measures yaw clockwise from +z; palop has z up and yaw
 counter-clockwise from +x. A point (x, y, z) of Unity is palop's (x, z, y) and palop's yaw is
@@ -14,6 +32,7 @@ train, 21-25 validation, 26-30 test.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +41,15 @@ from ..errors import ConfigError, MissingDependencyError, UnknownNameError
 from .base import Action, Environment, Observation
 from .bindings import HOUSEHOLD_BINDING
 
-__all__ = ["AI2ThorEnv", "floorplans", "floorplan_split", "THOR_TYPES", "THOR_PROPERTIES"]
+__all__ = [
+    "AI2ThorEnv",
+    "floorplans",
+    "floorplan_split",
+    "THOR_TYPES",
+    "THOR_PROPERTIES",
+    "THOR_FLAGS",
+    "resolve_platform",
+]
 
 KIND_BASE = {"kitchen": 0, "livingroom": 200, "bedroom": 300, "bathroom": 400}
 # palop's type names are AI2-THOR's objectType lowercased
@@ -61,6 +88,10 @@ THOR_TYPES = {
     "Toilet": "toilet",
 }
 THOR_PROPERTIES = {"is_open": "isOpen", "toggled": "isToggled", "dirty": "isDirty", "filled": "isFilledWithLiquid"}
+# the metadata flag that says whether a property applies to an object at all
+THOR_FLAGS = {"is_open": "openable", "toggled": "toggleable", "dirty": "dirtyable", "filled": "canFillWithLiquid"}
+# the Controller raises ValueError for these error codes (ai2thor controller.py, Controller.step)
+RAISING_ERROR_CODES = ("InvalidAction", "MissingArguments", "AmbiguousAction", "InvalidArgument")
 NAV = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Pass")
 OBJECT = (
     "OpenObject",
@@ -87,6 +118,19 @@ def floorplan_split(scene: str) -> str:
     return "train" if i <= 20 else "val" if i <= 25 else "test"
 
 
+def resolve_platform(platform: Any) -> Any:
+    """A platform given by name (``"CloudRendering"``, ``"Linux64"``, ...) as ai2thor's class; others unchanged."""
+    if platform is None or not isinstance(platform, str):
+        return platform
+    try:
+        from ai2thor.platform import STR_PLATFORM_MAP
+    except ImportError as e:
+        raise MissingDependencyError("the AI2-THOR adapter needs ai2thor: pip install 'palop[ai2thor]'") from e
+    if platform not in STR_PLATFORM_MAP:
+        raise UnknownNameError("AI2-THOR platform", platform, sorted(STR_PLATFORM_MAP))
+    return STR_PLATFORM_MAP[platform]
+
+
 class AI2ThorEnv(Environment):
     """AI2-THOR's Controller behind the Environment interface; palop's frame and type names."""
 
@@ -104,10 +148,20 @@ class AI2ThorEnv(Environment):
         visibilityDistance: float = 1.5,
         gridSize: float = 0.25,
         rotateStepDegrees: float = 30.0,
+        snapToGrid: bool = False,
+        platform: Any = None,
         **settings,
     ) -> None:
         floorplan_split(scene)
+        if snapToGrid and rotateStepDegrees % 90:
+            raise ConfigError(
+                f"AI2-THOR refuses rotateStepDegrees={rotateStepDegrees:g} with snapToGrid=True (steps must be "
+                "multiples of 90 on the grid); leave snapToGrid False (the default) or turn in steps of 90"
+            )
+        if isinstance(platform, str) and platform not in ("CloudRendering", "Linux64", "OSXIntel64", "WebGL"):
+            raise UnknownNameError("AI2-THOR platform", platform, ["CloudRendering", "Linux64", "OSXIntel64", "WebGL"])
         self.scene = scene
+        self.platform = platform
         self.settings = dict(
             width=width,
             height=height,
@@ -115,6 +169,7 @@ class AI2ThorEnv(Environment):
             visibilityDistance=visibilityDistance,
             gridSize=gridSize,
             rotateStepDegrees=rotateStepDegrees,
+            snapToGrid=snapToGrid,
             renderDepthImage=True,
             renderInstanceSegmentation=True,
             **settings,
@@ -123,6 +178,7 @@ class AI2ThorEnv(Environment):
         self._owned = controller is None
         self.event = None
         self._step = 0
+        self._reach: list[tuple[float, float]] | None = None
 
     def _start(self):
         if self.controller is not None:
@@ -131,12 +187,19 @@ class AI2ThorEnv(Environment):
             from ai2thor.controller import Controller
         except ImportError as e:
             raise MissingDependencyError("the AI2-THOR adapter needs ai2thor: pip install 'palop[ai2thor]'") from e
+        platform = resolve_platform(self.platform)
+        kw = dict(self.settings)
+        if platform is not None:
+            kw["platform"] = platform
         try:
-            self.controller = Controller(scene=self.scene, **self.settings)
+            self.controller = Controller(scene=self.scene, **kw)
         except Exception as e:  # noqa: BLE001 - ai2thor raises many kinds when Unity cannot start
-            raise MissingDependencyError(
-                f"AI2-THOR could not start ({type(e).__name__}: {e}); it downloads a Unity build and needs a "
-                "display or a GPU. palop's own simulator runs anywhere: make('household')"
+            kind = ConfigError if isinstance(e, ValueError) else MissingDependencyError
+            raise kind(
+                f"AI2-THOR did not start ({type(e).__name__}: {e}) with settings {self.settings}. It needs its "
+                "Unity build (downloaded from the network on the first start) and a display (an X server with "
+                "GLX) or, headless, a GPU with platform='CloudRendering' (palop run --env ai2thor --env-option "
+                "platform=CloudRendering). palop's own simulator runs anywhere: --env household"
             ) from e
         return self.controller
 
@@ -172,9 +235,9 @@ class AI2ThorEnv(Environment):
                 if k is not None:
                     inst[np.all(seg == np.array(color, dtype=seg.dtype), axis=2)] = k
         depth = getattr(ev, "depth_frame", None)
-        return Observation(
-            np.asarray(ev.frame, np.uint8),
-            None if depth is None else np.asarray(depth, np.float32),
+        return Observation(  # ai2thor's frames are read-only views of the bytes Unity sent: copies
+            np.array(ev.frame, np.uint8),
+            None if depth is None else np.array(depth, np.float32),
             inst,
             K,
             T,
@@ -196,6 +259,7 @@ class AI2ThorEnv(Environment):
             self.scene = scene
         c.reset(scene=self.scene)
         self._step = 0
+        self._reach = None
         # a random reachable start, as the paper's runs
         ev = c.step(action="GetReachablePositions")
         pos = ev.metadata.get("actionReturn") or []
@@ -217,12 +281,22 @@ class AI2ThorEnv(Environment):
             raise ConfigError(f"unknown action {name!r}; actions: {', '.join(self.actions)}")
         if name in OBJECT and "objectId" not in a and not ("x" in a and "y" in a):
             raise ConfigError(f"{name} needs an objectId or screen coordinates x and y")
-        if name == "Teleport" and "position" in a:  # palop's (x, y) floor position -> Unity's (x, z)
-            p = a["position"]
-            a["position"] = {"x": p.get("x"), "y": self.event.metadata["agent"]["position"]["y"], "z": p.get("y")}
-            if "rotation" in a and not isinstance(a["rotation"], dict):
+        if name == "Teleport":  # palop's frame -> Unity's
+            if "position" in a:  # palop's (x, y) floor position -> Unity's (x, z) at the agent's height
+                p = a["position"]
+                a["position"] = {"x": p.get("x"), "y": self.event.metadata["agent"]["position"]["y"], "z": p.get("y")}
+            if "rotation" in a and not isinstance(a["rotation"], dict):  # palop's yaw, with or without a position
                 a["rotation"] = {"x": 0, "y": (90.0 - float(a["rotation"])) % 360, "z": 0}
-        self.event = self.controller.step(action=name, **a)
+        try:
+            self.event = self.controller.step(action=name, **a)
+        except ValueError as e:  # InvalidAction, MissingArguments, AmbiguousAction, InvalidArgument
+            self._step += 1
+            last = getattr(self.controller, "last_event", None)
+            if last is None:
+                raise ConfigError(f"AI2-THOR refused {name}: {e}") from e
+            self.event = last
+            obs = self._observe(last, name)
+            return replace(obs, success=False, error=str(e) or obs.error or f"{name} refused")
         self._step += 1
         return self._observe(self.event, name)
 
@@ -239,12 +313,74 @@ class AI2ThorEnv(Environment):
                     "objectId": o["objectId"],
                     "objectType": t,
                     "position": [p["x"], p["z"], p["y"]],
-                    "properties": {k: bool(o.get(v)) for k, v in THOR_PROPERTIES.items() if v in o},
+                    # every object carries the four keys; the flags say which properties it has
+                    "properties": {k: bool(o.get(v)) for k, v in THOR_PROPERTIES.items() if o.get(THOR_FLAGS[k])},
                     "visible": bool(o.get("visible")),
                     "distance": float(o.get("distance", 0.0)),
                 }
             )
         return out
+
+    # --- the simulator's powers (ground-truth sets and the label audit; the agent never uses them) ----
+    camera_height = 1.575  # the default agent's camera above the floor (0.9 + 0.675 m)
+
+    def object_properties(self, index: int) -> tuple[str, dict[str, bool]]:
+        """The type and current property values of the object at instance index ``index``."""
+        if self.event is None:
+            raise ConfigError("call reset() first")
+        o = self.event.metadata["objects"][index]
+        t = THOR_TYPES.get(o["objectType"], o["objectType"].lower())
+        return t, {k: bool(o.get(v)) for k, v in THOR_PROPERTIES.items() if o.get(THOR_FLAGS[k])}
+
+    def set_properties(self, object_id: str, props: dict[str, bool]) -> None:
+        """Set values with the bound object actions, by objectId and ``forceAction`` (no need to see it)."""
+        if self.controller is None or self.event is None:
+            raise ConfigError("call reset() first")
+        obj = next((o for o in self.event.metadata["objects"] if o["objectId"] == object_id), None)
+        if obj is None:
+            raise ConfigError(f"no object {object_id!r} in {self.scene}")
+        action_for = {
+            (p, True): a
+            for a, p in (("open", "is_open"), ("toggle_on", "toggled"), ("dirty", "dirty"), ("fill", "filled"))
+        }
+        action_for.update(
+            {
+                (p, False): a
+                for a, p in (("close", "is_open"), ("toggle_off", "toggled"), ("clean", "dirty"), ("empty", "filled"))
+            }
+        )
+        for prop, value in props.items():
+            if prop not in THOR_FLAGS or not obj.get(THOR_FLAGS[prop]):
+                raise ConfigError(f"{object_id} has no property {prop!r}")
+            if bool(obj.get(THOR_PROPERTIES[prop])) == bool(value):
+                continue
+            a = dict(self.binding[action_for[(prop, bool(value))]])
+            self.event = self.controller.step(action=a.pop("action"), objectId=object_id, forceAction=True, **a)
+            if not self.event.metadata.get("lastActionSuccess", False):
+                raise ConfigError(
+                    f"AI2-THOR could not set {prop}={value} on {object_id}: {self.event.metadata.get('errorMessage')}"
+                )
+
+    def _reachable(self) -> list[tuple[float, float]]:
+        if self.controller is None:
+            raise ConfigError("call reset() first")
+        if self._reach is None:
+            ev = self.controller.step(action="GetReachablePositions")
+            self._reach = [(float(p["x"]), float(p["z"])) for p in ev.metadata.get("actionReturn") or []]
+        return self._reach
+
+    def is_free(self, x: float, y: float) -> bool:
+        """True within half a grid step of a position GetReachablePositions returns."""
+        tol = self.settings["gridSize"] / 2 + 1e-6
+        return any(abs(x - px) <= tol and abs(y - py) <= tol for px, py in self._reachable())
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The box around the reachable positions."""
+        pts = self._reachable()
+        if not pts:
+            raise ConfigError(f"{self.scene}: AI2-THOR returned no reachable positions")
+        xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+        return min(xs), min(ys), max(xs), max(ys)
 
     def close(self) -> None:
         """Stop the Controller; safe to call twice."""
