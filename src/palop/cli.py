@@ -656,6 +656,30 @@ def report(
     typer.echo(f"wrote {path}" + (f" and {screenshot}" if screenshot else ""))
 
 
+@app.command()
+def view(
+    run_dir: Path = typer.Argument(..., help="run directory"),
+    out: Path | None = typer.Option(None, "-o", "--out", help="HTML file (default RUN/view.html)"),
+    max_frames: int = typer.Option(4000, "--max-frames", min=1, help="frames shown at most, spread over the run"),
+    max_crops: int = typer.Option(3000, "--max-crops", min=0, help="sample crops shown at most, spread over the run"),
+    screenshot: Path | None = typer.Option(None, "--screenshot", help="also save a PNG (headless Chromium)"),
+) -> None:
+    """Write the run viewer: one HTML file that replays the run (frames, actions, plan, map, samples, predictions)."""
+    from .evaluate.report import screenshot as shot
+    from .evaluate.viewer import write_view
+
+    try:
+        path = write_view(run_dir, out, max_frames=max_frames, max_thumbs=max_crops)
+        if screenshot:
+            shot(path, screenshot)
+    except PalopError as e:
+        _fail(e)
+    size = path.stat().st_size / 1e6
+    typer.echo(
+        f"wrote {path} ({size:.1f} MB); open it in a browser" + (f"; screenshot {screenshot}" if screenshot else "")
+    )
+
+
 detector_app = typer.Typer(no_args_is_help=True, help="The learned object detector (the ND variant).")
 app.add_typer(detector_app, name="detector")
 

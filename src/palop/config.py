@@ -50,6 +50,8 @@ class AgentConfig:
     passive_labels: bool = True  # label every frame in which an object of known value is seen
     max_failures: int = 3  # failed actions on an object before the agent gives it up
     max_repeats: int = 4  # the same action on an object this often in a row, no sample added: a loop
+    record_frames: int = 1  # keep every k-th frame, small, for `palop view` (0: none)
+    frame_size: int = 128  # the recorded frames' width, pixels
 
     def resolve(self, recommended: dict[str, Any] | None = None) -> AgentConfig:
         """Fill what is unset: the environment's recommendation (``Environment.agent_settings``), else
@@ -75,6 +77,8 @@ class AgentConfig:
             ("min_sightings", 1, "[run.agent] min_sightings"),
             ("max_failures", 1, "[run.agent] max_failures"),
             ("max_repeats", 2, "[run.agent] max_repeats"),
+            ("record_frames", 0, "[run.agent] record_frames"),
+            ("frame_size", 16, "[run.agent] frame_size"),
             ("observe_budget", 1, "[run.agent] observe_budget"),
             ("explore_budget", 1, "[run.agent] explore_budget"),
             ("nav_budget", 1, "[run.agent] nav_budget"),

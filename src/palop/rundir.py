@@ -8,9 +8,11 @@ A run directory holds one agent run on one scene::
     models/          TYPE-PROP.pt (weights only) and TYPE-PROP.json (how it was trained)
     map-K.npz        the occupancy map, path and anchors at the end of segment K
     summary.json     what the run did (counts, objects, pairs, label audit)
+    frames.sqlite    small JPEG frames with the detections and anchors of each (``palop view``)
     checkpoint.pkl   the episode's state after the last high-level action (resume continues from it)
     evaluation.json  precision, recall, F1 per pair on a ground-truth set
     report.html      the run's report
+    view.html        the run viewer (``palop view``)
     done.json        a pipeline step (an experiment cell) finished
 
 It is never overwritten: a run continues with ``--resume`` or goes to another directory.
@@ -89,6 +91,7 @@ class RunDir:
     EVALUATION, REPORT, MODELS, DATASET = "evaluation.json", "report.html", "models", "dataset.sqlite"
     LOCK = ".lock"
     CHECKPOINT = "checkpoint.pkl"
+    FRAMES, VIEW = "frames.sqlite", "view.html"
 
     def __init__(self, root: Path | str) -> None:
         self.root = Path(root)
@@ -147,6 +150,14 @@ class RunDir:
     @property
     def checkpoint(self) -> Path:
         return self.root / self.CHECKPOINT
+
+    @property
+    def frames(self) -> Path:
+        return self.root / self.FRAMES
+
+    @property
+    def view(self) -> Path:
+        return self.root / self.VIEW
 
     def model(self, type_name: str, prop: str) -> Path:
         """The weights file of rho[type, prop]; names outside PDDL's grammar (``../x``) are refused."""

@@ -105,6 +105,7 @@ class Agent:
         audit: Callable | None = None,
         trace: Any = None,
         executor: type[Executor] = Executor,
+        frames: Any = None,
     ) -> None:
         config = config.resolve(getattr(env, "agent_settings", {}))
         config.validate()
@@ -129,6 +130,7 @@ class Agent:
         self.segment = segment
         self.progress = progress
         self.audit = audit
+        self.frames = frames  # a FrameRecorder (palop.agent.frames) or None
         self.types = {p.type for p in self.pairs}
         self.props_of: dict[str, list[str]] = {}
         for p in self.pairs:
@@ -192,7 +194,13 @@ class Agent:
 
         t0 = time.perf_counter()
         self.checkpoint_path = RunDir(self.run_dir).checkpoint
-        self.save_checkpoint = lambda: save_checkpoint(self.checkpoint_path, agent_state(self))
+
+        def checkpoint() -> None:
+            if self.frames is not None:  # the frames up to the checkpoint are kept with it
+                self.frames.flush()
+            save_checkpoint(self.checkpoint_path, agent_state(self))
+
+        self.save_checkpoint = checkpoint
         stop = "budget"
         if resume is not None:
             self.env.reset(seed=self.cfg.seed, scene=self.scene)
@@ -355,6 +363,8 @@ class Agent:
         if self.cfg.passive_labels:
             for s in self.sightings:
                 self.label(s, "passive")
+        if self.frames is not None:
+            self.frames.record(self.n.iteration, obs, self.sightings, dets)
 
     def label(self, s, source: str, props: list[str] | None = None) -> int:
         """Save crops of a sighted object for each property whose value the agent knows."""

@@ -258,6 +258,13 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
             trainer.restore(rd.root)  # the classifiers trained before the stop set beliefs again
         ds = Dataset.open(rd.root)
         agent = None
+        frames = None
+        if config.agent.record_frames:
+            from .frames import FrameRecorder
+
+            frames = FrameRecorder(
+                rd.frames, every=config.agent.record_frames, size=config.agent.frame_size, segment=segment
+            )
         try:
             agent = Agent(
                 env,
@@ -277,6 +284,7 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
                 explored_for=config.domain.explored_for,
                 progress=progress,
                 audit=sim_audit(env),
+                frames=frames,
                 **({"executor": executor} if executor else {}),
             )
             agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
@@ -290,6 +298,8 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
         finally:
             if agent is not None:
                 agent.close()
+            if frames is not None:
+                frames.close()
             ds.close()
     finally:
         if own_env:

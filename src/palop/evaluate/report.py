@@ -203,26 +203,8 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
     return out
 
 
-def screenshot(page: Path, out: Path, width: int = 1200, height: int = 3000) -> Path:
+def screenshot(page: Path, out: Path, width: int = 1200, height: int = 3000, fragment: str = "") -> Path:
     """Render a page with headless Chromium (Debian's ``chromium``) and save a PNG."""
-    import shutil
-    import subprocess
+    from .browser import screenshot as shot
 
-    exe = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-    if exe is None:
-        raise ConfigError("no Chromium found: apt install chromium (scripts/setup-system.sh --browser)")
-    subprocess.run(
-        [
-            exe,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            f"--window-size={width},{height}",
-            f"--screenshot={Path(out).resolve()}",
-            Path(page).resolve().as_uri(),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
-    return Path(out)
+    return shot(page, out, width, height, fragment)
