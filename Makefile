@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow lint bench-quick setup clean
+.PHONY: run test test-slow lint browser bench-quick setup clean
 
 $(STAMP): pyproject.toml scripts/setup-system.sh
 	bash scripts/setup-system.sh
@@ -20,8 +20,12 @@ run: $(STAMP)
 
 # lint, format check and type check over src/, then the fast tests (exit 5, no test collected, is a pass
 # only here: the fast suite may be filtered by the caller)
-test: $(STAMP) lint
+test: $(STAMP) browser lint
 	$(BIN)/python -m pytest -q; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
+
+# headless Chromium for the report and viewer tests (installed when missing and running as root)
+browser:
+	bash scripts/setup-system.sh --browser
 
 lint: $(STAMP)
 	$(BIN)/ruff check src

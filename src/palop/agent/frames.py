@@ -33,6 +33,10 @@ class FrameRecorder:
     def __init__(self, path: Path, every: int = 1, size: int = 128, quality: int = 70, segment: int = 0) -> None:
         self.path, self.every, self.size, self.quality, self.segment = Path(path), every, size, quality, segment
         self.db = sqlite3.connect(self.path)
+        # WAL with normal sync: a commit survives the process being killed; frames are a diagnostic,
+        # so a power cut may cost the last ones (the dataset itself syncs fully)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=NORMAL")
         self.db.executescript(_SCHEMA)
         self.bytes = 0
         self.count = 0
@@ -48,7 +52,7 @@ class FrameRecorder:
         sh = max(1, round(h * sw / w))
         im = Image.fromarray(np.asarray(obs.rgb, np.uint8)).resize((sw, sh), Image.BILINEAR)
         buf = io.BytesIO()
-        im.save(buf, "JPEG", quality=self.quality, optimize=True)
+        im.save(buf, "JPEG", quality=self.quality)
         s = sw / w
         joined = {id(x.detection): x for x in sightings}
         dets = []

@@ -193,7 +193,9 @@ def view_data(run_dir: Path, max_frames: int = 4000, max_thumbs: int = 3000, thu
 
     rd = RunDir(run_dir)
     if not rd.is_run() and not rd.trace.exists():
-        raise ConfigError(f"{run_dir} is not a run directory (no {RunDir.CONFIG} and no {RunDir.TRACE})")
+        inner = [p for p in (Path(run_dir) / "run", Path(run_dir) / "cell") if RunDir(p).is_run()]
+        hint = f"; the run is in {inner[0]}" if inner else ""
+        raise ConfigError(f"{run_dir} is not a run directory (no {RunDir.CONFIG} and no {RunDir.TRACE}){hint}")
     summary = rd.read_json(rd.summary) if rd.summary.exists() else {}
     config = rd.read_json(rd.config) if rd.config.exists() else {}
     acts, events = _actions(rd)
@@ -218,7 +220,7 @@ def view_data(run_dir: Path, max_frames: int = 4000, max_thumbs: int = 3000, thu
     iterations = max([int(summary.get("iterations", 0))] + [a["i1"] for a in acts] + [f["it"] for f in frames] + [0])
     return {
         "run": {
-            "name": rd.root.name,
+            "name": "/".join(rd.root.resolve().parts[-2:]),
             "scene": run_cfg.get("env", {}).get("scene") or summary.get("config", {}).get("env", {}).get("scene"),
             "env": run_cfg.get("env", {}).get("name"),
             "detector": run_cfg.get("detector"),
@@ -342,6 +344,7 @@ function drawTimeline(){
   const c=$("timeline"),w=c.clientWidth||800;c.width=w;const g=c.getContext("2d");g.clearRect(0,0,w,42);
   g.fillStyle="#eceff1";g.fillRect(0,8,w,24);
   for(const a of D.actions){const x0=a.i0/N*w,x1=Math.max(a.i1/N*w,x0+1);g.fillStyle=COLORS[a.kind]||"#999";g.fillRect(x0,8,x1-x0,24);}
+  for(const a of D.actions){if(a.i1-a.i0<N/w*2){g.fillStyle=COLORS[a.kind]||"#999";g.fillRect(a.i1/N*w-1,4,3,32);}}  // short ones (train: no operations) as ticks
   g.fillStyle="#263238";for(const e of D.events){if(e.event==="resumed"||e.event==="no_plan"){g.fillRect(e.iteration/N*w-1,2,2,36);}}
   const x=cur/N*w;g.fillStyle="#d50000";g.fillRect(x-1,0,3,42);
 }
@@ -424,7 +427,9 @@ function render(){$("it").textContent=String(cur);$("slider").value=String(cur);
 function go(it){cur=Math.max(0,Math.min(N,Math.round(it)));render();}
 function stepFrames(n){if(!frameIts.length){go(cur+n);return;}let k=bsearch(frameIts,cur);k=Math.max(0,Math.min(frameIts.length-1,k+n));go(frameIts[k]);}
 function stepActions(n){const k=actionAt(cur);const j=Math.max(0,Math.min(D.actions.length-1,(k<0?-1:k)+n));if(D.actions.length)go(D.actions[j].i1);}
-function fromHash(){const m=/it=(\\d+)/.exec(location.hash);if(m)go(parseInt(m[1],10));}
+function fromHash(){const m=/it=(\\d+)/.exec(location.hash);if(m)go(parseInt(m[1],10));
+  const k=/keys=([^&]+)/.exec(location.hash);  // keys pressed after loading (a link to a step, and the tests)
+  if(k)for(const key of decodeURIComponent(k[1]).split(","))window.dispatchEvent(new KeyboardEvent("keydown",{key:key.replace(/^S-/,""),shiftKey:key.startsWith("S-")}));}
 setHead();buildPairs();buildPreds();
 const sl=$("slider");sl.max=String(N);sl.addEventListener("input",()=>go(parseInt(sl.value,10)));
 const tl=$("timeline");let drag=false;
