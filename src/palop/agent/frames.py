@@ -50,7 +50,7 @@ class FrameRecorder:
         h, w = obs.rgb.shape[:2]
         sw = min(self.size, w)
         sh = max(1, round(h * sw / w))
-        im = Image.fromarray(np.asarray(obs.rgb, np.uint8)).resize((sw, sh), Image.BILINEAR)
+        im = Image.fromarray(np.asarray(obs.rgb, np.uint8)).resize((sw, sh), Image.Resampling.BILINEAR)
         buf = io.BytesIO()
         im.save(buf, "JPEG", quality=self.quality)
         s = sw / w
