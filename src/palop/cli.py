@@ -97,8 +97,18 @@ def domains() -> None:
 @app.command()
 def extend(
     domain: str = typer.Argument(..., help="base domain file, or a shipped domain's name"),
-    pairs: str | None = typer.Option(None, "--pairs", help="pairs file (TYPE PROPERTY a line), or 'all'"),
+    pairs: str | None = typer.Option(
+        None,
+        "--pairs",
+        help="pairs file (TYPE PROPERTY a line), TYPE:PROP,..., or 'all' (default: a shipped domain's pairs, all)",
+    ),
     out: Path = typer.Option(..., "-o", "--out", help="directory to write the learning domain to"),
+    problem: int = typer.Option(
+        0,
+        "--problem",
+        min=0,
+        help="also write DIR/problem.pddl: the learning problem with this many objects of each type (0: none)",
+    ),
     encoding: str = typer.Option("fast", "--encoding", help="fast (planner-friendly) or paper"),
     explored_for: str = typer.Option("pair", "--explored-for", help="pair (default) or type (the paper's)"),
     close_to: str | None = typer.Option(
@@ -128,9 +138,17 @@ def extend(
         )  # type: ignore[arg-type]
         out.mkdir(parents=True, exist_ok=True)
         (out / "domain.pddl").write_text(write_domain(c.strict_domain()))
+        if problem:
+            from .pddl import write_problem
+
+            objs = {f"{t}_{i}": t for t in sorted({p.type for p in c.pairs}) for i in range(problem)}
+            facts = {("has_type", o, c.type_const[t]) for o, t in objs.items()}
+            (out / "problem.pddl").write_text(write_problem(c.problem(objs, facts)))
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {out / 'domain.pddl'}: {len(c.pairs)} pairs, encoding {encoding}")
+    if problem:
+        typer.echo(f"wrote {out / 'problem.pddl'}: {problem} object(s) of each type, nothing known yet")
     for k, v in c.added.items():
         typer.echo(f"  added {k}: {len(v)}" + (f" ({', '.join(v[:6])}{', ...' if len(v) > 6 else ''})" if v else ""))
 
@@ -291,11 +309,11 @@ def sim_scenes(split: str | None = typer.Option(None, "--split", help="train, va
 @sim_app.command("render")
 def sim_render(
     scene: str = typer.Argument(..., help="scene name, e.g. kitchen_25 (see `palop sim scenes`)"),
-    out: Path = typer.Option(Path("scene.png"), "-o", "--out"),
-    width: int = typer.Option(640, "--width"),
-    height: int = typer.Option(480, "--height"),
-    fov: float = typer.Option(90.0, "--fov"),
-    seed: int = typer.Option(0, "--seed"),
+    out: Path = typer.Option(Path("scene.png"), "-o", "--out", help="PNG file to write"),
+    width: int = typer.Option(640, "--width", help="image width, pixels"),
+    height: int = typer.Option(480, "--height", help="image height, pixels"),
+    fov: float = typer.Option(90.0, "--fov", help="vertical field of view, degrees"),
+    seed: int = typer.Option(0, "--seed", help="seed of the camera pose and the property values"),
 ) -> None:
     """Render one view of a scene to a PNG."""
     from .sim.gallery import render_scene
@@ -309,8 +327,8 @@ def sim_render(
 
 @sim_app.command("gallery")
 def sim_gallery(
-    out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-o", "--out"),
-    tile: int = typer.Option(112, "--tile", min=32),
+    out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-o", "--out", help="PNG file to write"),
+    tile: int = typer.Option(112, "--tile", min=32, help="side of each tile, pixels"),
 ) -> None:
     """One image: a test scene of each room kind and every (type, property) pair, false | true."""
     from .sim.gallery import gallery
@@ -381,6 +399,11 @@ def run(
         classifier=classifier,
     )
     out = out or Path("runs") / _safe(f"{scene or env}-{detector}")
+    if detector.partition(":")[0] == "learned":  # say which weights, so a run never uses others unnoticed
+        from .perception.learned import default_weights, is_packaged
+
+        w = Path(detector.partition(":")[2] or default_weights())
+        typer.echo(f"detector weights: {w}" + (" (palop's own)" if is_packaged(w) else ""))
     try:
         if not resume:
             cfg.validate()
@@ -545,9 +568,16 @@ def train(
     classifier: str = typer.Option(
         DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"
     ),
-    epochs: int = typer.Option(10, "--epochs", min=1),
-    lr: float = typer.Option(1e-4, "--lr"),
-    input_size: int = typer.Option(96, "--input-size"),
+    epochs: int | None = typer.Option(
+        None,
+        "--epochs",
+        min=1,
+        help="training passes: epochs of the fine-tuned kinds (default 10), full-batch steps of the linear head (300)",
+    ),
+    lr: float | None = typer.Option(
+        None, "--lr", help="learning rate (default 1e-4 for the fine-tuned kinds, 1e-2 for the linear head)"
+    ),
+    input_size: int = typer.Option(96, "--input-size", help="crops are resized to this square, pixels"),
     workers: int | None = typer.Option(None, "--workers", min=1, help="parallel trainings (default: 2 on 2+ cores)"),
 ) -> None:
     """Train rho[t,p] for every pair with both values in the run's T; models go to RUN/models."""
@@ -555,7 +585,8 @@ def train(
     from .learn.train import train_run
 
     try:
-        cfg = ClassifierConfig(kind=classifier, epochs=epochs, lr=lr, input_size=input_size)
+        cfg = ClassifierConfig.from_flags(classifier, epochs, lr, input_size)
+        cfg.validate()
         res = train_run(
             run_dir,
             cfg,
@@ -621,7 +652,7 @@ def table(
     results: list[Path] = typer.Argument(..., help="evaluation.json files or directories holding them"),
     fmt: str = typer.Option("md", "--format", help="md, latex or csv"),
     with_paper: bool = typer.Option(False, "--with-paper", help="the paper's Table 2 numbers beside palop's"),
-    out: Path | None = typer.Option(None, "-o", "--out"),
+    out: Path | None = typer.Option(None, "-o", "--out", help="write the table to this file (default: print it)"),
 ) -> None:
     """The paper's Table 2 from evaluation results (ND, GTD, offline), averaged over scenes."""
     from .evaluate.table import build_table, load_results, render_table
@@ -689,7 +720,7 @@ def detector_collect(
     split: str = typer.Option("train", "--split", help="train, val or test"),
     out: Path | None = typer.Option(None, "--out", help="default data/detection/SPLIT"),
     frames: int = typer.Option(50, "--frames", min=1, help="frames a scene"),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = typer.Option(0, "--seed", help="seed of the poses (another seed, other frames)"),
 ) -> None:
     """Images with boxes and types from the simulator's masks, as COCO JSON."""
     from rich.progress import Progress
@@ -713,13 +744,19 @@ def detector_train(
     data: list[Path] = typer.Option(
         [Path("data/detection/train")], "--data", help="a COCO folder; repeat to train on several"
     ),
-    out: Path = typer.Option(Path("models/detector/detector.pt"), "--out"),
-    epochs: int = typer.Option(10, "--epochs", min=1),
-    batch_size: int = typer.Option(8, "--batch-size", min=1),
-    lr: float = typer.Option(1e-3, "--lr"),
-    threads: int = typer.Option(2, "--threads", min=1),
+    out: Path = typer.Option(
+        Path("models/detector/detector.pt"),
+        "--out",
+        help="weights file to write (its metadata beside it as .json); used only where you name it",
+    ),
+    epochs: int = typer.Option(10, "--epochs", min=1, help="passes over the data (ends early at --max-minutes)"),
+    batch_size: int = typer.Option(8, "--batch-size", min=1, help="images a step"),
+    lr: float = typer.Option(1e-3, "--lr", help="the learning rate at the start of the schedule"),
+    threads: int = typer.Option(2, "--threads", min=1, help="torch threads"),
     max_minutes: float | None = typer.Option(
-        None, "--max-minutes", help="train this long (the schedule anneals over it)"
+        None,
+        "--max-minutes",
+        help="train this long, whatever --epochs says (the learning rate anneals over the time)",
     ),
     arch: str = typer.Option("p2", "--arch", help="p2 (strides 4-32) or p3 (strides 8-32)"),
 ) -> None:
@@ -743,23 +780,36 @@ def detector_train(
     except PalopError as e:
         _fail(e)
     typer.echo(f"wrote {out} ({meta['seconds'] / 60:.1f} min, {meta['epochs_run']} epochs)")
+    typer.echo(f"  evaluate it: palop detector eval --weights {out}; use it: palop run --detector learned:{out}")
 
 
 @detector_app.command("eval")
 def detector_eval(
-    weights: Path | None = typer.Option(
-        None, "--weights", help="default models/detector/detector.pt, else palop's packaged weights"
+    weights: Path | None = typer.Option(None, "--weights", help="weights file (default: the ones palop ships)"),
+    data: Path = typer.Option(
+        Path("data/detection/val"),
+        "--data",
+        help="COCO folder of the validation scenes (collected first when the default is missing)",
     ),
-    data: Path = typer.Option(Path("data/detection/val"), "--data"),
-    quick: bool = typer.Option(False, "--quick", help="the first 100 images"),
-    threads: int = typer.Option(2, "--threads", min=1),
+    quick: bool = typer.Option(False, "--quick", help="the first 100 images, and nothing written"),
+    threads: int = typer.Option(2, "--threads", min=1, help="torch threads"),
+    out: Path | None = typer.Option(
+        None,
+        "--out",
+        help="where to keep the metrics (default: beside your weights; detector-eval.json for palop's own)",
+    ),
 ) -> None:
     """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
-    from .learn.detection import evaluate_detector, record_eval
-    from .perception.learned import default_weights
+    from .learn.detection import collect_detection_data, evaluate_detector, record_eval
+    from .perception.learned import default_weights, is_packaged
 
     weights = weights or default_weights()
+    typer.echo(f"weights: {weights}" + (" (palop's own)" if is_packaged(weights) else ""))
     try:
+        if not data.exists() and data == Path("data/detection/val"):
+            n = 5 if quick else 10
+            typer.echo(f"no {data}: collecting it first ({n} frames in each of the 20 validation scenes)")
+            collect_detection_data("val", data, n)
         r = evaluate_detector(weights, data, 100 if quick else None, threads)
     except PalopError as e:
         _fail(e)
@@ -771,7 +821,7 @@ def detector_eval(
         f"recall {th['recall']:.3f}): the agent's default threshold for these weights"
     )
     if not quick:
-        where = record_eval(weights, r, data)
+        where = record_eval(weights, r, data, out)
         typer.echo(f"  kept in {where}" if where else f"  (could not write beside {weights})")
     typer.echo(f"RESULT map50={r['map50']:.3f} detector_fps={r['fps']:.1f}")
 
@@ -832,10 +882,10 @@ def experiment_run(
 
 @experiment_app.command("noise-sweep")
 def experiment_noise_sweep(
-    scene: str = typer.Option("bathroom_25", "--scene"),
+    scene: str = typer.Option("bathroom_25", "--scene", help="the scene swept"),
     levels: str = typer.Option("0,0.1,0.2,0.3,0.5", "--levels", help="noise levels, comma-separated"),
     iterations: int = typer.Option(DEFAULT_ITERATIONS, "--iterations", min=1, help="each run's budget"),
-    out: Path = typer.Option(Path("runs/noise-sweep"), "--out"),
+    out: Path = typer.Option(Path("runs/noise-sweep"), "--out", help="folder for the runs, sweep.json and the plot"),
 ) -> None:
     """Weighted precision and recall against detector noise (JSON, then sweep.png)."""
     from .experiments.noise import noise_sweep

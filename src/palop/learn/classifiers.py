@@ -66,13 +66,30 @@ class ClassifierConfig:
     linear_lr: float = 1e-2
     linear_weight_decay: float = 1e-3
 
+    @classmethod
+    def from_flags(
+        cls, kind: str, epochs: int | None = None, lr: float | None = None, input_size: int | None = None
+    ) -> ClassifierConfig:
+        """The config that ``--epochs``, ``--lr`` and ``--input-size`` ask for, for any kind: for the
+        linear head (full-batch steps on cached features) they set ``linear_epochs`` and ``linear_lr``."""
+        c = cls(kind=kind)
+        if input_size is not None:
+            c = replace(c, input_size=input_size)
+        if kind == "efficientnet-lite0-linear":
+            return replace(
+                c,
+                linear_epochs=epochs if epochs is not None else c.linear_epochs,
+                linear_lr=lr if lr is not None else c.linear_lr,
+            )
+        return replace(c, epochs=epochs if epochs is not None else c.epochs, lr=lr if lr is not None else c.lr)
+
     def validate(self) -> None:
         """The kind must be registered, sizes and rates in range; the message names the flag."""
         CLASSIFIERS.entry(self.kind)  # an unknown kind gets "did you mean"
         if not 32 <= self.input_size <= 512:
             raise ConfigError(f"input_size must be 32..512, got {self.input_size} (--input-size)")
-        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
-            raise ConfigError("epochs and batch_size must be at least 1 and lr positive")
+        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.linear_epochs < 1 or self.linear_lr <= 0:
+            raise ConfigError("epochs and batch_size must be at least 1 and lr positive (--epochs, --lr)")
 
 
 def classifier_names() -> dict[str, str]:

@@ -298,16 +298,23 @@ def train_detector(
     return meta
 
 
-def record_eval(weights: Path, result: dict, data: Path) -> Path | None:
-    """Keep an evaluation beside the weights (``WEIGHTS.json``, key ``eval``); None when not writable."""
-    p = Path(weights).with_suffix(".json")
+def record_eval(weights: Path, result: dict, data: Path, out: Path | None = None) -> Path | None:
+    """Keep an evaluation: in ``out`` when given, else beside the weights (``WEIGHTS.json``, key ``eval``).
+
+    The packaged weights are never written to: without ``out`` their evaluation goes to
+    ``detector-eval.json`` in the current folder. None when the file cannot be written."""
+    from ..perception.learned import is_packaged
+
     meta = read_meta(weights)
-    meta["eval"] = {"data": str(data), **{k: v for k, v in result.items()}}
+    meta["eval"] = {"data": str(data), "weights": str(weights), **{k: v for k, v in result.items()}}
+    if out is None:
+        out = Path("detector-eval.json") if is_packaged(weights) else Path(weights).with_suffix(".json")
     try:
-        p.write_text(json.dumps(meta, indent=1))
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_text(json.dumps(meta if out == Path(weights).with_suffix(".json") else meta["eval"], indent=1))
     except OSError:
         return None
-    return p
+    return Path(out)
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
