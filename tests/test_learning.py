@@ -93,6 +93,9 @@ def test_train_evaluate_table_report(learned_run, tmp_path):
     tab = build_table(load_results([run]))
     md = render_table(tab, "md", with_paper=True)
     assert "| Toggled | faucet |" in md and "precision paper GTD" in md and "0.85" in md  # the paper's faucet GTD precision
+    with_f1 = render_table(tab, "md", f1=True)
+    assert "f1 GTD" in with_f1.splitlines()[0] and "G GTD" in with_f1.splitlines()[0]
+    assert f"{f['f1']:.2f}" in next(x for x in with_f1.splitlines() if "| faucet |" in x)
     assert render_table(tab, "latex").startswith(r"\begin{tabular}")
     assert render_table(tab, "csv").splitlines()[0].startswith("property,type")
     # a training frame in G is caught

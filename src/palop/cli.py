@@ -265,7 +265,7 @@ def demo(
         _fail(err)
     _print_summary(r["summary"], r["run"])
     res = r["evaluation"]
-    typer.echo(render_table(build_table({res["variant"]: [res]}), "md"))
+    typer.echo(render_table(build_table({res["variant"]: [res]}), "md", f1=True))
     typer.echo(f"demo done in {_time.perf_counter() - t0:.0f} s; report: {page}")
 
 
@@ -619,7 +619,8 @@ def evaluate(
         res = evaluate_run(run_dir, gt, variant)
     except PalopError as e:
         _fail(e)
-    typer.echo(render_table(build_table({res["variant"]: [res]}), "md"))
+    typer.echo(render_table(build_table({res["variant"]: [res]}), "md", f1=True))
+    typer.echo("G: the support (crops of the pair in the ground-truth set); T: the run's samples of it")
     typer.echo(f"wrote {run_dir / 'evaluation.json'}")
 
 
@@ -653,12 +654,13 @@ def table(
     fmt: str = typer.Option("md", "--format", help="md, latex or csv"),
     with_paper: bool = typer.Option(False, "--with-paper", help="the paper's Table 2 numbers beside palop's"),
     out: Path | None = typer.Option(None, "-o", "--out", help="write the table to this file (default: print it)"),
+    f1: bool = typer.Option(False, "--f1", help="add each variant's F1 (the paper's table has P and R only)"),
 ) -> None:
-    """The paper's Table 2 from evaluation results (ND, GTD, offline), averaged over scenes."""
+    """The paper's Table 2 from evaluation results (ND, GTD, offline), averaged over scenes; G is the support."""
     from .evaluate.table import build_table, load_results, render_table
 
     try:
-        text = render_table(build_table(load_results(results)), fmt, with_paper)
+        text = render_table(build_table(load_results(results)), fmt, with_paper, f1)
     except PalopError as e:
         _fail(e)
     if out:

@@ -54,14 +54,16 @@ def _f(x, nd=2) -> str:
     return "-" if x is None else (f"{x:.{nd}f}" if isinstance(x, float) else str(x))
 
 
-def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
-    """Render the table as Markdown, LaTeX or CSV, optionally beside the paper's numbers."""
+def render_table(tab: dict, fmt: str = "md", with_paper: bool = False, f1: bool = False) -> str:
+    """Render the table as Markdown, LaTeX or CSV, optionally beside the paper's numbers; ``f1`` adds
+    each variant's F1 (the paper's table has precision and recall only). G is the support: |G[t,p]|."""
+    scores = ("precision", "recall", "f1") if f1 else ("precision", "recall")
     if fmt not in ("md", "latex", "csv"):
         raise ConfigError(f"--format must be md, latex or csv, not {fmt!r}")
     vs, agg = tab["variants"], tab["aggregated"]
     paper = paper_table() if with_paper else None
     head = ["property", "type"]
-    for col in ("G", "T", "precision", "recall"):
+    for col in ("G", "T", *scores):
         head += [f"{col} {v.upper()}" for v in vs]
         if paper and col in ("precision", "recall"):
             head += [f"{col} paper ND", f"{col} paper GTD"]
@@ -74,10 +76,10 @@ def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
         for k in [k for k in tab["pairs"] if k.split(":")[1] == prop]:
             t = k.split(":")[0]
             r = [title, t]
-            for col in ("G", "T", "precision", "recall"):
+            for col in ("G", "T", *scores):
                 for v in vs:
                     row = agg[v]["pairs"].get(k)
-                    val = None if row is None else row[col]
+                    val = None if row is None else row.get(col)
                     if col == "G" and row is not None and row["precision"] is None:
                         val = None  # the paper leaves G out for pairs missing from T
                     r.append(_f(val))
@@ -86,16 +88,16 @@ def render_table(tab: dict, fmt: str = "md", with_paper: bool = False) -> str:
                     r += [_f(pp.get(f"{col}_nd")), _f(pp.get(f"{col}_gtd"))]
             rows.append(r)
         r = [title, "Weighted avg"] + ["-"] * (2 * len(vs))
-        for col in ("precision", "recall"):
+        for col in scores:
             r += [_f(agg[v]["weighted"].get(prop, {}).get(col)) for v in vs]
-            if paper:
+            if paper and col != "f1":
                 w = paper["weighted"].get(prop, {})
                 r += [_f(w.get(f"{col}_nd")), _f(w.get(f"{col}_gtd"))]
         rows.append(r)
     r = ["all", "Weighted avg"] + ["-"] * (2 * len(vs))
-    for col in ("precision", "recall"):
+    for col in scores:
         r += [_f(agg[v]["weighted"]["all"].get(col)) for v in vs]
-        if paper:
+        if paper and col != "f1":
             r += ["-", "-"]
     rows.append(r)
     if fmt == "csv":
