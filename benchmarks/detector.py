@@ -110,9 +110,9 @@ def compare_archs(data: Path, frames: int = 16, steps: int = 3) -> list[dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="100 validation images, 40 timed frames (about a minute)")
-    ap.add_argument("--weights", type=Path, default=None,
-                    help="default models/detector/detector.pt, else palop's packaged weights")
-    ap.add_argument("--data", type=Path, default=Path("data/detection/val"))
+    ap.add_argument("--weights", type=Path, default=None, help="weights file (default: the ones palop ships)")
+    ap.add_argument("--data", type=Path, default=Path("data/detection/val"),
+                    help="COCO folder of the validation scenes (collected first when the default is missing)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "detector.json")
     ap.add_argument("--compare-archs", action="store_true",
                     help="time the architectures (untrained) side by side instead, on the training data")
@@ -127,15 +127,17 @@ def main() -> None:
         return
     from palop.errors import PalopError
     from palop.perception.learned import default_weights
-    from palop.learn.detection import evaluate_detector
+    from palop.learn.detection import ensure_val_data, evaluate_detector
 
     a.weights = a.weights or default_weights()
+    print(f"weights: {a.weights}", flush=True)
     try:
+        ensure_val_data(a.data, say=print)
         r = evaluate_detector(a.weights, a.data, 100 if a.quick else None, threads=2)
         sp = speed(a.weights, a.data, 40 if a.quick else 200)
     except PalopError as e:
-        sys.exit(f"error: {e}\n(make the validation data with `palop detector collect --split val --frames 10` "
-                 "and the weights with `palop detector train`)")
+        sys.exit(f"error: {e}\n(--data must be a COCO folder: `palop detector collect --split val --frames 10 "
+                 "--out DIR` makes one)")
     print(f"{'type':14s} {'AP50':>6s} {'recall':>7s} {'boxes':>6s}")
     for t, v in sorted(r["per_type"].items(), key=lambda kv: -kv[1]["ap50"]):
         print(f"{t:14s} {v['ap50']:6.3f} {v['recall']:7.3f} {v['instances']:6d}")

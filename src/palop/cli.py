@@ -802,16 +802,13 @@ def detector_eval(
     ),
 ) -> None:
     """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
-    from .learn.detection import collect_detection_data, evaluate_detector, record_eval
+    from .learn.detection import ensure_val_data, evaluate_detector, record_eval
     from .perception.learned import default_weights, is_packaged
 
     weights = weights or default_weights()
     typer.echo(f"weights: {weights}" + (" (palop's own)" if is_packaged(weights) else ""))
     try:
-        if not data.exists() and data == Path("data/detection/val"):
-            n = 5 if quick else 10
-            typer.echo(f"no {data}: collecting it first ({n} frames in each of the 20 validation scenes)")
-            collect_detection_data("val", data, n)
+        ensure_val_data(data, say=typer.echo)
         r = evaluate_detector(weights, data, 100 if quick else None, threads)
     except PalopError as e:
         _fail(e)
@@ -838,15 +835,33 @@ def experiment_run(
     executor: str = typer.Option("local", "--executor", help="local (process pool) or ray"),
     address: str | None = typer.Option(None, "--address", help="Ray cluster address"),
     workers: int | None = typer.Option(None, "--workers", min=1, help="parallel cells (default: the cores)"),
-    out: Path | None = typer.Option(None, "--out", help="override [experiment].out"),
+    out: Path | None = typer.Option(None, "--out", help="the experiment's folder instead of [experiment] out"),
+    scenes: str | None = typer.Option(
+        None, "--scenes", help="run only these scenes (names or train/val/test, comma-separated)"
+    ),
+    iterations: int | None = typer.Option(
+        None,
+        "--iterations",
+        min=1,
+        help="each run's budget instead of the config's (the folder gets an -Nit suffix unless --out is given)",
+    ),
 ) -> None:
     """Run every cell (scene x variant x seed, and the baseline) not yet done, then aggregate."""
+    from dataclasses import replace
+
     from rich.progress import Progress
 
     from .experiments import load_config, plan_cells, run_experiment
+    from .experiments.protocol import expand_scenes
 
     try:
         cfg = load_config(config)
+        if scenes:
+            cfg.scenes = expand_scenes([x.strip() for x in scenes.split(",") if x.strip()], "--scenes")
+        if iterations:
+            cfg.run = replace(cfg.run, agent=replace(cfg.run.agent, iterations=iterations))
+            if not out:  # cells of another budget never mix with the config's own
+                cfg.out = f"{cfg.out}-{iterations}it"
         if out:
             cfg.out = str(out)
         cells = plan_cells(cfg)

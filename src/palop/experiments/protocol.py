@@ -109,21 +109,7 @@ def load_config(path: Path) -> ExperimentConfig:
         raise ConfigError(f"{path}: [experiment] scenes must be a list, e.g. scenes = [{sec['scenes']!r}]")
     cfg = from_dict(ExperimentConfig, {**sec, "run": run_raw}, f"{path} [experiment]")
     cfg.run.validate()
-    from ..sim import scene_names, scene_split
-
-    scenes = []
-    for sc in cfg.scenes:
-        if sc in ("train", "val", "test"):
-            scenes += [n for n in scene_names() if scene_split(n) == sc]
-        else:
-            scene_split(sc)  # raises with "did you mean" for an unknown scene
-            scenes.append(sc)
-    if not scenes:
-        raise ConfigError(f"{path}: [experiment] scenes is empty")
-    if len(set(scenes)) != len(scenes):
-        dup = next(sc for sc in scenes if scenes.count(sc) > 1)
-        raise ConfigError(f"{path}: [experiment] scenes lists {dup!r} twice (a cell would run twice)")
-    cfg.scenes = scenes
+    cfg.scenes = expand_scenes(cfg.scenes, f"{path}: [experiment] scenes")
     if not cfg.seeds or len(set(cfg.seeds)) != len(cfg.seeds) or any(x < 0 for x in cfg.seeds):
         raise ConfigError(f"{path}: [experiment] seeds must be distinct integers >= 0, got {cfg.seeds}")
     if cfg.gt_poses < 1:
@@ -150,6 +136,25 @@ class Cell:
     def key(self) -> str:
         """The cell's directory under the experiment's out: SCENE/VARIANT-SEED or SCENE/offline."""
         return f"{self.scene}/{self.variant}-{self.seed}" if self.kind == "agent" else f"{self.scene}/offline"
+
+
+def expand_scenes(items: list[str], where: str) -> list[str]:
+    """Scene names and splits (``train``, ``val``, ``test``) as scene names, each once."""
+    from ..sim import scene_names, scene_split
+
+    scenes: list[str] = []
+    for sc in items:
+        if sc in ("train", "val", "test"):
+            scenes += [n for n in scene_names() if scene_split(n) == sc]
+        else:
+            scene_split(sc)  # raises with "did you mean" for an unknown scene
+            scenes.append(sc)
+    if not scenes:
+        raise ConfigError(f"{where} is empty")
+    if len(set(scenes)) != len(scenes):
+        dup = next(sc for sc in scenes if scenes.count(sc) > 1)
+        raise ConfigError(f"{where} lists {dup!r} twice (a cell would run twice)")
+    return scenes
 
 
 def plan_cells(cfg: ExperimentConfig) -> list[Cell]:

@@ -32,6 +32,7 @@ __all__ = [
     "evaluate_detector",
     "average_precision",
     "record_eval",
+    "ensure_val_data",
     "best_threshold",
 ]
 
@@ -296,6 +297,22 @@ def train_detector(
     }
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     return meta
+
+
+DEFAULT_VAL = Path("data/detection/val")
+
+
+def ensure_val_data(data: Path, frames: int = 10, say: Callable[[str], None] | None = None) -> bool:
+    """Collect the validation scenes' frames into ``data`` when it is the default folder and holds none
+    (what the shipped weights were evaluated on: 10 frames in each of the 20 validation scenes).
+    True when it collected."""
+    data = Path(data)
+    if (data / "annotations.json").exists() or data != DEFAULT_VAL:
+        return False
+    if say:
+        say(f"no {data}: collecting it first ({frames} frames in each of the 20 validation scenes, about a minute)")
+    collect_detection_data("val", data, frames)
+    return True
 
 
 def record_eval(weights: Path, result: dict, data: Path, out: Path | None = None) -> Path | None:
