@@ -40,12 +40,16 @@ def _uri(page: Path, fragment: str) -> str:
     return Path(page).resolve().as_uri() + (f"#{fragment}" if fragment else "")
 
 
-def screenshot(page: Path, out: Path, width: int = 1200, height: int = 3000, fragment: str = "") -> Path:
-    """Render ``page`` (``#fragment`` appended) at ``width`` x ``height`` and save a PNG."""
+def screenshot(page: Path, out: Path, width: int = 1200, height: int | None = None, fragment: str = "") -> Path:
+    """Render ``page`` (``#fragment`` appended) at ``width`` x ``height`` and save a PNG.
+
+    ``height=None``: the whole page, rendered 16000 px tall (Chromium's limit is near 16384) and cut
+    below its last non-blank row."""
+    tall = height or 16000
     subprocess.run(
         _args(
             [
-                f"--window-size={width},{height}",
+                f"--window-size={width},{tall}",
                 "--hide-scrollbars",
                 f"--screenshot={Path(out).resolve()}",
                 _uri(page, fragment),
@@ -53,8 +57,17 @@ def screenshot(page: Path, out: Path, width: int = 1200, height: int = 3000, fra
         ),
         check=True,
         capture_output=True,
-        timeout=120,
+        timeout=180,
     )
+    if height is None:
+        import numpy as np
+        from PIL import Image
+
+        im = Image.open(out).convert("RGB")
+        a = np.asarray(im)
+        rows = np.nonzero((a != a[-1:, :, :]).any(axis=(1, 2)))[0]  # rows that differ from the bottom one
+        bottom = int(rows.max()) + 21 if len(rows) else a.shape[0]
+        im.crop((0, 0, a.shape[1], min(bottom, a.shape[0]))).save(out)
     return Path(out)
 
 

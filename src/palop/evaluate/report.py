@@ -203,8 +203,8 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
     return out
 
 
-def screenshot(page: Path, out: Path, width: int = 1200, height: int = 3000, fragment: str = "") -> Path:
-    """Render a page with headless Chromium (Debian's ``chromium``) and save a PNG."""
+def screenshot(page: Path, out: Path, width: int = 1200, height: int | None = None, fragment: str = "") -> Path:
+    """Render a page with headless Chromium (Debian's ``chromium``) and save a PNG (the whole page when ``height`` is None)."""
     from .browser import screenshot as shot
 
     return shot(page, out, width, height, fragment)
