@@ -126,3 +126,41 @@ def test_report_renders_in_a_browser(learned_run, tmp_path):
 
     im = np.asarray(Image.open(png).convert("L"))
     assert im.shape == (1500, 1000) and (im < 200).mean() > 0.02  # text and pictures, not a blank page
+
+
+def test_disjointness_is_proximity_of_poses_and_can_fail(tmp_path):
+    """A training set made from G's poses moved by 1 cm and 2 degrees is caught (exact pose equality,
+    the old check, passed it); views far from every G frame pass; a few chance near-misses are counted."""
+    from palop.evaluate.groundtruth import SharedFrameError, check_disjoint
+    from palop.learn import Dataset
+
+    rng = np.random.default_rng(0)
+    crop = np.zeros((8, 8, 3), np.uint8)
+
+    def fill(path, poses):
+        ds = Dataset(path)
+        for k, p in enumerate(poses):
+            ds.add(run="r", scene="kitchen_21", segment=0, step=k, const=f"cup_{k}", type="cup", prop="dirty",
+                   positive=bool(k % 2), crop=crop, box=(0, 0, 8, 8), pose=tuple(p), detector="gt", source="gt",
+                   truth=bool(k % 2))
+        return ds
+
+    gposes = np.c_[rng.uniform(-2, 2, (200, 2)), rng.uniform(0, 360, 200), np.zeros(200)]
+    G = fill(tmp_path / "G", gposes)
+    T = fill(tmp_path / "T", gposes + [0.01, 0.0, 2.0, 0.0])
+    with pytest.raises(SharedFrameError, match="within 0.05 m"):
+        check_disjoint(G, T)
+    def brute(tposes):  # the same rule, pair by pair
+        d = lambda a, b: abs((a - b + 180) % 360 - 180)  # noqa: E731
+        return sum(any(np.hypot(*(t[:2] - g[:2])) <= 0.05 and d(t[2], g[2]) <= 5 and d(t[3], g[3]) <= 5
+                       for g in gposes) for t in tposes)
+
+    moved = gposes + [0.5, 0.5, 45.0, 0.0]
+    far = fill(tmp_path / "far", moved)
+    n = check_disjoint(G, far)  # chance near-misses between two random sets: counted, not an error
+    assert n == brute(moved) and n <= 4
+    few = np.r_[gposes[:1] + [0.01, 0, 0, 0], moved[1:]]
+    fewd = fill(tmp_path / "few", few)
+    assert check_disjoint(G, fewd) == brute(few) >= 1
+    for x in (G, T, far, fewd):
+        x.close()

@@ -292,18 +292,23 @@ app.add_typer(sim_app, name="sim")
 
 
 @sim_app.command("scenes")
-def sim_scenes(split: str | None = typer.Option(None, "--split", help="train, val or test")) -> None:
-    """List the 120 scenes with their split, size and object count."""
-    from .sim import generate_scene, scene_names, scene_split
+def sim_scenes(
+    split: str | None = typer.Option(
+        None, "--split", help="train, val, test (the 120 of the paper's split) or heldout (indices 30 up)"
+    ),
+    heldout: int = typer.Option(5, "--heldout", min=0, help="held-out scenes a room kind listed with --split heldout"),
+) -> None:
+    """List the scenes with their split, size and object count (any KIND_30 and up is a held-out layout)."""
+    from .sim import generate_scene, heldout_names, scene_names, scene_split
 
-    if split not in (None, "train", "val", "test"):
-        _fail(PalopError(f"--split must be train, val or test, not {split!r}"))
-    for n in scene_names():
+    if split not in (None, "train", "val", "test", "heldout"):
+        _fail(PalopError(f"--split must be train, val, test or heldout, not {split!r}"))
+    for n in heldout_names(heldout) if split == "heldout" else scene_names():
         sp = scene_split(n)
         if split and sp != split:
             continue
         s = generate_scene(n)
-        typer.echo(f"{n:16s} {sp:5s} {s.size[0]:.2f} x {s.size[1]:.2f} m  {len(s.objects):3d} objects")
+        typer.echo(f"{n:16s} {sp:7s} {s.size[0]:.2f} x {s.size[1]:.2f} m  {len(s.objects):3d} objects")
 
 
 @sim_app.command("render")

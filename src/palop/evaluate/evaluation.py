@@ -60,7 +60,7 @@ def evaluate_run(
                 f"the ground-truth set {gt_dir} is of scene {', '.join(sorted(g_scenes))}, the run "
                 f"{run_dir} of {', '.join(sorted(t_scenes))}: give G of the same scene (--gt)"
             )
-        check_disjoint(G, T)
+        near = check_disjoint(G, T)
         rd = RunDir(run_dir)
         detector = rd.detector()
         variant = variant or variant_of(detector)
@@ -82,6 +82,13 @@ def evaluate_run(
                 "f1": None,
             }
             mp = model_path(run_dir, Pair(t, p))
+            meta_path = mp.with_suffix(".json")
+            if meta_path.exists():  # what the scored model was trained on (T may have grown since)
+                try:
+                    meta = json.loads(meta_path.read_text())
+                    row["T_trained"] = int(meta.get("positives", 0)) + int(meta.get("negatives", 0))
+                except (json.JSONDecodeError, TypeError, ValueError):
+                    pass
             if mp.exists():
                 clf = load_classifier(mp)
                 kind = clf.cfg.kind
@@ -106,6 +113,7 @@ def evaluate_run(
             "classifier": kind,
             "detector": detector,
             "pairs": rows,
+            "near_ground_truth_views": near,
             "weighted": {p: weighted_average(r) for p, r in sorted(by_prop.items())} | {"all": weighted_average(rows)},
         }
         target = Path(out) if out else RunDir(run_dir).evaluation

@@ -142,13 +142,44 @@ def collect_gt(
         sim.close()
 
 
-def check_disjoint(g: Dataset, t: Dataset) -> int:
-    """Raise :class:`SharedFrameError` if a frame (the same pose in the same scene) is in both; else the number checked."""
-    gp = {(s.scene, tuple(round(v, 3) for v in s.pose)) for s in g.samples()}
-    shared = [s for s in t.samples() if (s.scene, tuple(round(v, 3) for v in s.pose)) in gp]
-    if shared:
-        s = shared[0]
-        raise SharedFrameError(
-            f"{len(shared)} training samples share a frame with the ground-truth set (first: {s.file} at pose {s.pose})"
+def check_disjoint(
+    g: Dataset, t: Dataset, pos_tol: float = 0.05, yaw_tol: float = 5.0, max_fraction: float = 0.02
+) -> int:
+    """Training views near a ground-truth view: a T sample whose pose lies within ``pos_tol`` metres
+    and ``yaw_tol`` degrees (heading and horizon) of a G frame of the same scene sees nearly what that
+    frame sees. Returns how many T samples do; raises :class:`SharedFrameError` when more than
+    ``max_fraction`` of them do (T was made from G's frames, or from the same poses), since a few
+    chance near-misses are expected between a lattice-bound agent and G's continuous random poses."""
+    import math
+
+    cell = max(pos_tol, 1e-6)
+    grid: dict[tuple, list[tuple[float, ...]]] = {}
+    for s in g.samples():
+        x, y = s.pose[0], s.pose[1]
+        grid.setdefault((s.scene, math.floor(x / cell), math.floor(y / cell)), []).append(tuple(s.pose))
+
+    def ang(a: float, b: float) -> float:
+        return abs((a - b + 180.0) % 360.0 - 180.0)
+
+    near = []
+    ts = t.samples()
+    for s in ts:
+        x, y = s.pose[0], s.pose[1]
+        i, j = math.floor(x / cell), math.floor(y / cell)
+        hit = any(
+            math.hypot(x - q[0], y - q[1]) <= pos_tol
+            and ang(s.pose[2], q[2]) <= yaw_tol
+            and ang(s.pose[3], q[3]) <= yaw_tol
+            for di in (-1, 0, 1)
+            for dj in (-1, 0, 1)
+            for q in grid.get((s.scene, i + di, j + dj), ())
         )
-    return len(gp)
+        if hit:
+            near.append(s)
+    if ts and len(near) > max_fraction * len(ts):
+        s = near[0]
+        raise SharedFrameError(
+            f"{len(near)} of {len(ts)} training samples were taken within {pos_tol} m and {yaw_tol} degrees of a "
+            f"ground-truth frame (first: {s.file} at pose {s.pose}); is G made from the same frames?"
+        )
+    return len(near)

@@ -139,13 +139,15 @@ class Cell:
 
 
 def expand_scenes(items: list[str], where: str) -> list[str]:
-    """Scene names and splits (``train``, ``val``, ``test``) as scene names, each once."""
-    from ..sim import scene_names, scene_split
+    """Scene names and splits (``train``, ``val``, ``test``, ``heldout``) as scene names, each once."""
+    from ..sim import heldout_names, scene_names, scene_split
 
     scenes: list[str] = []
     for sc in items:
         if sc in ("train", "val", "test"):
             scenes += [n for n in scene_names() if scene_split(n) == sc]
+        elif sc == "heldout":  # 5 new layouts a room kind, indices 30-34 (name more as KIND_35, ...)
+            scenes += heldout_names(5)
         else:
             scene_split(sc)  # raises with "did you mean" for an unknown scene
             scenes.append(sc)
@@ -331,12 +333,14 @@ def aggregate(cfg: ExperimentConfig) -> dict:
     root = Path(cfg.out)
     by_variant: dict[str, list[dict]] = {}
     failed, times, degraded = [], [], []
+    scored: list[dict] = []
     for c in plan_cells(cfg):
         d = root / c.key
         if RunDir(d).done.exists():
             done = RunDir(d).read_json(RunDir(d).done)
             ev = json.loads(Path(done["evaluation"]).read_text())
             by_variant.setdefault(ev["variant"], []).append(ev)
+            scored.append({"scene": c.scene, "seed": c.seed, "variant": ev["variant"], "evaluation": ev})
             times.append({"key": c.key, **done["seconds"]})
             trace = RunDir(d / "run").trace
             if trace.exists():
@@ -357,6 +361,9 @@ def aggregate(cfg: ExperimentConfig) -> dict:
         "aggregated": tab["aggregated"],
     }
     (root / "aggregate.json").write_text(json.dumps(out, indent=1, default=str))
+    from .summary import write_summary
+
+    out["summary"] = write_summary(root, scored)["variants"]  # every variant on every present pair
     if by_variant:
         (root / "table.md").write_text(render_table(tab, "md", with_paper=True))
         (root / "table.tex").write_text(render_table(tab, "latex"))

@@ -11,13 +11,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import UnknownNameError
+from ..errors import ConfigError, UnknownNameError
 from .catalog import PLACEMENT, ROOM_KINDS, ROOM_TYPES, TYPE_PROPERTIES
 from .models import ObjectModel, build_object
 
-__all__ = ["SceneSpec", "PlacedObject", "Furniture", "scene_names", "scene_split", "generate_scene", "SPLITS"]
+__all__ = [
+    "SceneSpec",
+    "PlacedObject",
+    "Furniture",
+    "scene_names",
+    "heldout_names",
+    "scene_split",
+    "generate_scene",
+    "SPLITS",
+]
 
-SPLITS = ("train", "val", "test")
+SPLITS = ("train", "val", "test", "heldout")
 WALL_H, WALL_T = 2.5, 0.1
 
 
@@ -61,26 +70,38 @@ class SceneSpec:
     objects: list[PlacedObject] = field(default_factory=list)
 
 
+MAX_INDEX = 99_999  # scenes KIND_30 ... KIND_99999 are the held-out layouts no development has seen
+
+
 def scene_names() -> list[str]:
-    """The 120 scene names, 30 a room kind."""
+    """The 120 scene names of the paper's split, 30 a room kind (indices 0-29)."""
     return [f"{k}_{i:02d}" for k in ROOM_KINDS for i in range(30)]
 
 
+def heldout_names(per_kind: int = 5, start: int = 30) -> list[str]:
+    """Held-out scenes: ``per_kind`` layouts a room kind from index ``start`` (>= 30) on, each generated
+    anew from its name like the 120, never used to develop palop."""
+    if start < 30 or per_kind < 0 or start + per_kind - 1 > MAX_INDEX:
+        raise ConfigError(f"held-out scenes have indices 30..{MAX_INDEX}")
+    return [f"{k}_{i:02d}" for k in ROOM_KINDS for i in range(start, start + per_kind)]
+
+
 def scene_split(name: str) -> str:
-    """20 train, 5 validation and 5 test scenes a kind: 80 / 20 / 20, test even over the kinds."""
+    """20 train, 5 validation and 5 test scenes a kind (80 / 20 / 20, test even over the kinds); any
+    index from 30 up is a held-out layout (``heldout``)."""
     kind, idx = _parse(name)
-    return "train" if idx < 20 else ("val" if idx < 25 else "test")
+    return "train" if idx < 20 else ("val" if idx < 25 else ("test" if idx < 30 else "heldout"))
 
 
 def _parse(name: str) -> tuple[str, int]:
     try:
         kind, num = name.rsplit("_", 1)
         idx = int(num)
-        if kind in ROOM_KINDS and 0 <= idx < 30:
+        if kind in ROOM_KINDS and 0 <= idx <= MAX_INDEX and num == f"{idx:02d}":
             return kind, idx
     except ValueError:
         pass
-    raise UnknownNameError("scene", name, scene_names()[::30] + ["... (palop sim scenes)"])
+    raise UnknownNameError("scene", name, scene_names()[::30] + ["... (palop sim scenes)", "KIND_30 and up: held out"])
 
 
 def _rgb(rng, lo=0.3, hi=0.95):

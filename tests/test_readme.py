@@ -1,0 +1,202 @@
+"""The README is a path a newcomer follows: its blocks are checked here, and run in order.
+
+Fast checks (every `make test`): every fenced block says what it is (sh, python, toml, text), every
+`palop` command in an `sh` block names a real subcommand and real options, every script and Make
+target it names exists, the TOML example loads, every link points inside the repository.
+
+The slow test (`make test-slow`) copies the working tree to a scratch folder (what a fresh clone
+holds) and runs every `sh` and `python` block there, in README order, each command as written except
+for the substitutions below, which shorten the long jobs; each substitution must match the README
+text, so the table cannot drift from it. It writes the commands and their times to
+``$PALOP_README_TIMES`` (default: ``readme-times.json`` in pytest's temporary folder).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+LANGS = {"sh", "python", "toml", "text"}
+
+# command as the README has it -> what the slow test runs (shorter budgets, fewer frames)
+SHORTEN = {
+    "make run": "palop demo --iterations 300 --out runs/demo",
+    "make test": "true  # the test suite is what runs this walk",
+    "palop run --scene kitchen_25 --pairs all --iterations 2000 --detector gt --out runs/k25": (
+        "palop run --scene kitchen_25 --pairs all --iterations 600 --detector gt --out runs/k25"
+    ),
+    "palop experiment run experiments/paper.toml  ": (
+        "palop experiment run experiments/paper.toml --scenes kitchen_25 --iterations 150  "
+    ),
+    "palop experiment run experiments/nd-check.toml --workers 2": (
+        "palop experiment run experiments/nd-check.toml --workers 2 --scenes bathroom_25 --iterations 150"
+    ),
+    "palop experiment noise-sweep --scene bathroom_25 --levels 0,0.1,0.2,0.4 --iterations 1000": (
+        "palop experiment noise-sweep --scene bathroom_25 --levels 0,0.2 --iterations 150"
+    ),
+    "palop run --scene kitchen_25 --detector learned --out runs/k25-nd": (
+        "palop run --scene kitchen_25 --detector learned --out runs/k25-nd --iterations 150"
+    ),
+    "palop run --scene kitchen_25 --detector noisy:0.2 --out runs/k25-noisy": (
+        "palop run --scene kitchen_25 --detector noisy:0.2 --out runs/k25-noisy --iterations 150"
+    ),
+    "palop detector collect --split train --frames 20 ": "palop detector collect --split train --frames 1 ",
+    "--frames 40 --seed 1": "--frames 1 --seed 1",
+    "--max-minutes 62": "--max-minutes 0.3",
+    "--detector learned:models/my-detector.pt --out runs/k25-my-nd --iterations 300": (
+        "--detector learned:models/my-detector.pt --out runs/k25-my-nd --iterations 100"
+    ),
+}
+
+
+def blocks(text: str | None = None) -> list[tuple[str, str, int]]:
+    """(language, body, line of the opening fence) of every fenced block, in order."""
+    text = README.read_text() if text is None else text
+    out, lang, body, start = [], None, [], 0
+    for n, line in enumerate(text.splitlines(), 1):
+        if line.startswith("```"):
+            if lang is None:
+                lang, body, start = line[3:].strip(), [], n
+            else:
+                out.append((lang, "\n".join(body), start))
+                lang = None
+        elif lang is not None:
+            body.append(line)
+    assert lang is None, f"README.md:{start}: a block is never closed"
+    return out
+
+
+def commands(body: str) -> list[str]:
+    """The commands of an sh block: one a line, comments and blank lines dropped (a `\\` joins lines)."""
+    out, cur = [], ""
+    for line in body.splitlines():
+        if line.rstrip().endswith("\\"):
+            cur += line.rstrip()[:-1] + " "
+            continue
+        cur += line
+        if cur.strip() and not cur.strip().startswith("#"):
+            out.append(cur.strip())
+        cur = ""
+    return out
+
+
+def test_every_block_says_what_it_is():
+    for lang, _, line in blocks():
+        assert lang in LANGS, f"README.md:{line}: a block must be one of {sorted(LANGS)}, not {lang!r}"
+
+
+def _palop_command(tokens: list[str]):
+    import typer
+
+    from palop.cli import app
+
+    c = typer.main.get_command(app)
+    rest = tokens[1:]
+    while getattr(c, "commands", None) and rest and rest[0] in c.commands:
+        c, rest = c.commands[rest[0]], rest[1:]
+    return c, rest
+
+
+def test_sh_blocks_name_real_commands_options_scripts_and_targets():
+    make_targets = set(re.findall(r"^([a-z][a-z-]*):", (ROOT / "Makefile").read_text(), re.M))
+    for lang, body, line in blocks():
+        if lang != "sh":
+            continue
+        for cmd in commands(body):
+            tokens = shlex.split(cmd, comments=True)
+            where = f"README.md:{line}: {cmd}"
+            if tokens[0] == "make":
+                assert set(tokens[1:]) <= make_targets, where
+            elif tokens[0] == "python":
+                assert (ROOT / tokens[1]).is_file(), where
+            else:
+                assert tokens[0] == "palop", where
+                c, rest = _palop_command(tokens)
+                assert not getattr(c, "commands", None), f"{where}: not a command"
+                known = {o for p in c.params for o in getattr(p, "opts", [])}
+                for t in rest:
+                    if t.startswith("-"):
+                        assert t.split("=")[0] in known, f"{where}: {t} is not an option of {c.name}"
+            assert not re.search(r"\b[A-Z]{4,}\b", cmd.split("#")[0]), f"{where}: a placeholder"
+
+
+def test_the_toml_example_loads(tmp_path):
+    from palop.experiments import load_config
+
+    (toml,) = [b for lang, b, _ in blocks() if lang == "toml"]
+    p = tmp_path / "mine.toml"
+    p.write_text(toml)
+    cfg = load_config(p)
+    assert cfg.run.agent.iterations == 2000 and len(cfg.scenes) == 20
+
+
+def test_links_stay_inside_the_repository():
+    text = README.read_text()
+    for target in re.findall(r"\]\(([^)]+)\)", text):
+        if target.startswith(("http://", "https://", "#")):
+            continue
+        assert not target.startswith(".."), f"README links outside the repository: {target}"
+        assert (ROOT / target.split("#")[0]).exists(), f"README links a missing file: {target}"
+    for doc in (ROOT / "docs").glob("*.md"):
+        for target in re.findall(r"\]\(([^)]+)\)", doc.read_text()):
+            if not target.startswith(("http://", "https://", "#")):
+                assert (doc.parent / target.split("#")[0]).exists(), f"{doc.name} links a missing file: {target}"
+
+
+def test_the_shortening_table_matches_the_readme():
+    text = README.read_text()
+    for k in SHORTEN:
+        assert k in text, f"SHORTEN names {k!r}, which the README no longer has"
+
+
+def _scratch(dst: Path) -> None:
+    """The working tree's files (tracked and untracked, not ignored), as a fresh clone would hold them."""
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, capture_output=True, check=True
+    ).stdout.decode().split("\0")
+    for f in filter(None, files):
+        src = ROOT / f
+        if src.is_file():
+            (dst / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst / f)
+
+
+@pytest.mark.slow
+def test_the_readme_runs_top_to_bottom(tmp_path):
+    work = tmp_path / "clone"
+    work.mkdir()
+    _scratch(work)
+    env = dict(os.environ)
+    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
+    times = []
+    for lang, body, line in blocks():
+        if lang == "sh":
+            for k, v in SHORTEN.items():  # on the block's text, as the keys were matched against it
+                body = body.replace(k, v)
+            steps = commands(body)
+        elif lang == "python":
+            script = work / f"readme_block_{line}.py"
+            script.write_text(body)
+            steps = [f"python {script.name}"]
+        else:
+            continue
+        for cmd in steps:
+            t = time.perf_counter()
+            r = subprocess.run(["bash", "-c", cmd], cwd=work, env=env, capture_output=True, text=True, timeout=1500)
+            dt = time.perf_counter() - t
+            times.append({"line": line, "command": cmd, "seconds": round(dt, 1), "rc": r.returncode})
+            print(f"README.md:{line}: {dt:6.1f} s  {cmd}", flush=True)
+            assert r.returncode == 0, f"README.md:{line}: `{cmd}` exited {r.returncode}:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    dest = Path(os.environ.get("PALOP_README_TIMES", tmp_path / "readme-times.json"))
+    dest.write_text(json.dumps({"total_seconds": round(sum(x["seconds"] for x in times), 1), "steps": times}, indent=1))
