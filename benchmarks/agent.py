@@ -1,10 +1,13 @@
-"""The agent on test scenes with the ground-truth detector: coverage, label accuracy, speed.
+"""The agent on a split's scenes with the ground-truth detector: coverage, label accuracy, speed.
+
+Development uses the validation scenes (the default); the test scenes are for final figures only
+(`--split test`).
 
 For each scene: the pairs whose objects exist there, how many got samples of both values, how
 many were learned (trained), the label audit (each sample's label against the simulator's value at
 that moment), iterations and wall time.
 
-    python benchmarks/agent.py [--quick] [--scenes a,b,...] [--iterations N]
+    python benchmarks/agent.py [--quick] [--split val|test|heldout] [--scenes a,b,...] [--iterations N]
 """
 
 from __future__ import annotations
@@ -33,12 +36,16 @@ from palop.sim import generate_scene, scene_names, scene_split  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one scene, 600 iterations (about a minute)")
-    ap.add_argument("--scenes", default=None, help="comma-separated scenes (default: all 20 test scenes)")
+    ap.add_argument("--split", default="val", choices=["val", "test", "heldout"],
+                    help="the scenes (default val: develop on validation scenes; test only for final figures)")
+    ap.add_argument("--scenes", default=None, help="comma-separated scenes instead of --split's")
     ap.add_argument("--iterations", type=int, default=None)
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "agent.json")
     a = ap.parse_args()
-    tests = [n for n in scene_names() if scene_split(n) == "test"]
-    scenes = a.scenes.split(",") if a.scenes else (["bathroom_25"] if a.quick else tests)
+    from palop.sim import heldout_names
+
+    split = heldout_names(5) if a.split == "heldout" else [n for n in scene_names() if scene_split(n) == a.split]
+    scenes = a.scenes.split(",") if a.scenes else (split[-1:] if a.quick else split)
     iterations = a.iterations or (600 if a.quick else 2000)
     pairs = load_pairs("all", "household")
     rows = []

@@ -850,6 +850,9 @@ def experiment_run(
         min=1,
         help="each run's budget instead of the config's (the folder gets an -Nit suffix unless --out is given)",
     ),
+    variants: str | None = typer.Option(
+        None, "--variants", help="run only these of the config's variants (comma-separated, e.g. gtd)"
+    ),
 ) -> None:
     """Run every cell (scene x variant x seed, and the baseline) not yet done, then aggregate."""
     from dataclasses import replace
@@ -863,6 +866,12 @@ def experiment_run(
         cfg = load_config(config)
         if scenes:
             cfg.scenes = expand_scenes([x.strip() for x in scenes.split(",") if x.strip()], "--scenes")
+        if variants:
+            want = [x.strip() for x in variants.split(",") if x.strip()]
+            unknown = [v for v in want if v not in cfg.variants]
+            if unknown:
+                raise ConfigError(f"--variants {','.join(unknown)}: not in {config} (it has {', '.join(cfg.variants)})")
+            cfg.variants = want
         if iterations:
             cfg.run = replace(cfg.run, agent=replace(cfg.run.agent, iterations=iterations))
             if not out:  # cells of another budget never mix with the config's own
