@@ -74,8 +74,8 @@ def test_sim_cli_scenes_and_render(tmp_path):
 
     im = Image.open(out)
     assert im.size == (96, 64) and len(np.unique(np.asarray(im).reshape(-1, 3), axis=0)) > 20  # a real picture, not a blank
-    r = runner.invoke(app, ["sim", "render", "kitchen_99", "-o", str(out)])
-    assert r.exit_code == 1 and "kitchen_99" in r.output and "did you mean" in r.output, r.output
+    r = runner.invoke(app, ["sim", "render", "kitchn_00", "-o", str(out)])
+    assert r.exit_code == 1 and "kitchn_00" in r.output and "did you mean" in r.output, r.output
 
 
 def test_run_trace_dataset_cli(tmp_path):

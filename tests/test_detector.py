@@ -30,7 +30,7 @@ def test_detection_data_loader_and_one_training_step(tmp_path):
     dets = LearnedDetector(tmp_path / "det.pt", score=0.0).detect(env.reset(seed=0))
     env.close()
     assert all(d.mask.shape == (96, 96) for d in dets)
-    with pytest.raises(ConfigError, match="palop detector train"):
+    with pytest.raises(ConfigError, match="no detector weights"):
         LearnedDetector(tmp_path / "nope.pt")
 
 

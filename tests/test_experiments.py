@@ -29,8 +29,8 @@ def test_config_errors_are_clear(tmp_path):
     p.write_text("[experiment]\nscenes = ['bathroom_25']\nitrations = 5\n")
     with pytest.raises(ConfigError, match="itrations"):
         load_config(p)
-    p.write_text("[experiment]\nscenes = ['bathroom_99']\n")
-    with pytest.raises(UnknownNameError, match="bathroom_9"):
+    p.write_text("[experiment]\nscenes = ['bathrom_09']\n")
+    with pytest.raises(UnknownNameError, match="bathrom_09"):
         load_config(p)
     p.write_text("[experiment\n")
     with pytest.raises(ConfigError, match="bad.toml"):

@@ -53,7 +53,7 @@ def _check(args, cwd_files_before=None):
     ["table", "{t}/nothing-here"],
     ["collect-gt", "--scene", "grid_0", "--env", "nope", "--out", "{t}/g"],
     ["experiment", "run", "{t}/missing.toml"],
-    ["sim", "render", "kitchen_99", "-o", "{t}/k.png"],
+    ["sim", "render", "kitchn_00", "-o", "{t}/k.png"],
     ["detector", "eval", "--weights", "{t}/missing.pt", "--data", "{t}/nothing-here"],
 ])
 def test_bad_flags_fail_in_one_line(tmp_path, args):

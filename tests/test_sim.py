@@ -31,8 +31,10 @@ def test_scene_split_fixed_and_disjoint():
     assert split == {"train": 80, "val": 20, "test": 20}
     test_kinds = collections.Counter(n.rsplit("_", 1)[0] for n in names if scene_split(n) == "test")
     assert test_kinds == {k: 5 for k in ROOM_KINDS}
-    with pytest.raises(UnknownNameError):
-        scene_split("kitchen_99")
+    assert scene_split("kitchen_99") == "heldout" and scene_split("bathroom_30") == "heldout"
+    for bad in ("kitchen_099", "attic_01", "kitchen_x", "kitchen_100000"):
+        with pytest.raises(UnknownNameError):
+            scene_split(bad)
 
 
 def test_scenes_vary_by_seed_and_repeat():
@@ -142,3 +144,14 @@ def test_interaction_rules():
     assert not ok and ("not visible" in err or "too far" in err)
     sim.close()
     sim.close()
+
+
+def test_heldout_scenes_are_new_deterministic_layouts():
+    from palop.experiments.protocol import expand_scenes
+    from palop.sim import generate_scene, heldout_names
+
+    a, b, c = generate_scene("kitchen_30"), generate_scene("kitchen_30"), generate_scene("kitchen_29")
+    assert a.size == b.size and [o.pos for o in a.objects] == [o.pos for o in b.objects]
+    assert a.size != c.size and a.split == "heldout"
+    assert expand_scenes(["heldout"], "scenes") == heldout_names(5) and len(heldout_names(5)) == 20
+    assert generate_scene("bathroom_12345").split == "heldout"

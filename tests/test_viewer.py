@@ -65,16 +65,20 @@ def test_view_refuses_what_is_not_a_run(tmp_path):
         write_view(tmp_path)
 
 
+def _with_first_action(run, dst, **fields):
+    """A copy of ``run`` whose first traced action has ``fields`` replaced; returns (copy, that action)."""
+    shutil.copytree(run, dst)
+    lines = (dst / "trace.jsonl").read_text().splitlines()
+    k = next(i for i, x in enumerate(lines) if '"event": "action"' in x)
+    r = {**json.loads(lines[k]), **fields}
+    lines[k] = json.dumps(r)
+    (dst / "trace.jsonl").write_text("\n".join(lines) + "\n")
+    return dst, r
+
+
 def test_run_text_is_escaped_in_the_page(grid_runs, tmp_path):
     run, _ = grid_runs
-    bad = tmp_path / "bad"
-    shutil.copytree(run, bad)
-    lines = (bad / "trace.jsonl").read_text().splitlines()
-    k = next(i for i, x in enumerate(lines) if '"event": "action"' in x)
-    r = json.loads(lines[k])
-    r["outcome"] = "</script><img src=x onerror=alert(1)>"
-    lines[k] = json.dumps(r)
-    (bad / "trace.jsonl").write_text("\n".join(lines) + "\n")
+    bad, _ = _with_first_action(run, tmp_path / "bad", outcome="</script><img src=x onerror=alert(1)>")
     page = write_view(bad).read_text()
     assert "</script><img" not in page and "<\\/script><img" in page
 
@@ -116,14 +120,7 @@ def test_the_page_renders_and_scrubs_in_chromium(grid_runs, tmp_path):
 @needs_chromium
 def test_escaped_text_stays_text_in_chromium(grid_runs, tmp_path):
     run, _ = grid_runs
-    bad = tmp_path / "bad"
-    shutil.copytree(run, bad)
-    lines = (bad / "trace.jsonl").read_text().splitlines()
-    k = next(i for i, x in enumerate(lines) if '"event": "action"' in x)
-    r = json.loads(lines[k])
-    r["action"] = "(go <b id=injected>x</b>)"
-    lines[k] = json.dumps(r)
-    (bad / "trace.jsonl").write_text("\n".join(lines) + "\n")
+    bad, r = _with_first_action(run, tmp_path / "bad", action="(go <b id=injected>x</b>)")
     dom = _dom(write_view(bad), f"it={r['iteration']}")
     assert 'id="injected"' not in dom and "&lt;b id=injected&gt;" in dom
 

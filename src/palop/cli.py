@@ -842,7 +842,7 @@ def experiment_run(
     workers: int | None = typer.Option(None, "--workers", min=1, help="parallel cells (default: the cores)"),
     out: Path | None = typer.Option(None, "--out", help="the experiment's folder instead of [experiment] out"),
     scenes: str | None = typer.Option(
-        None, "--scenes", help="run only these scenes (names or train/val/test, comma-separated)"
+        None, "--scenes", help="run only these scenes (names or train, val, test, heldout; comma-separated)"
     ),
     iterations: int | None = typer.Option(
         None,
