@@ -43,6 +43,8 @@ class AgentConfig:
     close_distance: float = 1.3  # the proximity predicate holds within this of the object's centre, metres
     observe_views: int = 8  # viewpoints an observe(o, t, v) visits
     observe_frames: int = 3  # frames at each viewpoint: centred, turned 30 degrees left and right
+    observe_near: float = 0.45  # observe's viewpoints lie this far from the object's side at least, metres
+    observe_far: float = 1.4  # ... and at most
     observe_budget: int = 120  # low-level operations an observe may spend
     explore_budget: int = 250  # low-level operations an explore_for may spend
     nav_budget: int = 80  # low-level operations one navigation may spend
@@ -90,6 +92,10 @@ class AgentConfig:
         from .planning.base import PLANNERS
 
         PLANNERS.entry(self.planner)  # an unknown planner fails here, before a run directory exists
+        if not 0 <= self.observe_near < self.observe_far:
+            raise ConfigError(
+                f"[run.agent] observe_near must be >= 0 and below observe_far, got {self.observe_near}, {self.observe_far}"
+            )
         if self.plan_timeout <= 0 or self.close_distance <= 0 or self.map_radius < 0:
             raise ConfigError("plan_timeout and close_distance must be positive, map_radius not negative")
 

@@ -141,7 +141,7 @@ class Executor:
         def enough() -> bool:
             return a.ds.count(type_name, prop, positive) >= a.sufficient
 
-        picks = nav.viewpoints(const, cfg.observe_views)
+        picks = nav.viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far)
         if not picks:
             return self.fail(const, "no viewpoint")
         for node in picks:

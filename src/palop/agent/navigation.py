@@ -217,11 +217,11 @@ class Navigator:
                 return True
         return False
 
-    def viewpoints(self, const: str, k: int) -> list[tuple[int, int]]:
-        """Up to ``k`` lattice nodes spread by angle around the object, 0.45-1.4 m from its side."""
+    def viewpoints(self, const: str, k: int, near: float = 0.45, far: float = 1.4) -> list[tuple[int, int]]:
+        """Up to ``k`` lattice nodes spread by angle around the object, ``near``-``far`` m from its side."""
         a = self.body.anchor(const)
         pos, ext = a.position, a.extent  # type: ignore[attr-defined]
-        cands = self.lattice.nodes_near(self.map, pos[0], pos[1], 0.45 + 0.5 * ext, 1.4 + 0.5 * ext)
+        cands = self.lattice.nodes_near(self.map, pos[0], pos[1], near + 0.5 * ext, far + 0.5 * ext)
         if not cands:
             return []
         ang = {n: math.atan2(self.lattice.world(n)[1] - pos[1], self.lattice.world(n)[0] - pos[0]) for n in cands}

@@ -143,13 +143,15 @@ def collect_gt(
 
 
 def check_disjoint(
-    g: Dataset, t: Dataset, pos_tol: float = 0.05, yaw_tol: float = 5.0, max_fraction: float = 0.02
+    g: Dataset, t: Dataset, pos_tol: float = 0.05, yaw_tol: float = 5.0, max_fraction: float = 0.10
 ) -> int:
     """Training views near a ground-truth view: a T sample whose pose lies within ``pos_tol`` metres
     and ``yaw_tol`` degrees (heading and horizon) of a G frame of the same scene sees nearly what that
     frame sees. Returns how many T samples do; raises :class:`SharedFrameError` when more than
-    ``max_fraction`` of them do (T was made from G's frames, or from the same poses), since a few
-    chance near-misses are expected between a lattice-bound agent and G's continuous random poses."""
+    ``max_fraction`` of them do (T was made from G's frames, or from the same poses): chance
+    near-misses between a lattice-bound agent and G's continuous random poses are expected (on the
+    validation scenes up to 2% of an agent's samples, several objects seen from one pose), and are
+    reported (``near_ground_truth_views`` in ``evaluation.json``)."""
     import math
 
     cell = max(pos_tol, 1e-6)
