@@ -38,3 +38,24 @@ def test_seeds_average_within_a_scene_and_scenes_give_the_interval(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "cells.csv")))
     assert len(rows) == 18 and rows[0].keys() >= {"scene", "seed", "variant", "pair", "G", "T", "T_trained", "f1"}
     assert summarize(cells[:1])["gtd"]["f1_learned_pairs_ci95"] is None  # one scene: no interval
+
+
+def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
+    """`retrain_final`: every pair retrained on the whole T after the run; the agent's models kept."""
+    pytest.importorskip("torch")
+    from palop.config import AgentConfig, EnvConfig, RunConfig
+    from palop.learn import Dataset
+    from palop.pipeline import run_scene
+
+    cfg = RunConfig(env=EnvConfig("grid", "grid_0"), agent=AgentConfig(iterations=400))
+    r = run_scene(cfg, tmp_path / "cell", gt_poses=60, retrain_final=True)
+    run = r["run"]
+    assert (run / "models-agent").is_dir() and any((run / "models-agent").glob("*.pt"))
+    ds = Dataset(run)
+    counts = ds.counts()
+    ds.close()
+    for key, row in r["evaluation"]["pairs"].items():
+        if row["precision"] is None:
+            continue
+        t, p = key.split(":")
+        assert row["T_trained"] == counts.get((t, p, True), 0) + counts.get((t, p, False), 0), key

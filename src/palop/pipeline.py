@@ -16,8 +16,7 @@ from pathlib import Path
 from .config import RunConfig
 from .rundir import RunDir, write_json
 
-__all__ = ["run_scene", "ground_truth_set", "train_rest", "release_memory"]
-
+__all__ = ["run_scene", "ground_truth_set", "train_rest", "retrain_all", "release_memory"]
 GT_COMPLETE = "complete"
 
 
@@ -110,6 +109,21 @@ def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] 
     return train_run(rd.root, ClassifierConfig(kind=classifier), pairs=rest, workers=1, progress=progress)
 
 
+def retrain_all(run_dir: Path, classifier: str, progress: Callable[[dict], None] | None = None) -> list[dict]:
+    """Retrain every pair with both values on all the run's T; the agent's models move to ``models-agent/``
+    first (once: a rerun retrains again from the same data)."""
+    import os
+
+    from .learn.classifiers import ClassifierConfig
+    from .learn.train import train_run
+
+    rd = RunDir(run_dir)
+    kept = rd.root / "models-agent"
+    if rd.models.exists() and not kept.exists():
+        os.replace(rd.models, kept)
+    return train_run(rd.root, ClassifierConfig(kind=classifier), workers=1, progress=progress)
+
+
 def run_scene(
     config: RunConfig,
     out: Path,
@@ -118,6 +132,7 @@ def run_scene(
     gt_seed: int = 7,
     variant: str | None = None,
     progress: Callable[[str, dict], None] | None = None,
+    retrain_final: bool = False,
 ) -> dict:
     """Run the whole pipeline for one scene; returns {summary, evaluation, seconds, run}.
 
@@ -127,6 +142,9 @@ def run_scene(
             unless ``gt`` names a shared one.
         variant: the name the evaluation records (default: from the detector).
         progress: ``progress(stage, info)`` with stage in gt, agent, train, evaluate.
+        retrain_final: after the run, retrain every pair with both values on all of T (the agent's
+            own models move to ``models-agent/``); by default the models its Train actions made are
+            scored, as in the paper, and only pairs it left untrained are trained.
     """
     from .agent.run import run_agent
     from .evaluate.evaluation import evaluate_run
@@ -161,7 +179,9 @@ def run_scene(
     times["agent"] = time.perf_counter() - t
     times["agent_training"] = float(summary.get("train_seconds", 0.0))
     t = time.perf_counter()
-    if config.classifier != "none":
+    if config.classifier != "none" and retrain_final:
+        retrain_all(rd.root, config.classifier, progress=(lambda r: progress("train", r)) if progress else None)
+    elif config.classifier != "none":
         train_rest(rd.root, config.classifier, progress=(lambda r: progress("train", r)) if progress else None)
     times["train_rest"] = time.perf_counter() - t
     t = time.perf_counter()

@@ -42,6 +42,9 @@ class ExperimentConfig:
     gt_poses: int = 600
     gt_seed: int = 7
     baseline: bool = True
+    # after the run, retrain every pair on all T holds then (the agent's own models kept in models-agent/);
+    # the paper scores the models its Train actions made (False)
+    retrain_final: bool = False
     out: str = "runs/experiments/experiment"
     detectors: dict[str, str] = field(default_factory=dict)  # variant -> detector name (overrides VARIANTS)
     run: RunConfig = field(default_factory=RunConfig)
@@ -221,6 +224,7 @@ def _run_cell(cfg: ExperimentConfig, cell: Cell, cdir, root: Path, progress) -> 
             gt_seed=cfg.gt_seed,
             variant=cell.variant,
             progress=(lambda st, p: progress(cell.key, p) if st == "agent" else None) if progress else None,
+            retrain_final=cfg.retrain_final,
         )
         times, ev = r["seconds"], r["evaluation"]
         evaluation = RunDir(r["run"]).evaluation
