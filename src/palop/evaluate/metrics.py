@@ -6,7 +6,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["pair_metrics", "weighted_average", "aggregate_scenes"]
+__all__ = ["pair_metrics", "weighted_average", "aggregate_scenes", "bootstrap_ci"]
 
 
 def pair_metrics(y_true: Iterable[bool], y_prob: Iterable[float], threshold: float = 0.5) -> dict:
@@ -40,6 +40,16 @@ def weighted_average(rows: dict[str, dict], keys=("precision", "recall", "f1")) 
     return {k: sum(r[k] * r["G"] for r in scored) / tot for k in keys} | {"G": tot, "pairs": len(scored)}
 
 
+def bootstrap_ci(values, n: int = 2000, seed: int = 0) -> list[float] | None:
+    """The 95% percentile interval of the mean of ``values`` by bootstrap (``n`` resamples); None below 2."""
+    if len(values) < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    a = np.asarray(values, float)
+    means = a[rng.integers(0, len(a), (n, len(a)))].mean(axis=1)
+    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
 def aggregate_scenes(results: list[dict]) -> dict:
     """Several scenes' results of one variant: |G| and |T| summed, scores averaged over the scenes
     where the pair was learned (as the paper's Table 2), with the spread across scenes."""
@@ -59,8 +69,8 @@ def aggregate_scenes(results: list[dict]) -> dict:
         for m in ("precision", "recall", "f1"):
             xs = [v[m] for v in scored]
             row[m] = float(np.mean(xs)) if xs else None
-            if len(xs) > 1:
-                row[m + "_ci95"] = float(1.96 * np.std(xs, ddof=1) / np.sqrt(len(xs)))
+            if len(xs) > 1:  # a 95% percentile interval of the mean, by bootstrap over the scenes
+                row[m + "_ci95"] = bootstrap_ci(xs)
         out[k] = row
     by_prop: dict[str, dict] = {}
     for k, row in out.items():

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..evaluate.metrics import bootstrap_ci
+
 __all__ = ["cell_scores", "summarize", "write_summary", "METRICS"]
 
 METRICS = ("coverage", "f1_learned_pairs", "f1_all_present_pairs", "recall_all_present_pairs", "precision", "recall")
@@ -52,15 +54,6 @@ def cell_scores(evaluation: dict) -> dict:
     }
 
 
-def _bootstrap(values: list[float], n: int = 2000, seed: int = 0) -> list[float] | None:
-    if len(values) < 2:
-        return None
-    rng = np.random.default_rng(seed)
-    a = np.asarray(values, float)
-    means = a[rng.integers(0, len(a), (n, len(a)))].mean(axis=1)
-    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
-
-
 def summarize(cells: list[dict]) -> dict:
     """Per variant: each metric's mean over scenes and its bootstrap interval; scenes, seeds, cells.
 
@@ -77,7 +70,7 @@ def summarize(cells: list[dict]) -> dict:
                 if xs:
                     per_scene.append(float(np.mean(xs)))
             row[m] = float(np.mean(per_scene)) if per_scene else None
-            row[m + "_ci95"] = _bootstrap(per_scene)
+            row[m + "_ci95"] = bootstrap_ci(per_scene)
             row[m + "_scenes"] = len(per_scene)
         out[v] = row
     return out
