@@ -853,6 +853,10 @@ def experiment_run(
     variants: str | None = typer.Option(
         None, "--variants", help="run only these of the config's variants (comma-separated, e.g. gtd)"
     ),
+    seeds: str | None = typer.Option(None, "--seeds", help="start seeds instead of the config's (comma-separated)"),
+    baseline: bool | None = typer.Option(
+        None, "--baseline/--no-baseline", help="run the offline baseline cells or not (default: the config's)"
+    ),
 ) -> None:
     """Run every cell (scene x variant x seed, and the baseline) not yet done, then aggregate."""
     from dataclasses import replace
@@ -872,6 +876,15 @@ def experiment_run(
             if unknown:
                 raise ConfigError(f"--variants {','.join(unknown)}: not in {config} (it has {', '.join(cfg.variants)})")
             cfg.variants = want
+        if seeds:
+            try:
+                cfg.seeds = [int(x) for x in seeds.split(",") if x.strip()]
+            except ValueError as e:
+                raise ConfigError(f"--seeds {seeds!r}: give integers, comma-separated") from e
+            if not cfg.seeds or len(set(cfg.seeds)) != len(cfg.seeds) or min(cfg.seeds) < 0:
+                raise ConfigError(f"--seeds {seeds!r}: distinct integers >= 0")
+        if baseline is not None:
+            cfg.baseline = baseline
         if iterations:
             cfg.run = replace(cfg.run, agent=replace(cfg.run.agent, iterations=iterations))
             if not out:  # cells of another budget never mix with the config's own
