@@ -24,6 +24,6 @@ if [ "$(id -u)" != "0" ] || ! command -v apt-get >/dev/null; then
 fi
 echo "palop: installing ${need[*]}"
 export DEBIAN_FRONTEND=noninteractive
-apt-get update -qq >/dev/null && apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null \
+timeout 600 apt-get update -qq >/dev/null && timeout 900 apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null \
   || echo "palop: apt-get install ${need[*]} failed; rendering tests will be skipped" >&2
 exit 0
