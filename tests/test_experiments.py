@@ -36,8 +36,8 @@ def test_config_errors_are_clear(tmp_path):
     with pytest.raises(ConfigError, match="bad.toml"):
         load_config(p)
     cfg = load_config(__import__("pathlib").Path("experiments/paper.toml"))
-    cells = plan_cells(cfg)  # 20 test scenes x (GTD, ND, the offline baseline)
-    assert len(cfg.scenes) == 20 and len(cells) == 60 and cfg.detectors == {"nd": "learned"}
+    cells = plan_cells(cfg)  # 20 test scenes x (GTD, ND) x 3 seeds, and the offline baseline a scene
+    assert len(cfg.scenes) == 20 and len(cells) == 140 and cfg.detectors == {"nd": "learned"}
     assert {c.variant for c in cells if c.kind == "agent"} == {"gtd", "nd"}
 
 

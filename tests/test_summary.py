@@ -5,7 +5,21 @@ import json
 
 import pytest
 
-from palop.experiments.summary import cell_scores, summarize, write_summary
+from typer.testing import CliRunner
+
+from palop.cli import app
+from palop.errors import ConfigError
+from palop.experiments.summary import (
+    README_BEGIN,
+    README_END,
+    cell_scores,
+    compare,
+    load_cells,
+    render_results,
+    replace_readme_block,
+    summarize,
+    write_summary,
+)
 
 
 def _ev(rows):
@@ -38,6 +52,69 @@ def test_seeds_average_within_a_scene_and_scenes_give_the_interval(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "cells.csv")))
     assert len(rows) == 18 and rows[0].keys() >= {"scene", "seed", "variant", "pair", "G", "T", "T_trained", "f1"}
     assert summarize(cells[:1])["gtd"]["f1_learned_pairs_ci95"] is None  # one scene: no interval
+
+
+def _cells(agent_f1, offline_f1):
+    cells = []
+    for i, sc in enumerate(["kitchen_20", "bathroom_20"]):
+        for seed in (0, 1):
+            cells.append({"scene": sc, "seed": seed, "variant": "gtd", "evaluation": _ev(
+                {"cup:dirty": (50, 10, agent_f1[i], agent_f1[i], agent_f1[i]), "mug:filled": (50, 0, None, None, None)})})
+        cells.append({"scene": sc, "seed": 0, "variant": "offline", "evaluation": _ev(
+            {"cup:dirty": (50, 10, offline_f1[i], offline_f1[i], offline_f1[i]),
+             "mug:filled": (50, 10, offline_f1[i], offline_f1[i], offline_f1[i])})})
+    return cells
+
+
+def test_by_property_and_the_paired_difference_from_the_offline_baseline():
+    cells = _cells([0.8, 0.6], [0.9, 0.5])
+    for c in cells:
+        c["scores"] = cell_scores(c["evaluation"])
+    g = summarize(cells)["gtd"]
+    assert g["by_property"]["dirty"]["f1_learned_pairs"] == pytest.approx(0.7)
+    assert g["by_property"]["filled"]["coverage"] == 0.0 and g["by_property"]["filled"]["precision"] is None
+    d = compare(cells, "gtd", "offline")
+    # F1 over both present pairs: gtd (0.8 + 0)/2, (0.6 + 0)/2 against offline 0.9, 0.5
+    assert d["scenes"] == 2 and d["f1_all_present_pairs"] == pytest.approx(((0.4 - 0.9) + (0.3 - 0.5)) / 2)
+    assert d["f1_learned_pairs_at_least_as_good"] == 1  # bathroom: 0.6 >= 0.5; kitchen: 0.8 < 0.9
+    assert compare(cells, "nd", "offline") is None
+
+
+def test_the_results_tables_and_the_readme_block(tmp_path):
+    s = write_summary(tmp_path, _cells([0.8, 0.6], [0.9, 0.5]))
+    md = render_results(s, {"weighted": {"dirty": dict(precision_gtd=0.89, recall_gtd=0.74, precision_nd=0.84, recall_nd=0.68)}})
+    assert "| GTD (ground-truth detector) | 2 x 2 | 0.50 [0.50, 0.50] | 0.35 [0.30, 0.40] |" in md
+    assert "| offline baseline | 2 x 1 |" in md and "0.81 / 0.84" in md  # the paper's baseline beside it
+    assert "| dirty | 0.70 / 0.70 |" in md and "0.89 / 0.74" in md and "-0.35 [-0.50, -0.20] (0/2)" in md
+    text = f"# title\n{README_BEGIN} x` -->\nold table\n{README_END}\nafter\n"
+    new = replace_readme_block(text, md)
+    assert new.startswith(f"# title\n{README_BEGIN} x` -->\n| variant") and new.endswith(f"{README_END}\nafter\n")
+    assert "old table" not in new
+    with pytest.raises(ConfigError, match="no results-table block"):
+        replace_readme_block("# no markers\n", md, "R.md")
+
+
+def test_experiment_summary_command_rescores_a_folder(tmp_path):
+    root = tmp_path / "exp"
+    for c in _cells([0.8, 0.6], [0.9, 0.5]):
+        key = f"{c['scene']}/" + ("offline" if c["variant"] == "offline" else f"gtd-{c['seed']}")
+        d = root / key
+        ev_dir = d if c["variant"] == "offline" else d / "run"
+        ev_dir.mkdir(parents=True)
+        (ev_dir / "evaluation.json").write_text(json.dumps({**c["evaluation"], "variant": c["variant"]}))
+        kind = "baseline" if c["variant"] == "offline" else "agent"
+        cell = {"kind": kind, "scene": c["scene"], "variant": c["variant"], "seed": c["seed"]}
+        # the recorded path is where the folder was made: moved since, the evaluation beside it is read
+        (d / "done.json").write_text(json.dumps({"cell": cell, "evaluation": "/gone/evaluation.json"}))
+    assert len(load_cells(root)) == 6
+    readme = tmp_path / "R.md"
+    readme.write_text(f"{README_BEGIN} {root}` -->\n{README_END}\n")
+    r = CliRunner().invoke(app, ["experiment", "summary", str(root), "--readme", str(readme)])
+    assert r.exit_code == 0, r.output
+    assert json.loads((root / "summary.json").read_text())["variants"]["gtd"]["cells"] == 4
+    assert "| GTD (ground-truth detector) | 2 x 2 |" in readme.read_text() and "updated" in r.output
+    r = CliRunner().invoke(app, ["experiment", "summary", str(tmp_path / "none")])
+    assert r.exit_code == 1 and "not an experiment folder" in r.output
 
 
 def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):

@@ -924,6 +924,32 @@ def experiment_run(
         raise typer.Exit(1)  # a failed cell fails the command (the others' results are kept)
 
 
+@experiment_app.command("summary")
+def experiment_summary(
+    folder: Path = typer.Argument(..., help="an experiment's folder ([experiment] out), e.g. runs/experiments/paper"),
+    readme: Path | None = typer.Option(
+        None, "--readme", help="also rewrite this file's results-table block (between its two marker lines)"
+    ),
+) -> None:
+    """Score every finished cell of an experiment again: summary.json and cells.csv, and the results tables."""
+    from .evaluate.table import paper_table
+    from .experiments.summary import load_cells, render_results, replace_readme_block, write_summary
+
+    try:
+        summary = write_summary(folder, load_cells(folder))
+        md = render_results(summary, paper_table())
+        if readme is not None:
+            if not readme.exists():
+                raise ConfigError(f"--readme {readme}: no such file")
+            readme.write_text(replace_readme_block(readme.read_text(), md, str(readme)))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(md, nl=False)
+    typer.echo(
+        f"wrote {folder / 'summary.json'} and {folder / 'cells.csv'}" + (f"; updated {readme}" if readme else "")
+    )
+
+
 @experiment_app.command("noise-sweep")
 def experiment_noise_sweep(
     scene: str = typer.Option("bathroom_25", "--scene", help="the scene swept"),

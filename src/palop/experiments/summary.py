@@ -26,7 +26,7 @@ import numpy as np
 
 from ..evaluate.metrics import bootstrap_ci
 
-__all__ = ["cell_scores", "summarize", "write_summary", "METRICS"]
+__all__ = ["cell_scores", "summarize", "write_summary", "compare", "render_results", "METRICS"]
 
 METRICS = ("coverage", "f1_learned_pairs", "f1_all_present_pairs", "recall_all_present_pairs", "precision", "recall")
 
@@ -38,9 +38,7 @@ def _weighted(rows: list[dict], key: str) -> float | None:
     return float(sum(r["G"] * (r.get(key) or 0.0) for r in rows) / w)
 
 
-def cell_scores(evaluation: dict) -> dict:
-    """One cell's scores (see the module docstring) from its ``evaluation.json``."""
-    present = [r for r in evaluation["pairs"].values() if r.get("G", 0) > 0]
+def _scores(present: list[dict]) -> dict:
     learned = [r for r in present if r.get("precision") is not None]
     return {
         "present": len(present),
@@ -54,8 +52,38 @@ def cell_scores(evaluation: dict) -> dict:
     }
 
 
+def cell_scores(evaluation: dict) -> dict:
+    """One cell's scores (see the module docstring) from its ``evaluation.json``; ``by_property`` holds
+    the same scores over the pairs of each property (``dirty``, ``filled``, ...)."""
+    pairs = {k: r for k, r in evaluation["pairs"].items() if r.get("G", 0) > 0}
+    out = _scores(list(pairs.values()))
+    props = sorted({k.split(":", 1)[1] for k in pairs})
+    out["by_property"] = {q: _scores([r for k, r in pairs.items() if k.split(":", 1)[1] == q]) for q in props}
+    return out
+
+
+def _scene_means(cs: list[dict], scenes: list[str], get) -> list[float]:
+    per_scene = []
+    for sc in scenes:
+        xs = [x for c in cs if c["scene"] == sc and (x := get(c)) is not None]
+        if xs:
+            per_scene.append(float(np.mean(xs)))
+    return per_scene
+
+
+def _metric_row(cs: list[dict], scenes: list[str], get) -> dict:
+    row: dict = {}
+    for m in METRICS:
+        per_scene = _scene_means(cs, scenes, lambda c, m=m: (get(c) or {}).get(m))
+        row[m] = float(np.mean(per_scene)) if per_scene else None
+        row[m + "_ci95"] = bootstrap_ci(per_scene)
+        row[m + "_scenes"] = len(per_scene)
+    return row
+
+
 def summarize(cells: list[dict]) -> dict:
-    """Per variant: each metric's mean over scenes and its bootstrap interval; scenes, seeds, cells.
+    """Per variant: each metric's mean over scenes and its bootstrap interval; scenes, seeds, cells;
+    ``by_property``: the same per property (over the scenes where the property has a present pair).
 
     ``cells``: dicts with ``scene``, ``seed``, ``variant`` and ``scores`` (:func:`cell_scores`)."""
     out: dict[str, dict] = {}
@@ -63,16 +91,35 @@ def summarize(cells: list[dict]) -> dict:
         cs = [c for c in cells if c["variant"] == v]
         scenes = sorted({c["scene"] for c in cs})
         row: dict = {"scenes": len(scenes), "seeds": len({c["seed"] for c in cs}), "cells": len(cs)}
-        for m in METRICS:
-            per_scene = []
-            for sc in scenes:
-                xs = [c["scores"][m] for c in cs if c["scene"] == sc and c["scores"][m] is not None]
-                if xs:
-                    per_scene.append(float(np.mean(xs)))
-            row[m] = float(np.mean(per_scene)) if per_scene else None
-            row[m + "_ci95"] = bootstrap_ci(per_scene)
-            row[m + "_scenes"] = len(per_scene)
+        row.update(_metric_row(cs, scenes, lambda c: c["scores"]))
+        props = sorted({q for c in cs for q in c["scores"].get("by_property", {})})
+        row["by_property"] = {
+            q: _metric_row(cs, scenes, lambda c, q=q: c["scores"].get("by_property", {}).get(q)) for q in props
+        }
         out[v] = row
+    return out
+
+
+def compare(cells: list[dict], variant: str, against: str = "offline") -> dict | None:
+    """Paired by scene: ``variant`` minus ``against`` for each metric (each scene's mean over its seeds),
+    the mean difference over the scenes both have, its bootstrap interval, and in how many scenes
+    ``variant`` is at least as good. None when no scene has both."""
+    scenes = sorted(
+        {c["scene"] for c in cells if c["variant"] == variant} & {c["scene"] for c in cells if c["variant"] == against}
+    )
+    if not scenes:
+        return None
+    out: dict = {"scenes": len(scenes)}
+    for m in METRICS:
+        diffs = []
+        for sc in scenes:
+            a = _scene_means([c for c in cells if c["variant"] == variant], [sc], lambda c, m=m: c["scores"][m])
+            b = _scene_means([c for c in cells if c["variant"] == against], [sc], lambda c, m=m: c["scores"][m])
+            if a and b:
+                diffs.append(a[0] - b[0])
+        out[m] = float(np.mean(diffs)) if diffs else None
+        out[m + "_ci95"] = bootstrap_ci(diffs)
+        out[m + "_at_least_as_good"] = sum(d >= 0 for d in diffs)
     return out
 
 
@@ -82,9 +129,13 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
     root = Path(root)
     for c in cells:
         c.setdefault("scores", cell_scores(c["evaluation"]))
+    variants = sorted({c["variant"] for c in cells})
     summary = {
         "how": "per cell, then the mean over seeds a scene, then over scenes; 95% intervals by bootstrap over scenes",
         "variants": summarize(cells),
+        "against_offline": {
+            v: r for v in variants if v != "offline" and (r := compare(cells, v, "offline")) is not None
+        },
         "per_cell": [{k: c[k] for k in ("scene", "seed", "variant", "scores")} for c in cells],
     }
     tmp = root / "summary.json.tmp"
@@ -112,3 +163,124 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
                 )
     (root / "cells.csv.tmp").replace(root / "cells.csv")
     return summary
+
+
+# the paper's overall weighted precision / recall (AAAI-23, section "Results"): ND and the offline
+# baseline; its GTD has per-property averages only (Table 2)
+PAPER_OVERALL = {"nd": (0.81, 0.71), "offline": (0.81, 0.84)}
+VARIANT_TITLE = {"gtd": "GTD (ground-truth detector)", "nd": "ND (learned detector)", "offline": "offline baseline"}
+
+
+def _ci(row: dict, m: str) -> str:
+    x, ci = row.get(m), row.get(m + "_ci95")
+    if x is None:
+        return "-"
+    return f"{x:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else f"{x:.2f}"
+
+
+def render_results(summary: dict, paper: dict | None = None) -> str:
+    """The results tables as Markdown from a ``summary.json``: every variant on every present pair (with
+    95% intervals over scenes), the paired differences from the offline baseline, and precision /
+    recall per property beside the paper's (``paper``: :func:`palop.evaluate.table.paper_table`)."""
+    vs = summary["variants"]
+    order = [v for v in ("gtd", "nd", "offline") if v in vs] + sorted(set(vs) - {"gtd", "nd", "offline"})
+    cols = ("coverage", "f1_all_present_pairs", "f1_learned_pairs", "precision", "recall")
+    lines = [
+        "| variant | scenes x seeds | coverage | F1, all present pairs | F1, learned pairs | precision | recall | paper P / R |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for v in order:
+        r = vs[v]
+        pp = PAPER_OVERALL.get(v)
+        lines.append(
+            f"| {VARIANT_TITLE.get(v, v)} | {r['scenes']} x {r['seeds']} | "
+            + " | ".join(_ci(r, m) for m in cols)
+            + f" | {f'{pp[0]:.2f} / {pp[1]:.2f}' if pp else '-'} |"
+        )
+    comp = summary.get("against_offline", {})
+    if comp:
+        lines += [
+            "",
+            "Paired by scene, minus the offline baseline (mean over scenes, 95% interval; in how many scenes "
+            "the variant is at least as good):",
+            "",
+            "| variant | coverage | F1, all present pairs | precision | recall |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for v in order:
+            if v in comp:
+                c = comp[v]
+                cells = []
+                for m in ("coverage", "f1_all_present_pairs", "precision", "recall"):
+                    x = c.get(m)
+                    ci = c.get(m + "_ci95")
+                    txt = "-" if x is None else f"{x:+.2f}" + (f" [{ci[0]:+.2f}, {ci[1]:+.2f}]" if ci else "")
+                    cells.append(f"{txt} ({c.get(m + '_at_least_as_good', 0)}/{c['scenes']})")
+                lines.append(f"| {VARIANT_TITLE.get(v, v)} | " + " | ".join(cells) + " |")
+    props = sorted({q for v in order for q in vs[v].get("by_property", {})})
+    if props:
+        pw = (paper or {}).get("weighted", {})
+        head = ["property"]
+        for v in order:
+            head += [f"{v}: P / R (learned)", f"{v}: F1, all present"]
+        if pw:
+            head += ["paper GTD P / R", "paper ND P / R"]
+        lines += ["", "Per property (each a mean over the scenes that have one of its pairs):", ""]
+        lines += ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 1)]
+        for q in props:
+            row = [q]
+            for v in order:
+                b = vs[v].get("by_property", {}).get(q, {})
+                p_, r_ = b.get("precision"), b.get("recall")
+                row.append("-" if p_ is None else f"{p_:.2f} / {r_:.2f}")
+                row.append(_ci(b, "f1_all_present_pairs") if b else "-")
+            if pw:
+                w = pw.get(q, {})
+                row.append(f"{w['precision_gtd']:.2f} / {w['recall_gtd']:.2f}" if w else "-")
+                row.append(f"{w['precision_nd']:.2f} / {w['recall_nd']:.2f}" if w else "-")
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def load_cells(root: Path) -> list[dict]:
+    """Every finished cell under an experiment's folder (``SCENE/VARIANT-SEED/done.json`` and
+    ``SCENE/offline/done.json``) with its evaluation, for :func:`write_summary`; the evaluation is
+    read beside ``done.json`` when the recorded path no longer exists (a copied or moved folder)."""
+    from ..errors import ConfigError
+
+    root = Path(root)
+    if not root.is_dir():
+        raise ConfigError(f"{root}: not an experiment folder (give the [experiment] out of a config)")
+    cells = []
+    for done in sorted(root.glob("*/*/done.json")):
+        try:
+            d = json.loads(done.read_text())
+            cell = d["cell"]
+            ev_path = Path(d["evaluation"])
+            if not ev_path.exists():
+                ev_path = done.parent / ("run" if cell["kind"] == "agent" else "") / "evaluation.json"
+            ev = json.loads(ev_path.read_text())
+        except (json.JSONDecodeError, KeyError, OSError) as e:
+            raise ConfigError(f"{done}: not a finished palop cell ({type(e).__name__}: {e})") from e
+        cells.append({"scene": cell["scene"], "seed": cell["seed"], "variant": ev["variant"], "evaluation": ev})
+    if not cells:
+        raise ConfigError(f"{root}: no finished cell (SCENE/VARIANT-SEED/done.json) under it")
+    return cells
+
+
+README_BEGIN = "<!-- results-table: generated by `palop experiment summary"
+README_END = "<!-- results-table end -->"
+
+
+def replace_readme_block(text: str, block: str, where: str = "README.md") -> str:
+    """``text`` with the lines between the results-table markers replaced by ``block``."""
+    from ..errors import ConfigError
+
+    lines = text.splitlines(keepends=True)
+    b = next((i for i, s in enumerate(lines) if s.startswith(README_BEGIN)), None)
+    e = next((i for i, s in enumerate(lines) if s.startswith(README_END)), None)
+    if b is None or e is None or e < b:
+        raise ConfigError(
+            f"{where}: no results-table block (a line starting {README_BEGIN!r} and, below it, {README_END!r})"
+        )
+    return "".join(lines[: b + 1]) + block + "".join(lines[e:])
