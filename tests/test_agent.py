@@ -110,3 +110,9 @@ def test_an_action_that_keeps_being_undone_is_given_up(tmp_path):
     assert longest <= cfg.agent.max_repeats
     assert s["failures"].get("loop", 0) >= 1
     assert any("gave up" in a["outcome"] for a in acts if a["action"].startswith("(toggle_on"))
+
+
+def test_novel_viewpoints_run_and_label_right(tmp_path):
+    s = run_agent(run_config("bathroom_20", 300, "faucet:toggled", observe_viewpoints="novel"), tmp_path / "r")
+    assert s["config"]["agent"]["observe_viewpoints"] == "novel" and s["actions"].get("observe", 0) >= 1
+    assert s["samples"] > 50 and s["label_accuracy"] == 1.0

@@ -64,3 +64,12 @@ def test_a_run_saves_its_resolved_config(tmp_path):
     saved = json.loads((tmp_path / "r" / "config.json").read_text())
     back = from_dict(RunConfig, saved["run"])
     assert back.env.scene == "grid_0" and back.agent.sufficient == 20 and saved["pairs"] == ["lamp:lit"]
+
+
+def test_observe_viewpoints_names_its_choices():
+    from palop.config import AgentConfig
+    from palop.errors import ConfigError
+
+    AgentConfig(observe_viewpoints="novel").validate()
+    with pytest.raises(ConfigError, match="observe_viewpoints must be 'spread' or 'novel', got 'random'"):
+        AgentConfig(observe_viewpoints="random").validate()

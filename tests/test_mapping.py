@@ -58,3 +58,39 @@ def test_map_from_a_simulated_scan():
     inside = (np.abs(xs) < w / 2 + 0.05) & (np.abs(ys) < d / 2 + 0.05)
     assert inside.mean() > 0.99
     env.close()
+
+
+def _open_navigator():
+    import types
+
+    from palop.agent.mapping import FREE
+    from palop.agent.navigation import Navigator
+
+    body = types.SimpleNamespace(anchor=lambda c: types.SimpleNamespace(position=(0.0, 0.0, 0.5), extent=0.4))
+    nav = Navigator(body, (0.0, 0.0), 0.0, 80)
+    nav.map.grid[:] = FREE  # an empty room seen whole
+    nav.map._blocked = None
+    return nav
+
+
+def test_novel_viewpoints_go_where_the_views_held_are_not():
+    import math
+
+    nav = _open_navigator()
+
+    def where(n):
+        x, y = nav.lattice.world(n)
+        return math.hypot(x, y), math.atan2(y, x)
+
+    spread = nav.viewpoints("o", 8, 0.45, 1.4)
+    fresh = nav.novel_viewpoints("o", 8, 0.45, 1.4, [])
+    assert len(spread) == len(fresh) == 8
+    # one pick a sector of bearing, as the paper's rule: every 45-degree sector holds one
+    assert sorted(int((where(n)[1] + math.pi) // (math.pi / 4)) % 8 for n in fresh) == list(range(8))
+    # the data hold close views from every side: the picks go far
+    held = [(0.7, a * math.pi / 4) for a in range(-4, 4)]
+    far = nav.novel_viewpoints("o", 8, 0.45, 1.4, held)
+    assert min(where(n)[0] for n in far) >= 1.2 > max(d for d, _ in held)
+    # far views held of other cups: the picks come close
+    close = nav.novel_viewpoints("o", 8, 0.45, 1.4, [], [1.5] * 20)
+    assert sum(where(n)[0] < 1.0 for n in close) >= 4 and sum(where(n)[0] < 1.0 for n in far) == 0

@@ -46,6 +46,10 @@ class AgentConfig:
     observe_near: float = 0.45  # observe's viewpoints lie this far from the object's side at least, metres
     observe_far: float = 1.4  # ... and at most
     observe_budget: int = 120  # low-level operations an observe may spend
+    # how observe picks its viewpoints: "spread" (the paper's rule: fixed viewpoints spread by angle
+    # around the object) or "novel" (those farthest, in distance and bearing, from the views T[t,v]
+    # already holds: what the data lack)
+    observe_viewpoints: str = "spread"
     explore_budget: int = 250  # low-level operations an explore_for may spend
     nav_budget: int = 80  # low-level operations one navigation may spend
     map_radius: float = 0.15  # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
@@ -95,6 +99,10 @@ class AgentConfig:
         if not 0 <= self.observe_near < self.observe_far:
             raise ConfigError(
                 f"[run.agent] observe_near must be >= 0 and below observe_far, got {self.observe_near}, {self.observe_far}"
+            )
+        if self.observe_viewpoints not in ("spread", "novel"):
+            raise ConfigError(
+                f"[run.agent] observe_viewpoints must be 'spread' or 'novel', got {self.observe_viewpoints!r}"
             )
         if self.plan_timeout <= 0 or self.close_distance <= 0 or self.map_radius < 0:
             raise ConfigError("plan_timeout and close_distance must be positive, map_radius not negative")

@@ -141,7 +141,11 @@ class Executor:
         def enough() -> bool:
             return a.ds.count(type_name, prop, positive) >= a.sufficient
 
-        picks = nav.viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far)
+        if cfg.observe_viewpoints == "novel":
+            seen, other = self.views_held(const, type_name, prop, positive)
+            picks = nav.novel_viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far, seen, other)
+        else:
+            picks = nav.viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far)
         if not picks:
             return self.fail(const, "no viewpoint")
         for node in picks:
@@ -166,6 +170,30 @@ class Executor:
         if const in k.objects and nav.distance(const) <= cfg.close_distance:
             k.set_near(const)
         return f"{got} views"
+
+    def views_held(
+        self, const: str, type_name: str, prop: str, positive: bool
+    ) -> tuple[list[tuple[float, float]], list[float]]:
+        """Where T[t,v]'s views were taken from: (distance, bearing around the object) of the views of
+        ``const``, and the distances of the views of other objects of the type (from their anchors now)."""
+        a, k = self.a, self.a.k
+        seen: list[tuple[float, float]] = []
+        other: list[float] = []
+        for smp in a.ds.samples(type_name, prop):
+            if smp.positive != positive or smp.pose[0] is None:
+                continue
+            c = k.resolve(smp.const)
+            try:
+                anc = a.anchorer.by_name(c)
+            except KeyError:  # a name the anchorer no longer knows
+                continue
+            dx, dy = smp.pose[0] - anc.position[0], smp.pose[1] - anc.position[1]
+            d = float(np.hypot(dx, dy))
+            if c == const:
+                seen.append((d, float(np.arctan2(dy, dx))))
+            else:
+                other.append(d)
+        return seen, other
 
     def explore_for(self, type_name: str, value: str) -> str:
         """Explore frontiers until a new object of the type is anchored, the map is complete, or the budget is spent."""

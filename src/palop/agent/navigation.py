@@ -228,6 +228,57 @@ class Navigator:
         order = sorted(cands, key=lambda n: ang[n])
         return [order[int(i * len(order) / k)] for i in range(min(k, len(order)))]
 
+    def novel_viewpoints(
+        self,
+        const: str,
+        k: int,
+        near: float,
+        far: float,
+        seen: list[tuple[float, float]],
+        seen_other: list[float] = (),  # type: ignore[assignment]
+    ) -> list[tuple[int, int]]:
+        """Up to ``k`` lattice nodes ``near``-``far`` m from the object's side that add what the data lack.
+
+        ``seen``: (distance, bearing around the object) of the views the data already hold of this
+        object; ``seen_other``: distances of views of other objects of its type (a bearing means
+        nothing across objects). As the paper's rule, the nodes fall in ``k`` sectors of bearing around
+        the object, visited in order (a sweep); in each sector the pick is the node farthest, in
+        distance (0.5 m a unit) and bearing (45 degrees a unit), from every view held and every node
+        picked before it (ties: the nearer to the object).
+        """
+        a = self.body.anchor(const)
+        pos, ext = a.position, a.extent  # type: ignore[attr-defined]
+        cands = self.lattice.nodes_near(self.map, pos[0], pos[1], near + 0.5 * ext, far + 0.5 * ext)
+        if not cands:
+            return []
+        feat = {}
+        for n in cands:
+            wx, wy = self.lattice.world(n)
+            feat[n] = (math.hypot(wx - pos[0], wy - pos[1]), math.atan2(wy - pos[1], wx - pos[0]))
+
+        def gap(f, g, same: bool = True) -> float:
+            dd = (f[0] - g[0]) / 0.5
+            if not same:
+                return abs(dd)
+            da = math.atan2(math.sin(f[1] - g[1]), math.cos(f[1] - g[1])) / (math.pi / 4)
+            return math.hypot(dd, da)
+
+        nearest = {
+            n: min([gap(f, g) for g in seen] + [gap(f, (d, 0.0), False) + 1.0 for d in seen_other] + [1e9])
+            for n, f in feat.items()
+        }
+        # as the paper's rule, k sectors of bearing around the object; in each, the node that adds most
+        order = sorted(cands, key=lambda n: feat[n][1])
+        m = min(k, len(order))
+        picks: list[tuple[int, int]] = []
+        for i in range(m):
+            sector = order[int(i * len(order) / m) : int((i + 1) * len(order) / m)]
+            n = max(sector, key=lambda c: (round(nearest[c], 6), -feat[c][0]))
+            picks.append(n)
+            for c in cands:
+                nearest[c] = min(nearest[c], gap(feat[c], feat[n]))
+        return picks
+
     def frontier_goals(self) -> set:
         """The nearest dozen reachable frontier nodes, skipping those near places already scanned."""
         fr = self.map.frontier()
