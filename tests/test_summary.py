@@ -136,3 +136,12 @@ def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
             continue
         t, p = key.split(":")
         assert row["T_trained"] == counts.get((t, p, True), 0) + counts.get((t, p, False), 0), key
+
+
+def test_the_table_counts_the_t_the_scored_models_were_trained_on():
+    from palop.evaluate.metrics import aggregate_scenes
+
+    a = {"pairs": {"mirror:dirty": dict(G=40, T=295, T_trained=111, precision=0.9, recall=0.8, f1=0.85)}}
+    b = {"pairs": {"mirror:dirty": dict(G=30, T=20, T_trained=0, precision=None, recall=None, f1=None)}}
+    row = aggregate_scenes([a, b])["pairs"]["mirror:dirty"]
+    assert (row["G"], row["T"], row["T_final"], row["scenes"]) == (40, 111, 315, 1)

@@ -51,8 +51,9 @@ def bootstrap_ci(values, n: int = 2000, seed: int = 0) -> list[float] | None:
 
 
 def aggregate_scenes(results: list[dict]) -> dict:
-    """Several scenes' results of one variant: |G| and |T| summed, scores averaged over the scenes
-    where the pair was learned (as the paper's Table 2), with the spread across scenes."""
+    """Several scenes' results of one variant: |G| and |T| summed over the scenes where the pair was
+    learned (|T|: what the scored models were trained on; ``T_final``: T at the runs' ends, every
+    scene), scores averaged over those scenes (as the paper's Table 2), with the spread across scenes."""
     pairs: dict[str, list[dict]] = {}
     for r in results:
         for k, v in r["pairs"].items():
@@ -62,7 +63,9 @@ def aggregate_scenes(results: list[dict]) -> dict:
         scored = [v for v in vs if v.get("precision") is not None]
         row = {
             "G": sum(v["G"] for v in scored),
-            "T": sum(v.get("T", 0) for v in vs),
+            # |T| the scored models were trained on (where a result records it), else T at the run's end
+            "T": sum(v.get("T_trained", v.get("T", 0)) or 0 for v in scored),
+            "T_final": sum(v.get("T", 0) for v in vs),
             "scenes": len(scored),
             "G_all": sum(v["G"] for v in vs),
         }
