@@ -37,7 +37,7 @@ SHORTEN = {
         "palop run --scene kitchen_25 --pairs all --iterations 600 --detector gt --out runs/k25"
     ),
     "palop experiment run experiments/paper.toml  ": (
-        "palop experiment run experiments/paper.toml --scenes kitchen_25 --iterations 150  "
+        "palop experiment run experiments/paper.toml --scenes kitchen_25 --iterations 150 --seeds 0  "
     ),
     "palop experiment run experiments/nd-check.toml --workers 2": (
         "palop experiment run experiments/nd-check.toml --workers 2 --scenes bathroom_25 --iterations 150"
