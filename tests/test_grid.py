@@ -333,3 +333,20 @@ def test_bad_flags_fail_before_anything_is_written(tmp_path, flags, message):
     r = runner.invoke(app, ["run", "--env", "grid", "--iterations", "5", "--out", str(tmp_path / "r"), *flags])
     assert r.exit_code == 1 and message in r.output and "Traceback" not in r.output
     assert not (tmp_path / "r").exists()
+
+
+def test_pair_order_nearest_plans_for_one_pair_at_a_time(tmp_path):
+    s = run_agent(run_config("grid_0", 600, "all", env="grid", pair_order="nearest"), tmp_path / "r")
+    assert s["stop"] == "goal" and s["pairs_done"] == 4
+    lines = [json.loads(x) for x in (tmp_path / "r" / "trace.jsonl").read_text().splitlines()]
+    focus = [x["pair"] for x in lines if x["event"] == "focus"]
+    assert sorted(focus) == sorted({*focus}) and len(focus) == 4  # each pair once, kept until done
+    # every plan after a focus is for that pair alone until it is done
+    current = None
+    for x in lines:
+        if x["event"] == "focus":
+            current = x["pair"].strip("()").split(", ")
+        elif x["event"] == "action" and current and x["action"].startswith(("(observe", "(train")):
+            assert current[0] in x["action"], (current, x["action"])
+    with pytest.raises(ConfigError, match="pair_order must be 'plan' or 'nearest'"):
+        run_agent(run_config("grid_0", 10, "all", env="grid", pair_order="alphabetical"), tmp_path / "bad")

@@ -50,6 +50,10 @@ class AgentConfig:
     # around the object) or "novel" (those farthest, in distance and bearing, from the views T[t,v]
     # already holds: what the data lack)
     observe_viewpoints: str = "spread"
+    # which pairs a plan is for: "plan" (the paper's: every pair's goal at once, in whatever order the
+    # planner puts them) or "nearest" (one pair at a time, kept until done: the pair whose nearest
+    # known object is closest; pairs with no object known yet, that need exploring, last)
+    pair_order: str = "plan"
     explore_budget: int = 250  # low-level operations an explore_for may spend
     nav_budget: int = 80  # low-level operations one navigation may spend
     map_radius: float = 0.15  # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
@@ -104,6 +108,8 @@ class AgentConfig:
             raise ConfigError(
                 f"[run.agent] observe_viewpoints must be 'spread' or 'novel', got {self.observe_viewpoints!r}"
             )
+        if self.pair_order not in ("plan", "nearest"):
+            raise ConfigError(f"[run.agent] pair_order must be 'plan' or 'nearest', got {self.pair_order!r}")
         if self.plan_timeout <= 0 or self.close_distance <= 0 or self.map_radius < 0:
             raise ConfigError("plan_timeout and close_distance must be positive, map_radius not negative")
 

@@ -16,7 +16,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -25,7 +25,7 @@ import numpy as np
 from ..config import AgentConfig
 from ..learn.datasets import Dataset
 from ..pddl import Pair, compile_learning_domain
-from ..pddl.ast import Domain
+from ..pddl.ast import And, Domain
 from ..pddl.semantics import Universe, apply_action
 from ..perception import Anchorer
 from ..perception.detector import DetectorLike
@@ -150,6 +150,8 @@ class Agent:
         self.nav: Navigator = None  # type: ignore[assignment]  # made by run_loop at the episode's start
         self.sightings: list = []
         self.trace_fh = trace if trace is not None else open(RunDir(self.run_dir).trace, "a", buffering=1)
+        self.focus: int | None = None  # pair_order = "nearest": the index of the pair plans are for
+        self.goal_parts = self._goal_parts()  # the goal's part for each pair (pair_order = "nearest")
 
     # --- the Body the navigator moves -----------------------------------------------------------
     @property
@@ -225,8 +227,18 @@ class Agent:
                     break
                 self.k.sanitize()
                 prob = self.c.problem(self.k.objects, self.k.state)
+                focus = self.focus_pair() if self.cfg.pair_order == "nearest" else None
                 t = time.perf_counter()
-                r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
+                if focus is not None:  # a plan for the focused pair's goal alone; else for every pair's
+                    r = self.planner.plan(
+                        self.c.domain, replace(prob, goal=And((self.goal_parts[focus],))), self.cfg.plan_timeout
+                    )
+                    if not isinstance(r, Plan) or all(name in self.aux for name, _ in r.steps):
+                        # no plan for it alone, or nothing left to do for it: a plan for every pair
+                        self.focus = None
+                        r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
+                else:
+                    r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
                 self.n.plan_seconds += time.perf_counter() - t
                 self.n.plans += 1
                 if not isinstance(r, Plan):
@@ -242,6 +254,52 @@ class Agent:
         self._save_map()
         self._trace({"event": "end", **summary})
         return summary
+
+    def _goal_parts(self) -> list:
+        """For each pair, in ``self.pairs``' order, the goal's part that is that pair's (the part whose
+        atoms name the pair's type and positive value constants); [] when the goal is not so made."""
+        goal = self.c.goal
+        parts = list(goal.parts) if isinstance(goal, And) else [goal]
+
+        def atoms(c) -> list:
+            return [c] if hasattr(c, "pred") else [a for x in getattr(c, "parts", ()) for a in atoms(x)]
+
+        out = []
+        for p in self.pairs:
+            key = (self.c.type_const[p.type], self.c.value(p.prop, True))
+            mine = [g for g in parts if any(tuple(a.args[:2]) == key for a in atoms(g))]
+            if len(mine) != 1:
+                return []
+            out.append(mine[0])
+        return out
+
+    def focus_pair(self) -> int | None:
+        """``pair_order = "nearest"``: the index of the pair the next plan is for, kept until the pair is
+        done; then the open pair whose nearest known object (not given up) is closest to the agent;
+        pairs with no object known yet come last (their plan explores). None when every pair is done."""
+        if not self.goal_parts:  # a goal not one part a pair: plan for all of it
+            return None
+        if self.focus is not None and not self.pair_done(self.pairs[self.focus]):
+            return self.focus
+        here = np.asarray(self.obs.pose[:2], float)
+        best: tuple[float, int] | None = None
+        for i, p in enumerate(self.pairs):
+            if self.pair_done(p):
+                continue
+            d = math.inf
+            for o, t in self.k.objects.items():
+                if t == p.type and o not in self.k.ignored:
+                    try:
+                        pos = self.anchorer.by_name(o).position
+                    except KeyError:
+                        continue
+                    d = min(d, float(np.hypot(pos[0] - here[0], pos[1] - here[1])))
+            if best is None or (d, i) < best:
+                best = (d, i)
+        self.focus = None if best is None else best[1]
+        if self.focus is not None:
+            self._trace({"event": "focus", "iteration": self.n.iteration, "pair": str(self.pairs[self.focus])})
+        return self.focus
 
     def _save_map(self) -> None:
         m = self.nav.map
