@@ -94,9 +94,8 @@ def test_the_results_tables_and_the_readme_block(tmp_path):
         replace_readme_block("# no markers\n", md, "R.md")
 
 
-def test_experiment_summary_command_rescores_a_folder(tmp_path):
-    root = tmp_path / "exp"
-    for c in _cells([0.8, 0.6], [0.9, 0.5]):
+def _write_folder(root, cells):
+    for c in cells:
         key = f"{c['scene']}/" + ("offline" if c["variant"] == "offline" else f"gtd-{c['seed']}")
         d = root / key
         ev_dir = d if c["variant"] == "offline" else d / "run"
@@ -106,6 +105,11 @@ def test_experiment_summary_command_rescores_a_folder(tmp_path):
         cell = {"kind": kind, "scene": c["scene"], "variant": c["variant"], "seed": c["seed"]}
         # the recorded path is where the folder was made: moved since, the evaluation beside it is read
         (d / "done.json").write_text(json.dumps({"cell": cell, "evaluation": "/gone/evaluation.json"}))
+
+
+def test_experiment_summary_command_rescores_a_folder(tmp_path):
+    root = tmp_path / "exp"
+    _write_folder(root, _cells([0.8, 0.6], [0.9, 0.5]))
     assert len(load_cells(root)) == 6
     readme = tmp_path / "R.md"
     readme.write_text(f"{README_BEGIN} {root}` -->\n{README_END}\n")
@@ -145,3 +149,16 @@ def test_the_table_counts_the_t_the_scored_models_were_trained_on():
     b = {"pairs": {"mirror:dirty": dict(G=30, T=20, T_trained=0, precision=None, recall=None, f1=None)}}
     row = aggregate_scenes([a, b])["pairs"]["mirror:dirty"]
     assert (row["G"], row["T"], row["T_final"], row["scenes"]) == (40, 111, 315, 1)
+
+
+def test_experiment_compare_pairs_cells_by_scene_and_seed(tmp_path):
+    _write_folder(tmp_path / "a", _cells([0.8, 0.6], [0.9, 0.5]))
+    _write_folder(tmp_path / "b", _cells([0.7, 0.7], [0.9, 0.5]))
+    r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"),
+                                 "--json", str(tmp_path / "c.json")])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "c.json").read_text())["metrics"]["f1_learned_pairs"]
+    assert (m["higher"], m["lower"], m["equal"]) == (2, 2, 0) and m["median_diff"] == pytest.approx(0.0)
+    assert "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 2 / 2 / 0 |" in r.output
+    r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"), "--variant", "nd"])
+    assert r.exit_code == 1 and "no (scene, seed) of variant 'nd' in common" in r.output

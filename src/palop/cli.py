@@ -950,6 +950,39 @@ def experiment_summary(
     )
 
 
+@experiment_app.command("compare")
+def experiment_compare(
+    a: Path = typer.Argument(..., help="an experiment's folder (the one compared)"),
+    b: Path = typer.Argument(..., help="another experiment's folder (the reference)"),
+    variant: str = typer.Option("gtd", "--variant", help="the variant compared (gtd, nd, offline)"),
+    json_out: Path | None = typer.Option(None, "--json", help="also write the comparison here (JSON)"),
+) -> None:
+    """Two experiments paired by scene and seed: per metric the means, the median difference A - B, and
+    in how many pairs A is higher or lower."""
+    import json as _json
+
+    from .experiments.summary import compare_experiments, load_cells
+
+    try:
+        r = compare_experiments(load_cells(a), load_cells(b), variant)
+        if not r["pairs"]:
+            raise ConfigError(f"{a} and {b} have no (scene, seed) of variant {variant!r} in common (--variant)")
+    except PalopError as e:
+        _fail(e)
+    typer.echo(f"{a} (A) against {b} (B), {variant}, {r['pairs']} (scene, seed) pairs")
+    typer.echo("| metric | A | B | median A - B | A higher / lower / equal |")
+    typer.echo("|---|---:|---:|---:|---:|")
+    for m, x in r["metrics"].items():
+        if x["a"] is None:
+            continue
+        typer.echo(
+            f"| {m} | {x['a']:.3f} | {x['b']:.3f} | {x['median_diff']:+.3f} | {x['higher']} / {x['lower']} / {x['equal']} |"
+        )
+    if json_out is not None:
+        json_out.write_text(_json.dumps(r, indent=1))
+        typer.echo(f"wrote {json_out}")
+
+
 @experiment_app.command("noise-sweep")
 def experiment_noise_sweep(
     scene: str = typer.Option("bathroom_25", "--scene", help="the scene swept"),

@@ -284,3 +284,36 @@ def replace_readme_block(text: str, block: str, where: str = "README.md") -> str
             f"{where}: no results-table block (a line starting {README_BEGIN!r} and, below it, {README_END!r})"
         )
     return "".join(lines[: b + 1]) + block + "".join(lines[e:])
+
+
+def compare_experiments(a: list[dict], b: list[dict], variant: str = "gtd") -> dict:
+    """Two experiments' cells (:func:`load_cells`) of one variant, paired by (scene, seed): per metric,
+    the median and mean of ``a - b``, in how many pairs ``a`` is higher, lower, equal, and both means."""
+    ka = {(c["scene"], c["seed"]): c for c in a if c["variant"] == variant}
+    kb = {(c["scene"], c["seed"]): c for c in b if c["variant"] == variant}
+    both = sorted(set(ka) & set(kb))
+    out: dict = {
+        "variant": variant,
+        "pairs": len(both),
+        "cells": [f"{s}/{variant}-{d}" for s, d in both],
+        "metrics": {},
+    }
+    for m in METRICS:
+        xs, ys = [], []
+        for k in both:
+            x = cell_scores(ka[k]["evaluation"])[m]
+            y = cell_scores(kb[k]["evaluation"])[m]
+            if x is not None and y is not None:
+                xs.append(x)
+                ys.append(y)
+        d = np.subtract(xs, ys) if xs else np.zeros(0)
+        out["metrics"][m] = {
+            "a": float(np.mean(xs)) if xs else None,
+            "b": float(np.mean(ys)) if ys else None,
+            "median_diff": float(np.median(d)) if len(d) else None,
+            "mean_diff": float(np.mean(d)) if len(d) else None,
+            "higher": int((d > 1e-9).sum()),
+            "lower": int((d < -1e-9).sum()),
+            "equal": int((abs(d) <= 1e-9).sum()),
+        }
+    return out
