@@ -2,7 +2,8 @@
 
 Fast checks (every `make test`): every fenced block says what it is (sh, python, toml, text), every
 `palop` command in an `sh` block names a real subcommand and real options, every script and Make
-target it names exists, the TOML example loads, every link points inside the repository.
+target it names exists, the TOML example loads, every link points inside the repository, the
+results tables are generated from the shipped summary.
 
 The slow test (`make test-slow`) copies the working tree to a scratch folder (what a fresh clone
 holds) and runs every `sh` and `python` block there, in README order, each command as written except
@@ -170,6 +171,19 @@ def _scratch(dst: Path) -> None:
         if src.is_file():
             (dst / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst / f)
+
+
+def test_the_results_tables_are_generated_from_the_shipped_summary():
+    """The README's results tables are what `palop experiment summary --readme` makes of
+    docs/results/paper/summary.json: a number typed by hand, or a summary changed without the README
+    (or the other way round), fails here."""
+    from palop.evaluate.table import paper_table
+    from palop.experiments.summary import README_BEGIN, README_END, render_results, replace_readme_block
+
+    text = README.read_text()
+    assert text.count(README_BEGIN) == 1 and text.count(README_END) == 1
+    summary = json.loads((ROOT / "docs/results/paper/summary.json").read_text())
+    assert replace_readme_block(text, render_results(summary, paper_table())) == text
 
 
 @pytest.mark.slow
