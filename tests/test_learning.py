@@ -76,6 +76,50 @@ def test_resnet18_and_finetune_paths_train_and_reload(tmp_path):
         make_classifier("resnet18").fit([], [])
 
 
+def test_balance_weighs_classes_and_objects_and_changes_the_head():
+    from palop.learn.classifiers import ClassifierConfig, PropertyClassifier, sample_weights
+
+    y = [True] * 2 + [False] * 8
+    g = ["a", "a", "b", "b", "b", "b", "b", "b", "c", "c"]
+    assert np.allclose(sample_weights(y, g, "none"), 1.0)
+    w = sample_weights(y, g, "classes")
+    assert w[:2].sum() == pytest.approx(w[2:].sum()) and w.mean() == pytest.approx(1.0)
+    w = sample_weights(y, g, "objects")  # three (object, value) groups, each the same in all
+    assert w[:2].sum() == pytest.approx(w[2:8].sum()) == pytest.approx(w[8:].sum())
+    w = sample_weights(y, g, "objects+classes")
+    assert w[:2].sum() == pytest.approx(w[2:].sum()) and w[2:8].sum() == pytest.approx(w[8:].sum())
+    assert np.allclose(sample_weights(y, None, "objects"), 1.0)  # no groups: each crop alike
+    with pytest.raises(ConfigError, match="--balance"):
+        ClassifierConfig(balance="equal").validate()
+    # 5 positives among 95 negatives, the two overlapping: class weights move the boundary
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.normal(0.6, 1, (5, 8)), rng.normal(0, 1, (95, 8))]).astype(np.float32)
+    lab = [True] * 5 + [False] * 95
+    test = rng.normal(0.6, 1, (200, 8)).astype(np.float32)  # all positive
+    recall = {}
+    for b in ("none", "classes"):
+        clf = PropertyClassifier(ClassifierConfig(balance=b, linear_weight_decay=1e-1), "t:p")
+        clf.fit_features(x, lab)
+        recall[b] = float((clf.predict_features(test) > 0.5).mean())
+    assert recall["classes"] > recall["none"] + 0.2, recall
+    with pytest.raises(ConfigError, match="linear kind"):
+        PropertyClassifier(ClassifierConfig(kind="resnet18"), "t:p").fit_features(x, lab)
+
+
+def test_balance_works_for_the_fine_tuned_kinds_and_the_train_flag(tmp_path):
+    from palop.learn.classifiers import ClassifierConfig, make_classifier
+
+    rng = np.random.default_rng(0)
+    x = [rng.integers(0, 255, (20, 16, 3), dtype=np.uint8) for _ in range(8)]
+    clf = make_classifier("resnet18", "t:p", epochs=1, input_size=32, batch_size=4, balance="objects+classes")
+    hist = clf.fit(x, [True, False, False, False, False, False, False, False], groups=list("abbbbbcc"))
+    assert len(hist) == 1 and np.isfinite(hist[0]["loss"])
+    with pytest.raises(ConfigError, match="one group a crop"):
+        clf.fit(x, [True] * 4 + [False] * 4, groups=["a"])
+    c = ClassifierConfig.from_flags("efficientnet-lite0-linear", 50, 1e-3, None, "classes")
+    assert (c.linear_epochs, c.linear_lr, c.balance) == (50, 1e-3, "classes")
+
+
 def test_train_evaluate_table_report(learned_run, tmp_path):
     from palop.evaluate.evaluation import evaluate_run
     from palop.evaluate.groundtruth import SharedFrameError, check_disjoint

@@ -583,6 +583,12 @@ def train(
         None, "--lr", help="learning rate (default 1e-4 for the fine-tuned kinds, 1e-2 for the linear head)"
     ),
     input_size: int = typer.Option(96, "--input-size", help="crops are resized to this square, pixels"),
+    balance: str | None = typer.Option(
+        None,
+        "--balance",
+        help="weigh training crops: none, classes (both values alike), objects (each object alike), "
+        "objects+classes (default: the classifier's default)",
+    ),
     workers: int | None = typer.Option(None, "--workers", min=1, help="parallel trainings (default: 2 on 2+ cores)"),
 ) -> None:
     """Train rho[t,p] for every pair with both values in the run's T; models go to RUN/models."""
@@ -590,7 +596,7 @@ def train(
     from .learn.train import train_run
 
     try:
-        cfg = ClassifierConfig.from_flags(classifier, epochs, lr, input_size)
+        cfg = ClassifierConfig.from_flags(classifier, epochs, lr, input_size, balance)
         cfg.validate()
         res = train_run(
             run_dir,

@@ -42,6 +42,7 @@ __all__ = [
 
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
+BALANCE = ("none", "classes", "objects", "objects+classes")
 KINDS = {
     "resnet18": "ResNet-18 + linear head, fine-tuned (the paper's); from scratch unless ImageNet weights are cached",
     "efficientnet-lite0": "EfficientNet-Lite0, ImageNet weights from PyPI, fine-tuned",
@@ -65,16 +66,27 @@ class ClassifierConfig:
     linear_epochs: int = 300  # full-batch steps of the linear head
     linear_lr: float = 1e-2
     linear_weight_decay: float = 1e-3
+    # how training samples are weighted: "none" (each crop alike), "classes" (both values weigh the
+    # same), "objects" (each object's crops of a value weigh as one object), "objects+classes" (both)
+    balance: str = "none"
 
     @classmethod
     def from_flags(
-        cls, kind: str, epochs: int | None = None, lr: float | None = None, input_size: int | None = None
+        cls,
+        kind: str,
+        epochs: int | None = None,
+        lr: float | None = None,
+        input_size: int | None = None,
+        balance: str | None = None,
     ) -> ClassifierConfig:
-        """The config that ``--epochs``, ``--lr`` and ``--input-size`` ask for, for any kind: for the
-        linear head (full-batch steps on cached features) they set ``linear_epochs`` and ``linear_lr``."""
+        """The config that ``--epochs``, ``--lr``, ``--input-size`` and ``--balance`` ask for, for any
+        kind: for the linear head (full-batch steps on cached features) ``--epochs`` and ``--lr`` set
+        ``linear_epochs`` and ``linear_lr``."""
         c = cls(kind=kind)
         if input_size is not None:
             c = replace(c, input_size=input_size)
+        if balance is not None:
+            c = replace(c, balance=balance)
         if kind == "efficientnet-lite0-linear":
             return replace(
                 c,
@@ -90,6 +102,28 @@ class ClassifierConfig:
             raise ConfigError(f"input_size must be 32..512, got {self.input_size} (--input-size)")
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.linear_epochs < 1 or self.linear_lr <= 0:
             raise ConfigError("epochs and batch_size must be at least 1 and lr positive (--epochs, --lr)")
+        if self.balance not in BALANCE:
+            raise ConfigError(f"balance must be one of {', '.join(BALANCE)}, got {self.balance!r} (--balance)")
+
+
+def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | None, balance: str) -> np.ndarray:
+    """One weight a training sample, mean 1: ``classes`` makes both values weigh the same in all;
+    ``objects`` gives each (object, value) group the same weight (many views of one object count as
+    one object); ``objects+classes`` both. Without groups, ``objects`` falls back to each crop alike."""
+    y = np.asarray(labels, bool)
+    w = np.ones(len(y), np.float64)
+    if "objects" in balance and groups is not None:
+        keys = [f"{g}\0{int(v)}" for g, v in zip(groups, y)]
+        n: dict[str, int] = {}
+        for k in keys:
+            n[k] = n.get(k, 0) + 1
+        w = np.array([1.0 / n[k] for k in keys])
+    if "classes" in balance:
+        for v in (True, False):
+            m = y == v
+            if m.any():
+                w[m] *= 0.5 / w[m].sum()
+    return (w * len(w) / w.sum()).astype(np.float32) if len(w) else w.astype(np.float32)
 
 
 def classifier_names() -> dict[str, str]:
@@ -174,7 +208,7 @@ class PropertyClassifier:
         self.cfg.validate()
         self.pair = pair
         self.model = None
-        self.head = None  # (w, b) of the linear kind
+        self.head: dict | None = None  # (w, b) of the linear kind
         self.pretrained = False
         self.history: list[dict] = []
         self.cache = features
@@ -196,28 +230,34 @@ class PropertyClassifier:
         labels: Sequence[bool],
         keys: Sequence[str] | None = None,
         progress: Callable[[dict], None] | None = None,
+        groups: Sequence[str] | None = None,
     ) -> list[dict]:
-        """Train on crops with labels; ``keys`` (crop files) let the linear kind share features."""
+        """Train on crops with labels; ``keys`` (crop files) let the linear kind share features;
+        ``groups`` (each crop's object) are what ``balance = "objects"`` weighs by."""
         y = np.asarray(labels, np.float32)
         if len(images) != len(y) or len(y) == 0:
             raise ConfigError(f"fit needs crops and as many labels, got {len(images)} and {len(y)}")
+        if groups is not None and len(groups) != len(y):
+            raise ConfigError(f"fit needs one group a crop, got {len(groups)} for {len(y)} crops")
+        w = sample_weights(y > 0.5, groups, self.cfg.balance)
         torch = _torch()
         old = torch.get_num_threads()
         torch.set_num_threads(self.cfg.threads)
         try:
             if self.cfg.kind == "efficientnet-lite0-linear":
-                return self._fit_linear(images, y, keys, progress)
-            return self._fit_net(images, y, progress)
+                return self._fit_linear(images, y, keys, progress, w)
+            return self._fit_net(images, y, progress, w)
         finally:
             torch.set_num_threads(old)
 
-    def _fit_net(self, images, labels, progress):
+    def _fit_net(self, images, labels, progress, weights):
         torch = _torch()
         m = self._build()
         x_all = torch.from_numpy(preprocess(images, self.cfg.input_size))
         y_all = torch.from_numpy(labels)
+        w_all = torch.from_numpy(weights)
         opt = torch.optim.Adam(m.parameters(), lr=self.cfg.lr)
-        lossf = torch.nn.BCEWithLogitsLoss()
+        lossf = torch.nn.BCEWithLogitsLoss(reduction="none")
         g = torch.Generator().manual_seed(self.cfg.seed)
         n = len(labels)
         for ep in range(self.cfg.epochs):
@@ -234,7 +274,7 @@ class PropertyClassifier:
                     flip = torch.rand(len(idx), generator=g) < 0.5
                     x = torch.where(flip[:, None, None, None], x.flip(3), x)
                 out = m(x).squeeze(1)
-                loss = lossf(out, y)
+                loss = (lossf(out, y) * w_all[idx]).mean()
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -247,25 +287,47 @@ class PropertyClassifier:
         m.eval()
         return self.history
 
-    def _fit_linear(self, images, labels, keys, progress):
-        torch = _torch()
+    def _fit_linear(self, images, labels, keys, progress, weights):
         cache = self.cache or FeatureCache(self.cfg.input_size, self.cfg.threads)
         self.cache = cache
         keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
         lookup = dict(zip(keys, images))
-        f = torch.from_numpy(cache.features(keys, lambda ks: [lookup[k] for k in ks]))
+        f = cache.features(keys, lambda ks: [lookup[k] for k in ks])
+        return self._fit_head(f, labels, weights, progress)
+
+    def fit_features(
+        self, features: np.ndarray, labels: Sequence[bool], groups: Sequence[str] | None = None, progress=None
+    ) -> list[dict]:
+        """The linear kind's training on features already computed (pooled EfficientNet-Lite0, Nx1280)."""
+        if self.cfg.kind != "efficientnet-lite0-linear":
+            raise ConfigError(f"fit_features is for the linear kind, not {self.cfg.kind}")
+        y = np.asarray(labels, np.float32)
+        torch = _torch()
+        old = torch.get_num_threads()
+        torch.set_num_threads(self.cfg.threads)
+        try:
+            return self._fit_head(
+                np.asarray(features, np.float32), y, sample_weights(y > 0.5, groups, self.cfg.balance), progress
+            )
+        finally:
+            torch.set_num_threads(old)
+
+    def _fit_head(self, feats: np.ndarray, labels: np.ndarray, weights: np.ndarray, progress) -> list[dict]:
+        torch = _torch()
+        f = torch.from_numpy(feats)
         mu, sd = f.mean(0), f.std(0) + 1e-6
         z = (f - mu) / sd
         y = torch.from_numpy(labels)
+        w = torch.from_numpy(weights)
         torch.manual_seed(self.cfg.seed)
         lin = torch.nn.Linear(z.shape[1], 1)
         opt = torch.optim.Adam(lin.parameters(), lr=self.cfg.linear_lr, weight_decay=self.cfg.linear_weight_decay)
-        lossf = torch.nn.BCEWithLogitsLoss()
+        lossf = torch.nn.BCEWithLogitsLoss(reduction="none")
         t0 = time.perf_counter()
         every = max(1, self.cfg.linear_epochs // self.cfg.epochs)
         for step in range(self.cfg.linear_epochs):
             out = lin(z).squeeze(1)
-            loss = lossf(out, y)
+            loss = (lossf(out, y) * w).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -284,6 +346,15 @@ class PropertyClassifier:
         self.pretrained = True
         return self.history
 
+    def predict_features(self, features: np.ndarray) -> np.ndarray:
+        """The linear kind's probabilities from features already computed."""
+        torch = _torch()
+        if self.head is None:
+            raise ConfigError(f"classifier {self.pair} is not trained")
+        z = (torch.from_numpy(np.asarray(features, np.float32)) - self.head["mu"]) / self.head["sd"]
+        with torch.no_grad():
+            return torch.sigmoid(z @ self.head["weight"].T + self.head["bias"]).squeeze(1).numpy()
+
     # --- inference --------------------------------------------------------------------------
     def predict_proba(self, images: Sequence[np.ndarray], keys: Sequence[str] | None = None) -> np.ndarray:
         """The probability that the property holds, for each crop."""
@@ -300,9 +371,7 @@ class PropertyClassifier:
                 self.cache = cache
                 keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
                 lookup = dict(zip(keys, images))
-                f = torch.from_numpy(cache.features(keys, lambda ks: [lookup[k] for k in ks]))
-                z = (f - self.head["mu"]) / self.head["sd"]
-                return torch.sigmoid(z @ self.head["weight"].T + self.head["bias"]).squeeze(1).numpy()
+                return self.predict_features(cache.features(keys, lambda ks: [lookup[k] for k in ks]))
             if self.model is None:
                 raise ConfigError(f"classifier {self.pair} is not trained")
             out = []

@@ -101,6 +101,7 @@ class TorchTrainer:
             [s.positive for s in samples],
             keys=[str(dataset.root / f) for f in files],
             progress=progress,
+            groups=[s.const for s in samples],
         )
         seconds = time.perf_counter() - t0
         path = model_path(run_dir, pair)

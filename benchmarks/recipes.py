@@ -1,0 +1,192 @@
+"""How the default classifier's linear head is trained on the agent's own T: recipes side by side.
+
+The default classifier (``efficientnet-lite0-linear``) is a logistic regression on frozen, pooled
+EfficientNet-Lite0 features. T is not G: the agent sees few objects, many times, from close, and
+passive labels pile up the value an object starts with. This benchmark takes finished runs (an
+experiment folder of ``SCENE/VARIANT-SEED/run`` cells beside ``SCENE/G``), computes every crop's
+features once (cached on disk), and trains each recipe's head for every pair that has both values
+in T, scored on G as ``evaluate_run`` scores: weighted precision / recall / F1 over the pairs
+(weighted by |G|), per cell, then the mean over cells and the paired difference to the first
+recipe (the default).
+
+Use it on validation scenes only (it is a development tool: what it picks becomes a default).
+
+    python benchmarks/recipes.py --runs runs/experiments/pair-nearest-4scenes-gtd
+    python benchmarks/recipes.py --quick            # one short run on kitchen_20 (minutes)
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, result_line, write_json  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def recipes() -> dict[str, dict]:
+    """name -> ClassifierConfig fields (the first is the default)."""
+    return {
+        "default": {},
+        "balanced": {"balance": "classes"},
+        "objects": {"balance": "objects"},
+        "objects+classes": {"balance": "objects+classes"},
+        "wd1e-2": {"linear_weight_decay": 1e-2},
+        "wd1e-1": {"linear_weight_decay": 1e-1},
+        "balanced+wd1e-1": {"balance": "classes", "linear_weight_decay": 1e-1},
+        "objects+wd1e-1": {"balance": "objects", "linear_weight_decay": 1e-1},
+        "steps100": {"linear_epochs": 100},
+    }
+
+
+def features_of(ds, cache_dir: Path, fc) -> dict[str, np.ndarray]:
+    """file -> pooled feature for every crop of a dataset, cached in ``cache_dir`` by the dataset's path."""
+    files = sorted({s.file for s in ds.samples()})
+    key = hashlib.sha1(str(Path(ds.root).resolve()).encode()).hexdigest()[:16]
+    path = cache_dir / f"{key}.npz"
+    have: dict[str, np.ndarray] = {}
+    if path.exists():
+        with np.load(path) as z:
+            have = dict(zip(z["files"].tolist(), z["feats"]))
+    missing = [f for f in files if f not in have]
+    if missing:
+        from palop.learn.train import load_crops
+
+        root = str(ds.root) + "/"
+        for i in range(0, len(missing), 256):
+            chunk = missing[i : i + 256]
+            f = fc.features([root + m for m in chunk], lambda ks: load_crops(ds, [k[len(root) :] for k in ks]))
+            have.update(zip(chunk, f))
+            fc.feats.clear()
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        names = sorted(have)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez(tmp, files=np.array(names), feats=np.stack([have[n] for n in names]))
+        tmp.replace(path)
+    return have
+
+
+def cells_of(folder: Path) -> list[tuple[str, Path, Path]]:
+    """(cell name, run dir, G dir) of an experiment folder's finished agent cells."""
+    out = []
+    for g in sorted(folder.glob("*/G")):
+        for run in sorted(g.parent.glob("*-*/run")):
+            if (run / "dataset.sqlite").exists() and not run.parent.name.startswith("offline"):
+                out.append((f"{g.parent.name}/{run.parent.name}", run, g))
+    return out
+
+
+def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[str, dict]:
+    """Each recipe's per-pair metrics and weighted average on one cell."""
+    from palop.evaluate.metrics import pair_metrics, weighted_average
+    from palop.learn import Dataset
+    from palop.learn.classifiers import PropertyClassifier
+
+    T, G = Dataset(run), Dataset(g)
+    try:
+        ft, fg = features_of(T, cache_dir, fc), features_of(G, cache_dir, fc)
+        tc, gc = T.counts(), G.counts()
+        pairs = sorted({(t, p) for t, p, _ in gc if tc.get((t, p, True)) and tc.get((t, p, False))})
+        out: dict[str, dict] = {name: {} for name in configs}
+        for t, p in pairs:
+            ts, gs = T.samples(t, p), G.samples(t, p)
+            xt = np.stack([ft[s.file] for s in ts])
+            xg = np.stack([fg[s.file] for s in gs])
+            yt = [s.positive for s in ts]
+            for name, cfg in configs.items():
+                clf = PropertyClassifier(cfg, f"{t}:{p}")
+                clf.fit_features(xt, yt, groups=[s.const for s in ts])
+                prob = clf.predict_features(xg)
+                row = pair_metrics([s.positive for s in gs], prob, clf.cfg.threshold)
+                row["G"] = len(gs)
+                out[name][f"{t}:{p}"] = row
+        return {name: {"pairs": rows, "weighted": weighted_average(rows)} for name, rows in out.items()}
+    finally:
+        T.close()
+        G.close()
+
+
+def quick_runs(work: Path) -> Path:
+    """One short agent cell on a validation scene, laid out as an experiment folder."""
+    from palop.config import RunConfig
+    from palop.pipeline import run_scene
+
+    cfg = RunConfig.from_dict({"env": {"name": "household", "scene": "kitchen_20"}, "agent": {"iterations": 400}})
+    run_scene(cfg, work / "kitchen_20" / "gtd-0", gt=work / "kitchen_20" / "G", gt_poses=150)
+    return work
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=Path, help="an experiment folder of finished cells (validation scenes)")
+    ap.add_argument("--quick", action="store_true", help="without --runs: one 400-iteration run of kitchen_20")
+    ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "cache" / "features")
+    ap.add_argument("--only", help="comma-separated recipe names (default: all)")
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "recipes.json")
+    a = ap.parse_args()
+    from palop.learn.classifiers import ClassifierConfig, FeatureCache
+
+    names = list(recipes())
+    if a.only:
+        names = [names[0]] + [n for n in a.only.split(",") if n != names[0]]
+    configs = {n: ClassifierConfig(**recipes()[n]) for n in names}
+    work = None
+    if a.runs is None:
+        if not a.quick:
+            ap.error("give --runs FOLDER (finished validation cells) or --quick")
+        from palop.sim.gl import choose_backend
+
+        choose_backend()
+        work = Path(tempfile.mkdtemp(prefix="palop-bench-recipes-"))
+        print("a short run of kitchen_20 (400 iterations) ...", flush=True)
+        folder = quick_runs(work)
+    else:
+        folder = a.runs
+    cells = cells_of(folder)
+    if not cells:
+        ap.error(f"no finished cells in {folder} (expected SCENE/VARIANT-SEED/run beside SCENE/G)")
+    fc = FeatureCache(96, 1)
+    per_cell: dict[str, dict] = {}
+    t0 = time.perf_counter()
+    for i, (name, run, g) in enumerate(cells, 1):
+        per_cell[name] = score_cell(run, g, configs, a.cache if work is None else work / "features", fc)
+        d = per_cell[name]["default"]["weighted"]
+        print(f"[{i}/{len(cells)}] {name}: {d['pairs']} pairs, default P {d['precision']:.3f} R {d['recall']:.3f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    rows = []
+    for n in names:
+        vals = {m: [per_cell[c][n]["weighted"][m] for c in per_cell] for m in ("precision", "recall", "f1")}
+        base = {m: [per_cell[c]["default"]["weighted"][m] for c in per_cell] for m in vals}
+        diff = {m: [x - y for x, y in zip(vals[m], base[m])] for m in vals}
+        rows.append({"recipe": n, "config": recipes()[n], **{m: float(np.mean(v)) for m, v in vals.items()},
+                     **{f"{m}_median_diff": statistics.median(diff[m]) for m in diff},
+                     "f1_cells_higher": sum(x > 1e-9 for x in diff["f1"]),
+                     "f1_cells_lower": sum(x < -1e-9 for x in diff["f1"])})
+    print(f"\n{len(cells)} cells of {folder}\n")
+    print(f"{'recipe':18s} {'P':>6s} {'R':>6s} {'F1':>6s} {'dP':>7s} {'dR':>7s} {'dF1':>7s}  F1 higher/lower")
+    for r in rows:
+        print(f"{r['recipe']:18s} {r['precision']:6.3f} {r['recall']:6.3f} {r['f1']:6.3f} "
+              f"{r['precision_median_diff']:+7.3f} {r['recall_median_diff']:+7.3f} {r['f1_median_diff']:+7.3f}  "
+              f"{r['f1_cells_higher']}/{r['f1_cells_lower']}")
+    out = a.out.with_name("recipes-quick.json") if a.quick and a.runs is None else a.out
+    write_json(out, {"machine": machine(), "runs": str(folder), "cells": per_cell, "rows": rows})
+    best = max(rows, key=lambda r: r["f1"])
+    print(result_line(cells=len(cells), default_f1=rows[0]["f1"], default_precision=rows[0]["precision"],
+                      best_recipe=best["recipe"], best_f1=best["f1"], best_precision=best["precision"]))
+    if work is not None:
+        import shutil
+
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
