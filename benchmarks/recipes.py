@@ -45,6 +45,12 @@ def recipes() -> dict[str, dict]:
         "balanced+wd1e-1": {"balance": "classes", "linear_weight_decay": 1e-1},
         "objects+wd1e-1": {"balance": "objects", "linear_weight_decay": 1e-1},
         "steps100": {"linear_epochs": 100},
+        "wd3e-1": {"linear_weight_decay": 3e-1},
+        "wd1": {"linear_weight_decay": 1.0},
+        "objects+wd3e-1": {"balance": "objects", "linear_weight_decay": 3e-1},
+        "objects+wd1": {"balance": "objects", "linear_weight_decay": 1.0},
+        "objects+classes+wd3e-1": {"balance": "objects+classes", "linear_weight_decay": 3e-1},
+        "objects+wd3": {"balance": "objects", "linear_weight_decay": 3.0},
     }
 
 

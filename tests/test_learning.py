@@ -120,6 +120,24 @@ def test_balance_works_for_the_fine_tuned_kinds_and_the_train_flag(tmp_path):
     assert (c.linear_epochs, c.linear_lr, c.balance) == (50, 1e-3, "classes")
 
 
+def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
+    from palop.config import RunConfig
+    from palop.learn.classifiers import ClassifierConfig
+
+    c = ClassifierConfig.from_spec("efficientnet-lite0-linear:balance=objects, linear_weight_decay=0.1,flip=false")
+    assert (c.kind, c.balance, c.linear_weight_decay, c.flip) == ("efficientnet-lite0-linear", "objects", 0.1, False)
+    assert ClassifierConfig.from_spec("resnet18") == ClassifierConfig(kind="resnet18")
+    assert ClassifierConfig.from_flags("efficientnet-lite0-linear:balance=classes", 20).balance == "classes"
+    for bad, what in (("resnet18:epochs=ten", "epochs must be a int"), ("resnet18:colour=red", "key one of"),
+                      ("resnet18:epochs", "key=value"), ("resnet18:kind=x", "key one of")):
+        with pytest.raises(ConfigError, match=what):
+            ClassifierConfig.from_spec(bad)
+    with pytest.raises(ConfigError, match="--balance"):
+        RunConfig(classifier="efficientnet-lite0-linear:balance=equal").validate()
+    with pytest.raises(UnknownNameError):
+        RunConfig(classifier="resnet81:epochs=2").validate()
+
+
 def test_train_evaluate_table_report(learned_run, tmp_path):
     from palop.evaluate.evaluation import evaluate_run
     from palop.evaluate.groundtruth import SharedFrameError, check_disjoint

@@ -383,7 +383,9 @@ def run(
     ),
     planner: str = typer.Option("palop", "--planner", help="planner backend (see `palop planners`)"),
     classifier: str = typer.Option(
-        DEFAULT_CLASSIFIER, "--classifier", help="what the Train action trains (see `palop classifiers`), or none"
+        DEFAULT_CLASSIFIER,
+        "--classifier",
+        help="what the Train action trains (see `palop classifiers`; KIND:key=value,... sets its options), or none",
     ),
 ) -> None:
     """Run the agent (Algorithm 1) on a scene: plan, act, collect labelled crops, train."""
@@ -571,7 +573,9 @@ def classifiers() -> None:
 def train(
     run_dir: Path = typer.Argument(..., help="run directory (or a ground-truth set, for the baseline)"),
     classifier: str = typer.Option(
-        DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"
+        DEFAULT_CLASSIFIER,
+        "--classifier",
+        help="classifier kind (see `palop classifiers`), options after a colon: KIND:balance=objects,linear_weight_decay=0.1",
     ),
     epochs: int | None = typer.Option(
         None,
@@ -640,7 +644,9 @@ def baseline(
     train_gt: Path = typer.Argument(..., help="a second ground-truth set of the scene (another --seed)"),
     gt: Path = typer.Option(..., "--gt", help="the ground-truth set to evaluate on"),
     classifier: str = typer.Option(
-        DEFAULT_CLASSIFIER, "--classifier", help="classifier kind (see `palop classifiers`)"
+        DEFAULT_CLASSIFIER,
+        "--classifier",
+        help="classifier kind (see `palop classifiers`), options after a colon: KIND:balance=objects,linear_weight_decay=0.1",
     ),
 ) -> None:
     """The offline baseline: train on one ground-truth set, evaluate on another."""
@@ -648,7 +654,7 @@ def baseline(
     from .learn.classifiers import ClassifierConfig
 
     try:
-        res = offline_baseline(train_gt, gt, ClassifierConfig(kind=classifier))
+        res = offline_baseline(train_gt, gt, ClassifierConfig.from_spec(classifier))
     except PalopError as e:
         _fail(e)
     w = res["weighted"]["all"]

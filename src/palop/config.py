@@ -170,7 +170,7 @@ class RunConfig:
         if self.classifier != "none":
             from .learn.classifiers import ClassifierConfig
 
-            ClassifierConfig(kind=self.classifier).validate()
+            ClassifierConfig.from_spec(self.classifier).validate()
 
     def to_dict(self) -> dict[str, Any]:
         """The tree as plain JSON-ready dicts (what config.json holds)."""

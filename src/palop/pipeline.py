@@ -106,7 +106,7 @@ def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] 
     )
     if not rest:
         return []
-    return train_run(rd.root, ClassifierConfig(kind=classifier), pairs=rest, workers=1, progress=progress)
+    return train_run(rd.root, ClassifierConfig.from_spec(classifier), pairs=rest, workers=1, progress=progress)
 
 
 def retrain_all(run_dir: Path, classifier: str, progress: Callable[[dict], None] | None = None) -> list[dict]:
@@ -121,7 +121,7 @@ def retrain_all(run_dir: Path, classifier: str, progress: Callable[[dict], None]
     kept = rd.root / "models-agent"
     if rd.models.exists() and not kept.exists():
         os.replace(rd.models, kept)
-    return train_run(rd.root, ClassifierConfig(kind=classifier), workers=1, progress=progress)
+    return train_run(rd.root, ClassifierConfig.from_spec(classifier), workers=1, progress=progress)
 
 
 def run_scene(

@@ -119,7 +119,7 @@ def make_trainer(classifier: str) -> Trainer | None:
     from ..learn.classifiers import ClassifierConfig
     from ..learn.train import TorchTrainer
 
-    return TorchTrainer(ClassifierConfig(kind=classifier))
+    return TorchTrainer(ClassifierConfig.from_spec(classifier))
 
 
 def _redone(rd: RunDir) -> int:

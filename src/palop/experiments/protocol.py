@@ -209,7 +209,7 @@ def _run_cell(cfg: ExperimentConfig, cell: Cell, cdir, root: Path, progress) -> 
         train_gt = ground_truth_set(rc, root / cell.scene / "G-train", cfg.gt_poses, cfg.gt_seed + 1000)
         times["collect_train_gt"] = time.perf_counter() - t
         t = time.perf_counter()
-        ev = offline_baseline(train_gt, gt, ClassifierConfig(kind=cfg.classifier))
+        ev = offline_baseline(train_gt, gt, ClassifierConfig.from_spec(cfg.classifier))
         times["train_and_evaluate"] = time.perf_counter() - t
         write_json(cdir.evaluation, ev)
         evaluation = cdir.evaluation

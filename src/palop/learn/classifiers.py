@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +71,36 @@ class ClassifierConfig:
     balance: str = "none"
 
     @classmethod
+    def from_spec(cls, spec: str) -> ClassifierConfig:
+        """A classifier spec, ``KIND`` or ``KIND:key=value,key=value`` (any field of this config),
+        e.g. ``efficientnet-lite0-linear:balance=objects,linear_weight_decay=0.1``."""
+        kind, _, opts = (spec or DEFAULT_CLASSIFIER).partition(":")
+        kw: dict[str, object] = {}
+        known = {f.name: f for f in fields(cls)}
+        for item in filter(None, (o.strip() for o in opts.split(","))):
+            key, eq, value = item.partition("=")
+            key = key.strip()
+            if not eq or key not in known or key == "kind":
+                raise ConfigError(
+                    f"classifier spec {spec!r}: {item!r} is not key=value with key one of "
+                    f"{', '.join(k for k in known if k != 'kind')} (--classifier, run.classifier)"
+                )
+            default = getattr(cls(), key)
+            try:
+                if isinstance(default, bool):
+                    if value.strip().lower() not in ("true", "false", "1", "0"):
+                        raise ValueError(value)
+                    kw[key] = value.strip().lower() in ("true", "1")
+                else:
+                    kw[key] = type(default)(value.strip())
+            except ValueError:
+                raise ConfigError(
+                    f"classifier spec {spec!r}: {key} must be a {type(default).__name__}, got {value!r} "
+                    "(--classifier, run.classifier)"
+                ) from None
+        return cls(kind=kind.strip(), **kw)  # type: ignore[arg-type]
+
+    @classmethod
     def from_flags(
         cls,
         kind: str,
@@ -82,12 +112,12 @@ class ClassifierConfig:
         """The config that ``--epochs``, ``--lr``, ``--input-size`` and ``--balance`` ask for, for any
         kind: for the linear head (full-batch steps on cached features) ``--epochs`` and ``--lr`` set
         ``linear_epochs`` and ``linear_lr``."""
-        c = cls(kind=kind)
+        c = cls.from_spec(kind)
         if input_size is not None:
             c = replace(c, input_size=input_size)
         if balance is not None:
             c = replace(c, balance=balance)
-        if kind == "efficientnet-lite0-linear":
+        if c.kind == "efficientnet-lite0-linear":
             return replace(
                 c,
                 linear_epochs=epochs if epochs is not None else c.linear_epochs,
