@@ -123,10 +123,13 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
 
 def quick_runs(work: Path) -> Path:
     """One short agent cell on a validation scene, laid out as an experiment folder."""
-    from palop.config import RunConfig
+    from palop.config import AgentConfig, EnvConfig, RunConfig
     from palop.pipeline import run_scene
 
-    cfg = RunConfig.from_dict({"env": {"name": "household", "scene": "kitchen_20"}, "agent": {"iterations": 400}})
+    cfg = RunConfig(
+        env=EnvConfig(name="household", scene="kitchen_20"),
+        agent=AgentConfig(iterations=400, sufficient=30, pair_order="nearest"),
+    )
     run_scene(cfg, work / "kitchen_20" / "gtd-0", gt=work / "kitchen_20" / "G", gt_poses=150)
     return work
 

@@ -41,6 +41,19 @@ def test_config_errors_are_clear(tmp_path):
     assert {c.variant for c in cells if c.kind == "agent"} == {"gtd", "nd"}
 
 
+def test_every_shipped_experiment_config_loads_and_validates():
+    from pathlib import Path
+
+    from palop.experiments.protocol import load_config
+
+    shipped = sorted(Path("experiments").glob("*.toml"))
+    assert len(shipped) >= 5
+    for f in shipped:
+        cfg = load_config(f)
+        cfg.run.validate()  # the classifier spec, the agent's options: what every cell would run
+        assert plan_cells(cfg), f
+
+
 def test_tiny_experiment_on_ray_local_then_resume_and_a_failed_cell(tmp_path):
     pytest.importorskip("ray")
     cfg = _cfg(tmp_path, 'variants = ["gtd", "broken"]\ndetectors = {broken = "no-such-detector"}\nbaseline = true')
