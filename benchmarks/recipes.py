@@ -51,7 +51,36 @@ def recipes() -> dict[str, dict]:
         "objects+wd1": {"balance": "objects", "linear_weight_decay": 1.0},
         "objects+classes+wd3e-1": {"balance": "objects+classes", "linear_weight_decay": 3e-1},
         "objects+wd3": {"balance": "objects", "linear_weight_decay": 3.0},
+        # benchmark-only weightings (keys starting with "_" are not ClassifierConfig fields): in each
+        # bin of crop size (a proxy for distance and partial views) both values weigh the same
+        "views+wd1e-1": {"_weights": "views", "linear_weight_decay": 1e-1},
+        "views+objects+wd1e-1": {"_weights": "views+objects", "linear_weight_decay": 1e-1},
+        "aug1+objects+wd1e-1": {"augment": 1, "balance": "objects", "linear_weight_decay": 1e-1},
+        "aug2+objects+wd1e-1": {"augment": 2, "balance": "objects", "linear_weight_decay": 1e-1},
+        "aug2+wd1e-1": {"augment": 2, "linear_weight_decay": 1e-1},
+        "aug2": {"augment": 2},
     }
+
+
+def view_weights(samples, labels, with_objects: bool, bins: int = 5) -> np.ndarray:
+    """Weights that make both values weigh the same within each quantile bin of crop area (each bin
+    weighs by its share of the crops); with objects, each (object, value) group first weighs as one."""
+    from palop.learn.classifiers import sample_weights
+
+    y = np.asarray(labels, bool)
+    area = np.array([max(1, (s.box[2] - s.box[0]) * (s.box[3] - s.box[1])) for s in samples], float)
+    edges = np.quantile(np.log(area), np.linspace(0, 1, bins + 1)[1:-1])
+    b = np.searchsorted(edges, np.log(area))
+    w = sample_weights(y, [s.const for s in samples], "objects") if with_objects else np.ones(len(y))
+    out = np.zeros(len(y))
+    for k in np.unique(b):
+        m = b == k
+        share = m.sum() / len(y)
+        for v in (True, False):
+            mv = m & (y == v)
+            if mv.any():
+                out[mv] = w[mv] / w[mv].sum() * share / (2 if (m & (y != v)).any() else 1)
+    return (out * len(out) / out.sum()).astype(np.float32)
 
 
 def features_of(ds, cache_dir: Path, fc) -> dict[str, np.ndarray]:
@@ -81,6 +110,35 @@ def features_of(ds, cache_dir: Path, fc) -> dict[str, np.ndarray]:
     return have
 
 
+def augmented_features_of(ds, cache_dir: Path, fc, copies: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """file#augI -> feature of the I-th augmented copy of every crop (as ``fit`` makes them), cached."""
+    from palop.learn.classifiers import augment_crop
+    from palop.learn.train import load_crops
+
+    files = sorted({s.file for s in ds.samples()})
+    key = hashlib.sha1(f"{Path(ds.root).resolve()}#aug{copies}s{seed}".encode()).hexdigest()[:16]
+    path = cache_dir / f"{key}.npz"
+    if path.exists():
+        with np.load(path) as z:
+            return dict(zip(z["files"].tolist(), z["feats"]))
+    root = str(ds.root) + "/"
+    have: dict[str, np.ndarray] = {}
+    for i in range(0, len(files), 128):
+        chunk = files[i : i + 128]
+        crops = dict(zip(chunk, load_crops(ds, chunk)))
+        names = [f"{f}#aug{j}" for j in range(copies) for f in chunk]
+        ims = {n: augment_crop(crops[n.rsplit("#aug", 1)[0]], root + n, seed) for n in names}
+        f = fc.features(names, lambda ks, ims=ims: [ims[k] for k in ks])
+        have.update(zip(names, f))
+        fc.feats.clear()
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    names = sorted(have)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, files=np.array(names), feats=np.stack([have[n] for n in names]))
+    tmp.replace(path)
+    return have
+
+
 def cells_of(folder: Path) -> list[tuple[str, Path, Path]]:
     """(cell name, run dir, G dir) of an experiment folder's finished agent cells."""
     out = []
@@ -95,11 +153,13 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
     """Each recipe's per-pair metrics and weighted average on one cell."""
     from palop.evaluate.metrics import pair_metrics, weighted_average
     from palop.learn import Dataset
-    from palop.learn.classifiers import PropertyClassifier
+    from palop.learn.classifiers import PropertyClassifier, sample_weights
 
     T, G = Dataset(run), Dataset(g)
     try:
         ft, fg = features_of(T, cache_dir, fc), features_of(G, cache_dir, fc)
+        copies = max(c.augment for c in configs.values())
+        fa = augmented_features_of(T, cache_dir, fc, copies) if copies else {}
         tc, gc = T.counts(), G.counts()
         pairs = sorted({(t, p) for t, p, _ in gc if tc.get((t, p, True)) and tc.get((t, p, False))})
         out: dict[str, dict] = {name: {} for name in configs}
@@ -110,7 +170,14 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
             yt = [s.positive for s in ts]
             for name, cfg in configs.items():
                 clf = PropertyClassifier(cfg, f"{t}:{p}")
-                clf.fit_features(xt, yt, groups=[s.const for s in ts])
+                how = recipes()[name].get("_weights")
+                groups = [s.const for s in ts]
+                w = view_weights(ts, yt, "objects" in how) if how else sample_weights(yt, groups, cfg.balance)
+                x, y = xt, list(yt)
+                for j in range(cfg.augment):  # as fit makes them: each copy weighs as its crop
+                    x = np.concatenate([x, np.stack([fa[f"{s.file}#aug{j}"] for s in ts])])
+                y, w = y * (cfg.augment + 1), np.concatenate([w] * (cfg.augment + 1))
+                clf.fit_features(x, y, weights=w)
                 prob = clf.predict_features(xg)
                 row = pair_metrics([s.positive for s in gs], prob, clf.cfg.threshold)
                 row["G"] = len(gs)
@@ -147,7 +214,7 @@ def main() -> None:
     names = list(recipes())
     if a.only:
         names = [names[0]] + [n for n in a.only.split(",") if n != names[0]]
-    configs = {n: ClassifierConfig(**recipes()[n]) for n in names}
+    configs = {n: ClassifierConfig(**{k: v for k, v in recipes()[n].items() if not k.startswith("_")}) for n in names}
     work = None
     if a.runs is None:
         if not a.quick:

@@ -120,6 +120,23 @@ def test_balance_works_for_the_fine_tuned_kinds_and_the_train_flag(tmp_path):
     assert (c.linear_epochs, c.linear_lr, c.balance) == (50, 1e-3, "classes")
 
 
+def test_augmented_copies_are_smaller_partial_views_made_the_same_each_time():
+    from palop.learn.classifiers import ClassifierConfig, augment_crop, make_classifier
+
+    rng = np.random.default_rng(0)
+    im = rng.integers(0, 255, (60, 40, 3), dtype=np.uint8)
+    a, b, c = augment_crop(im, "k"), augment_crop(im, "k"), augment_crop(im, "other")
+    assert np.array_equal(a, b) and a.dtype == np.uint8 and a.shape[2] == 3
+    assert a.shape[0] <= 60 and a.shape[1] <= 40 and a.shape[0] * a.shape[1] < 60 * 40
+    assert not np.array_equal(a, c) or a.shape != c.shape
+    with pytest.raises(ConfigError, match="--augment"):
+        ClassifierConfig(augment=17).validate()
+    x = [rng.integers(0, 255, (20, 16, 3), dtype=np.uint8) for _ in range(6)]
+    clf = make_classifier("resnet18", "t:p", epochs=1, input_size=32, batch_size=4, augment=2)
+    hist = clf.fit(x, [True] * 3 + [False] * 3, groups=list("aaabbb"))
+    assert len(hist) == 1 and np.isfinite(hist[0]["loss"])
+
+
 def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
     from palop.config import RunConfig
     from palop.learn.classifiers import ClassifierConfig

@@ -69,6 +69,9 @@ class ClassifierConfig:
     # how training samples are weighted: "none" (each crop alike), "classes" (both values weigh the
     # same), "objects" (each object's crops of a value weigh as one object), "objects+classes" (both)
     balance: str = "none"
+    # extra training copies of each crop, each made smaller (a farther view), cut (a partial view) and
+    # lit differently: T's views are close and whole, G's are as random navigation sees objects
+    augment: int = 0
 
     @classmethod
     def from_spec(cls, spec: str) -> ClassifierConfig:
@@ -132,6 +135,8 @@ class ClassifierConfig:
             raise ConfigError(f"input_size must be 32..512, got {self.input_size} (--input-size)")
         if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.linear_epochs < 1 or self.linear_lr <= 0:
             raise ConfigError("epochs and batch_size must be at least 1 and lr positive (--epochs, --lr)")
+        if not 0 <= self.augment <= 16:
+            raise ConfigError(f"augment must be 0..16 copies a crop, got {self.augment} (--augment)")
         if self.balance not in BALANCE:
             raise ConfigError(f"balance must be one of {', '.join(BALANCE)}, got {self.balance!r} (--balance)")
 
@@ -154,6 +159,27 @@ def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | 
             if m.any():
                 w[m] *= 0.5 / w[m].sum()
     return (w * len(w) / w.sum()).astype(np.float32) if len(w) else w.astype(np.float32)
+
+
+def augment_crop(im: np.ndarray, key: str, seed: int = 0) -> np.ndarray:
+    """One augmented copy of a crop, the same for the same (key, seed): shrunk to 35-100% of its size
+    (a farther view, fewer pixels), a window of 65-100% of each side kept (a partial view), brightness
+    and contrast moved up to 15%."""
+    import zlib
+
+    from PIL import Image
+
+    rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
+    h, w = im.shape[:2]
+    fh, fw = rng.uniform(0.65, 1.0, 2)
+    ch, cw = max(2, round(h * fh)), max(2, round(w * fw))
+    y0, x0 = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))
+    out = Image.fromarray(np.ascontiguousarray(im[y0 : y0 + ch, x0 : x0 + cw]))
+    k = rng.uniform(0.35, 1.0)
+    out = out.resize((max(2, round(cw * k)), max(2, round(ch * k))), Image.Resampling.BILINEAR)
+    a = np.asarray(out, np.float32)
+    a = (a - a.mean()) * rng.uniform(0.85, 1.15) + a.mean() * rng.uniform(0.85, 1.15)
+    return np.clip(a, 0, 255).astype(np.uint8)
 
 
 def classifier_names() -> dict[str, str]:
@@ -270,6 +296,13 @@ class PropertyClassifier:
         if groups is not None and len(groups) != len(y):
             raise ConfigError(f"fit needs one group a crop, got {len(groups)} for {len(y)} crops")
         w = sample_weights(y > 0.5, groups, self.cfg.balance)
+        if self.cfg.augment:  # copies weigh as their crop: the balance above is kept
+            keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
+            extra = [(f"{k}#aug{i}", im) for i in range(self.cfg.augment) for k, im in zip(keys, images)]
+            images = list(images) + [augment_crop(im, k, self.cfg.seed) for k, im in extra]
+            keys = keys + [k for k, _ in extra]
+            y = np.concatenate([y] * (self.cfg.augment + 1))
+            w = np.concatenate([w] * (self.cfg.augment + 1))
         torch = _torch()
         old = torch.get_num_threads()
         torch.set_num_threads(self.cfg.threads)
@@ -326,19 +359,24 @@ class PropertyClassifier:
         return self._fit_head(f, labels, weights, progress)
 
     def fit_features(
-        self, features: np.ndarray, labels: Sequence[bool], groups: Sequence[str] | None = None, progress=None
+        self,
+        features: np.ndarray,
+        labels: Sequence[bool],
+        groups: Sequence[str] | None = None,
+        progress=None,
+        weights: np.ndarray | None = None,
     ) -> list[dict]:
-        """The linear kind's training on features already computed (pooled EfficientNet-Lite0, Nx1280)."""
+        """The linear kind's training on features already computed (pooled EfficientNet-Lite0, Nx1280);
+        ``weights`` (one a sample) replace the config's ``balance``."""
         if self.cfg.kind != "efficientnet-lite0-linear":
             raise ConfigError(f"fit_features is for the linear kind, not {self.cfg.kind}")
         y = np.asarray(labels, np.float32)
+        w = sample_weights(y > 0.5, groups, self.cfg.balance) if weights is None else np.asarray(weights, np.float32)
         torch = _torch()
         old = torch.get_num_threads()
         torch.set_num_threads(self.cfg.threads)
         try:
-            return self._fit_head(
-                np.asarray(features, np.float32), y, sample_weights(y > 0.5, groups, self.cfg.balance), progress
-            )
+            return self._fit_head(np.asarray(features, np.float32), y, w, progress)
         finally:
             torch.set_num_threads(old)
 
