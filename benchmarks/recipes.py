@@ -7,7 +7,7 @@ experiment folder of ``SCENE/VARIANT-SEED/run`` cells beside ``SCENE/G``), compu
 features once (cached on disk), and trains each recipe's head for every pair that has both values
 in T, scored on G as ``evaluate_run`` scores: weighted precision / recall / F1 over the pairs
 (weighted by |G|), per cell, then the mean over cells and the paired difference to the first
-recipe (the default).
+recipe (the recipe before palop's default was chosen here; ``default`` is palop's default now).
 
 Use it on validation scenes only (it is a development tool: what it picks becomes a default).
 
@@ -33,10 +33,15 @@ from _common import machine, result_line, write_json  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 
 
+# the recipe before this benchmark chose the default: every recipe below changes it
+BEFORE = {"balance": "none", "augment": 0, "linear_weight_decay": 1e-3}
+
+
 def recipes() -> dict[str, dict]:
-    """name -> ClassifierConfig fields (the first is the default)."""
+    """name -> ClassifierConfig fields changed from BEFORE (the first is BEFORE itself)."""
     return {
-        "default": {},
+        "before": {},
+        "default": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1},  # palop's default now
         "balanced": {"balance": "classes"},
         "objects": {"balance": "objects"},
         "objects+classes": {"balance": "objects+classes"},
@@ -214,7 +219,10 @@ def main() -> None:
     names = list(recipes())
     if a.only:
         names = [names[0]] + [n for n in a.only.split(",") if n != names[0]]
-    configs = {n: ClassifierConfig(**{k: v for k, v in recipes()[n].items() if not k.startswith("_")}) for n in names}
+    configs = {
+        n: ClassifierConfig(**(BEFORE | {k: v for k, v in recipes()[n].items() if not k.startswith("_")}))
+        for n in names
+    }
     work = None
     if a.runs is None:
         if not a.quick:
@@ -235,13 +243,13 @@ def main() -> None:
     t0 = time.perf_counter()
     for i, (name, run, g) in enumerate(cells, 1):
         per_cell[name] = score_cell(run, g, configs, a.cache if work is None else work / "features", fc)
-        d = per_cell[name]["default"]["weighted"]
-        print(f"[{i}/{len(cells)}] {name}: {d['pairs']} pairs, default P {d['precision']:.3f} R {d['recall']:.3f} "
+        d = per_cell[name]["before"]["weighted"]
+        print(f"[{i}/{len(cells)}] {name}: {d['pairs']} pairs, before P {d['precision']:.3f} R {d['recall']:.3f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
     rows = []
     for n in names:
         vals = {m: [per_cell[c][n]["weighted"][m] for c in per_cell] for m in ("precision", "recall", "f1")}
-        base = {m: [per_cell[c]["default"]["weighted"][m] for c in per_cell] for m in vals}
+        base = {m: [per_cell[c]["before"]["weighted"][m] for c in per_cell] for m in vals}
         diff = {m: [x - y for x, y in zip(vals[m], base[m])] for m in vals}
         rows.append({"recipe": n, "config": recipes()[n], **{m: float(np.mean(v)) for m, v in vals.items()},
                      **{f"{m}_median_diff": statistics.median(diff[m]) for m in diff},
@@ -256,8 +264,10 @@ def main() -> None:
     out = a.out.with_name("recipes-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": per_cell, "rows": rows})
     best = max(rows, key=lambda r: r["f1"])
-    print(result_line(cells=len(cells), default_f1=rows[0]["f1"], default_precision=rows[0]["precision"],
-                      best_recipe=best["recipe"], best_f1=best["f1"], best_precision=best["precision"]))
+    now = next((r for r in rows if r["recipe"] == "default"), rows[0])
+    print(result_line(cells=len(cells), before_f1=rows[0]["f1"], before_precision=rows[0]["precision"],
+                      default_f1=now["f1"], default_precision=now["precision"], default_f1_cells_higher=now["f1_cells_higher"],
+                      best_recipe=best["recipe"], best_f1=best["f1"]))
     if work is not None:
         import shutil
 

@@ -65,13 +65,15 @@ class ClassifierConfig:
     flip: bool = True  # random horizontal flips while training
     linear_epochs: int = 300  # full-batch steps of the linear head
     linear_lr: float = 1e-2
-    linear_weight_decay: float = 1e-3
+    # the recipe's last three were chosen on validation runs (benchmarks/recipes.py,
+    # docs/results/validation); before: weight decay 1e-3, balance "none", augment 0
+    linear_weight_decay: float = 1e-1
     # how training samples are weighted: "none" (each crop alike), "classes" (both values weigh the
     # same), "objects" (each object's crops of a value weigh as one object), "objects+classes" (both)
-    balance: str = "none"
+    balance: str = "objects"
     # extra training copies of each crop, each made smaller (a farther view), cut (a partial view) and
     # lit differently: T's views are close and whole, G's are as random navigation sees objects
-    augment: int = 0
+    augment: int = 1
 
     @classmethod
     def from_spec(cls, spec: str) -> ClassifierConfig:
