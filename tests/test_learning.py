@@ -137,6 +137,26 @@ def test_augmented_copies_are_smaller_partial_views_made_the_same_each_time():
     assert len(hist) == 1 and np.isfinite(hist[0]["loss"])
 
 
+def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
+    """benchmarks/recipes.py trains on cached features: it must be what fit does with the crops."""
+    from palop.learn.classifiers import ClassifierConfig, FeatureCache, PropertyClassifier
+
+    rng = np.random.default_rng(1)
+    f = rng.normal(0, 1, (40, 1280)).astype(np.float32)
+    y = [bool(v) for v in (f[:, 0] > 0)]
+    groups = [f"o{i % 3}" for i in range(40)]
+    cache = FeatureCache()
+    keys = [f"crop{i}" for i in range(40)]
+    cache.feats.update(zip(keys, f))  # no crop is missing: fit reads the features, never the network
+    cfg = ClassifierConfig(augment=0)
+    a = PropertyClassifier(cfg, "t:p", cache)
+    a.fit([np.zeros((4, 4, 3), np.uint8)] * 40, y, keys=keys, groups=groups)
+    b = PropertyClassifier(cfg, "t:p")
+    b.fit_features(f, y, groups=groups)
+    assert np.allclose(a.head["weight"].numpy(), b.head["weight"].numpy(), atol=1e-6)
+    assert np.allclose(a.predict_features(f[:5]), b.predict_features(f[:5]), atol=1e-6)
+
+
 def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
     from palop.config import RunConfig
     from palop.learn.classifiers import ClassifierConfig
