@@ -116,3 +116,35 @@ def test_novel_viewpoints_run_and_label_right(tmp_path):
     s = run_agent(run_config("bathroom_20", 300, "faucet:toggled", observe_viewpoints="novel"), tmp_path / "r")
     assert s["config"]["agent"]["observe_viewpoints"] == "novel" and s["actions"].get("observe", 0) >= 1
     assert s["samples"] > 50 and s["label_accuracy"] == 1.0
+
+
+def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp_path):
+    out = tmp_path / "r"
+    cfg = run_config("bathroom_20", 400, "faucet:toggled", classifier="efficientnet-lite0-linear", sufficient=10,
+                     refine="unsure")
+    s = run_agent(cfg, out)
+    assert s["stop"] == "goal" and s["iterations"] == 400  # the goal held; refining spent the rest
+    r = s["refined"]
+    assert r["visits"] >= 2 and r["samples"] > 0 and r["retrained"] >= 1
+    lines = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines()]
+    first = min(x["iteration"] for x in lines if x["event"] == "refine")
+    trained = [x for x in lines if x["event"] == "action" and x["action"].startswith("(train")]
+    assert trained and all(x["iteration"] < first for x in trained)  # it starts after the goal
+    ev = [x for x in lines if x["event"] == "refine"]
+    assert any(x["held_out_loss"] is not None and x["held_out_loss"] >= 0 for x in ev)
+    ds = Dataset.open(out)
+    start = min(x["iteration"] - x["ops"] for x in ev)
+    refined = [x for x in ds.samples() if x.step > start]  # passive labels save most frames first
+    assert refined and all(x.truth == x.positive for x in refined)  # labels right, as observe's
+    rec = json.loads((out / "models" / "faucet-toggled.json").read_text())
+    n = sum(x["samples_added"] for x in ev if x["samples_added"])
+    assert rec["positives"] + rec["negatives"] > len(ds) - n  # the saved model saw the refine crops
+    from palop.agent import trace_summary
+    from palop.evaluate.viewer import view_data
+
+    assert sum(trace_summary(out)["actions"]["refine"].values()) == len(ev)
+    shown = [a for a in view_data(out)["actions"] if a["kind"] == "refine"]
+    assert len(shown) == len(ev) and all(a["i1"] - a["i0"] == x["ops"] for a, x in zip(shown, ev))
+    # a run without refine stops at the goal with budget left
+    s0 = run_agent(run_config("bathroom_20", 400, "faucet:toggled", sufficient=10), tmp_path / "r0")
+    assert s0["stop"] == "goal" and s0["iterations"] < 400 and s0["refined"]["visits"] == 0

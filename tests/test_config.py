@@ -73,3 +73,15 @@ def test_observe_viewpoints_names_its_choices():
     AgentConfig(observe_viewpoints="novel").validate()
     with pytest.raises(ConfigError, match="observe_viewpoints must be 'spread' or 'novel', got 'random'"):
         AgentConfig(observe_viewpoints="random").validate()
+
+
+def test_refine_names_its_choices():
+    from palop.config import AgentConfig
+    from palop.errors import ConfigError
+
+    AgentConfig(refine="unsure").validate()
+    AgentConfig(refine="cycle").validate()
+    with pytest.raises(ConfigError, match="refine must be 'none', 'unsure' or 'cycle', got 'more'"):
+        AgentConfig(refine="more").validate()
+    with pytest.raises(ConfigError, match="refine_far above observe_near"):
+        AgentConfig(refine_far=0.2).validate()

@@ -50,6 +50,13 @@ class AgentConfig:
     # around the object) or "novel" (those farthest, in distance and bearing, from the views T[t,v]
     # already holds: what the data lack)
     observe_viewpoints: str = "spread"
+    # after the goal holds, what is left of the budget: "none" (the paper's: the episode ends),
+    # "unsure" (revisit objects of known value the learned classifiers are most wrong or unsure
+    # about, from viewpoints the data lack, up to refine_far away, and retrain) or "cycle" (the same
+    # visits, least visited first: the control); palop.agent.refine
+    refine: str = "none"
+    refine_views: int = 3  # viewpoints a refine visit goes to
+    refine_far: float = 2.5  # ... at most this far from the object's side, metres
     # which pairs a plan is for: "plan" (the paper's: every pair's goal at once, in whatever order the
     # planner puts them) or "nearest" (one pair at a time, kept until done: the pair whose nearest
     # known object is closest; pairs with no object known yet, that need exploring, last)
@@ -107,6 +114,13 @@ class AgentConfig:
         if self.observe_viewpoints not in ("spread", "novel"):
             raise ConfigError(
                 f"[run.agent] observe_viewpoints must be 'spread' or 'novel', got {self.observe_viewpoints!r}"
+            )
+        if self.refine not in ("none", "unsure", "cycle"):
+            raise ConfigError(f"[run.agent] refine must be 'none', 'unsure' or 'cycle', got {self.refine!r}")
+        if self.refine_views < 1 or self.refine_far <= self.observe_near:
+            raise ConfigError(
+                f"[run.agent] refine_views must be at least 1 and refine_far above observe_near, "
+                f"got {self.refine_views}, {self.refine_far}"
             )
         if self.pair_order not in ("plan", "nearest"):
             raise ConfigError(f"[run.agent] pair_order must be 'plan' or 'nearest', got {self.pair_order!r}")

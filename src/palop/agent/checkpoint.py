@@ -84,6 +84,7 @@ def agent_state(agent) -> dict:
             "beliefs": agent.beliefs,
             "trained": agent.trained,
             "fail_count": agent.x.fail_count,
+            "refined": agent.refined,
         },
         "env": agent.env.get_state() if hasattr(agent.env, "get_state") else None,
     }
@@ -130,3 +131,5 @@ def restore_agent(agent, state: dict) -> None:
     a = state["agent"]
     agent.repeat, agent.last_label_pose, agent.map_explored = a["repeat"], a["last_label_pose"], a["map_explored"]
     agent.beliefs, agent.trained, agent.x.fail_count = a["beliefs"], a["trained"], a["fail_count"]
+    if "refined" in a:  # checkpoints from before the refine phase have none
+        agent.refined = a["refined"]

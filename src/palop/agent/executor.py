@@ -154,22 +154,29 @@ class Executor:
             if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
                 continue
             if nav.face(const):
-                for j in range(cfg.observe_frames):  # the object centred, then turned to either side
-                    if j:
-                        if enough():
-                            break
-                        a.op("RotateLeft" if j % 2 else "RotateRight")
-                        if j % 2 == 0:  # back past the centre to the other side
-                            a.op("RotateRight")
-                    s = a.sensed(const)
-                    if s is not None:
-                        a.label(s, "observe", [prop])  # saved already if passive labelling saw this frame
-                        got += 1
+                for s in self.look(const, stop=enough):
+                    a.label(s, "observe", [prop])  # saved already if passive labelling saw this frame
+                    got += 1
         k.clear_near()
         const = k.resolve(const)
         if const in k.objects and nav.distance(const) <= cfg.close_distance:
             k.set_near(const)
         return f"{got} views"
+
+    def look(self, const: str, stop=lambda: False):
+        """The object's sightings in ``observe_frames`` frames from here: centred (the agent faces it
+        already), then turned to either side (partial views); ``stop()`` ends it between frames."""
+        a = self.a
+        for j in range(a.cfg.observe_frames):
+            if j:
+                if stop():
+                    return
+                a.op("RotateLeft" if j % 2 else "RotateRight")
+                if j % 2 == 0:  # back past the centre to the other side
+                    a.op("RotateRight")
+            s = a.sensed(const)
+            if s is not None:
+                yield s
 
     def views_held(
         self, const: str, type_name: str, prop: str, positive: bool

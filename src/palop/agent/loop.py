@@ -34,6 +34,7 @@ from ..rundir import RunDir
 from .executor import Executor, OutOfBudget
 from .knowledge import Knowledge
 from .navigation import Navigator
+from .refine import Refiner, RefineState
 
 __all__ = ["Agent", "Trainer", "RecordingTrainer", "OutOfBudget"]
 
@@ -146,6 +147,7 @@ class Agent:
         self.last_crop: dict[str, tuple[int, np.ndarray]] = {}
         self.beliefs: dict[str, float] = {}
         self.trained: dict[str, dict] = {}
+        self.refined = RefineState()  # what the refine phase (AgentConfig.refine) did
         self.obs: Any = None
         self.nav: Navigator = None  # type: ignore[assignment]  # made by run_loop at the episode's start
         self.sightings: list = []
@@ -222,6 +224,8 @@ class Agent:
             while True:
                 if all(self.pair_done(p) for p in self.pairs):
                     stop = "goal"
+                    if self.cfg.refine != "none":  # what is left of the budget: where the classifiers are unsure
+                        Refiner(self).run()
                     break
                 if self.n.iteration >= self.budget_end:
                     break
@@ -247,7 +251,7 @@ class Agent:
                     break
                 self.step_plan(r)
         except OutOfBudget:
-            stop = "budget"
+            stop = "goal" if stop == "goal" else "budget"  # the goal held before refining spent the rest
         summary = self.summary(stop, time.perf_counter() - t0)
         if hasattr(self.env, "get_state"):  # the episode's end: a resume of a finished run has nothing left
             self.save_checkpoint()
@@ -525,6 +529,7 @@ class Agent:
             "label_accuracy": (ok / audited) if audited else None,
             "labels_audited": audited,
             "trained": self.trained,
+            "refined": self.refined.report(),
             "config": asdict(self.cfg),
         }
 

@@ -338,6 +338,12 @@ def trace_summary(run_dir: Path) -> dict:
             actions[name][kind] += 1
             total += r.get("samples_added", 0)
             samples_over.append((r["iteration"], total))
+        elif ev == "refine":  # a visit of the refine phase after the goal
+            kind = "samples" if r.get("samples_added") else "no view"
+            actions.setdefault("refine", {}).setdefault(kind, 0)
+            actions["refine"][kind] += 1
+            total += r.get("samples_added", 0)
+            samples_over.append((r["iteration"], total))
         elif ev == "end":
             ends.append(r)
     return {

@@ -80,9 +80,33 @@ def _actions(rd: RunDir) -> tuple[list[dict], list[dict]]:
                     "pose": r.get("pose"),
                 }
             )
-        elif ev in ("start", "resumed", "no_plan", "end"):
+        elif ev == "refine":  # a refine visit after the goal (palop.agent.refine)
+            it = int(r.get("iteration", 0))
+            loss = r.get("held_out_loss")
+            acts.append(
+                {
+                    "i0": it - int(r.get("ops", 0)),
+                    "i1": it,
+                    "name": "refine",
+                    "kind": "refine",
+                    "action": f"refine({r.get('pair', '')}, {r.get('object', '')})",
+                    "outcome": str(r.get("outcome", ""))
+                    + ("" if loss is None else f"; held-out loss before: {float(loss):.3f}"),
+                    "plan": [],
+                    "plan_length": None,
+                    "added": [],
+                    "removed": [],
+                    "samples_added": r.get("samples_added", 0),
+                    "pose": None,
+                }
+            )
+        elif ev in ("start", "resumed", "no_plan", "end", "refine_end"):
             events.append(
-                {"event": ev, "iteration": r.get("iteration"), "text": str(r.get("result", r.get("stop", "")))}
+                {
+                    "event": ev,
+                    "iteration": r.get("iteration"),
+                    "text": str(r.get("result", r.get("stop", r.get("why", "")))),
+                }
             )
     return acts, events
 
@@ -319,7 +343,7 @@ function noteError(m){errs.push(String(m));document.getElementById("js-errors").
 window.addEventListener("error",e=>noteError("error: "+e.message));
 const origError=console.error;console.error=function(){noteError("console: "+Array.from(arguments).join(" "));origError.apply(console,arguments);};
 const D=JSON.parse(document.getElementById("data").textContent);
-const COLORS={base:"#1e88e5",observe:"#43a047",explore_for:"#fb8c00",train:"#8e24aa"};
+const COLORS={base:"#1e88e5",observe:"#43a047",explore_for:"#fb8c00",train:"#8e24aa",refine:"#00897b"};
 const $=id=>document.getElementById(id);
 function el(tag,text,cls){const e=document.createElement(tag);if(text!==undefined&&text!==null)e.textContent=String(text);if(cls)e.className=cls;return e;}
 const N=Math.max(D.run.iterations,1);

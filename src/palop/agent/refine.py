@@ -1,0 +1,218 @@
+"""After the goal: spend what is left of the budget where the learned classifiers are unsure.
+
+The paper's agent stops once every pair is learned (or explored for); in most scenes that leaves
+part of the budget unspent. With ``AgentConfig.refine`` set, the agent goes on: it picks an object
+whose value of a learned pair's property it knows, walks to viewpoints around it that add what the
+pair's data lack (distance and bearing, up to ``refine_far`` from the object, where views of the
+offline kind are taken), looks at it (centred and turned aside: partial views), labels the crops,
+and retrains the pair on the grown data before it picks again.
+
+Which object comes next:
+
+* ``"unsure"``: the one the current classifier is most wrong or unsure about: the mean
+  cross-entropy of the known value, first over the object's latest crops in the data, then, once
+  visited, over the fresh crops of its last visit, scored *before* they were trained on (held out);
+  divided by one plus the visits it has had, so no object takes the whole budget;
+* ``"cycle"``: the least visited (the control: the same visits, no classifier in the choice).
+
+Ties go to the object nearest the agent. Every visit is one ``refine`` trace event and a checkpoint;
+a resumed run goes on with the same visit counts and scores.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..pddl import Pair
+
+if TYPE_CHECKING:
+    from .loop import Agent
+
+__all__ = ["Refiner", "RefineState"]
+
+_RECENT = 6  # an object's latest crops that score it before its first visit
+_EPS = 1e-4
+
+
+@dataclass
+class RefineState:
+    """What refining did so far (kept in the checkpoint): visits and scores per (pair, object)."""
+
+    visits: dict[str, int] = field(default_factory=dict)
+    loss: dict[str, float] = field(default_factory=dict)
+    rounds: int = 0
+    iterations: int = 0
+    samples: int = 0
+    retrained: int = 0
+
+    def report(self) -> dict:
+        return {
+            "visits": self.rounds,
+            "iterations": self.iterations,
+            "samples": self.samples,
+            "retrained": self.retrained,
+            "objects": len(self.visits),
+        }
+
+
+def _xent(q: float, value: bool) -> float:
+    q = min(max(q, _EPS), 1 - _EPS)
+    return -math.log(q if value else 1 - q)
+
+
+class Refiner:
+    """Runs the refine phase of an :class:`~palop.agent.loop.Agent` until its budget is spent."""
+
+    def __init__(self, agent: Agent) -> None:
+        self.a = agent
+        self.st: RefineState = agent.refined
+
+    def candidates(self) -> list[tuple[str, Pair, str, bool]]:
+        """(key, pair, object, known value) for every learned pair with a model and every object of
+        its type whose value the agent knows (not given up)."""
+        a, k = self.a, self.a.k
+        models = getattr(a.trainer, "models", {})
+        out = []
+        for p in a.pairs:
+            if f"{p.type}:{p.prop}" not in models or not k.learned(p.type, p.prop):
+                continue
+            for o, t in sorted(k.objects.items()):
+                if t != p.type or o in k.ignored:
+                    continue
+                v = k.known_value(o, p.prop)
+                if v is not None:
+                    out.append((f"{p}|{o}", p, o, v))
+        return out
+
+    def prior_loss(self, pair: Pair, const: str, value: bool) -> float:
+        """The classifier's mean cross-entropy on the object's latest crops of the value in the data."""
+        from ..learn.train import readable_crops
+
+        a = self.a
+        clf = a.trainer.models[f"{pair.type}:{pair.prop}"]  # type: ignore[attr-defined]
+        held = a.ds.samples(pair.type, pair.prop)
+        mine = [s for s in held if a.k.resolve(s.const) == const and s.positive == value][-_RECENT:]
+        if not mine:
+            return 1.0  # nothing held of it yet: as unsure as a coin
+        crops, bad = readable_crops(a.ds, [s.file for s in mine])
+        keep = [s for i, s in enumerate(mine) if i not in set(bad)]
+        if not keep:
+            return 1.0
+        q = clf.predict_proba(crops, keys=[str(a.ds.root / s.file) for s in keep])
+        return float(np.mean([_xent(float(x), value) for x in q]))
+
+    def distance(self, const: str) -> float:
+        try:
+            pos = self.a.anchorer.by_name(const).position
+        except KeyError:
+            return math.inf
+        here = self.a.obs.pose
+        return float(math.hypot(pos[0] - here[0], pos[1] - here[1]))
+
+    def pick(self, cands: list[tuple[str, Pair, str, bool]]) -> tuple[str, Pair, str, bool]:
+        mode, st = self.a.cfg.refine, self.st
+        if mode == "unsure":
+            for key, p, o, v in cands:
+                if key not in st.loss:
+                    st.loss[key] = self.prior_loss(p, o, v)
+
+            def score(c) -> tuple:
+                n = st.visits.get(c[0], 0)
+                return (-round(st.loss[c[0]] / (1 + n), 9), self.distance(c[2]))
+
+        else:
+
+            def score(c) -> tuple:
+                return (st.visits.get(c[0], 0), self.distance(c[2]))
+
+        return min(cands, key=score)
+
+    def visit(self, pair: Pair, const: str, value: bool) -> float | None:
+        """Views of the object from where the pair's data have none; the classifier's held-out mean
+        cross-entropy on them (scored before they are trained on), None when none was seen."""
+        a, nav, cfg, x = self.a, self.a.nav, self.a.cfg, self.a.x
+        clf = a.trainer.models[f"{pair.type}:{pair.prop}"]  # type: ignore[attr-defined]
+        seen, other = x.views_held(const, pair.type, pair.prop, value)
+        picks = nav.novel_viewpoints(const, cfg.refine_views, cfg.observe_near, cfg.refine_far, seen, other)
+        losses: list[float] = []
+        end = a.iteration + cfg.observe_budget
+        for node in picks:
+            if a.iteration >= end:
+                break
+            if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
+                continue
+            if not nav.face(const):
+                continue
+            for s in x.look(const):
+                name = a.k.resolve(const)
+                if name in a.last_crop:
+                    it, crop = a.last_crop[name]
+                    q = float(clf.predict_proba([crop], keys=[f"live:{name}:{it}"])[0])
+                    losses.append(_xent(q, value))
+                a.label(s, "refine", [pair.prop])
+        a.k.clear_near()
+        return float(np.mean(losses)) if losses else None
+
+    def run(self) -> None:
+        """Visit, retrain, pick again, until the budget is spent or nothing is left to refine (an
+        :class:`~palop.agent.executor.OutOfBudget` from a low-level step ends it, as any routine)."""
+        a, st = self.a, self.st
+        idle = 0
+        while a.iteration < a.budget_end:
+            cands = self.candidates()
+            if not cands:
+                a._trace({"event": "refine_end", "iteration": a.iteration, "why": "no object of known value"})
+                return
+            key, pair, const, value = self.pick(cands)
+            it0, n0 = a.iteration, len(a.ds)
+            try:
+                loss = self.visit(pair, const, value)
+            finally:
+                st.visits[key] = st.visits.get(key, 0) + 1
+                st.rounds += 1
+                st.iterations += a.iteration - it0
+                st.samples += len(a.ds) - n0
+            if loss is not None:
+                st.loss[key] = loss
+            outcome = "no view"
+            if len(a.ds) > n0:
+                info = a.x.train(pair.type, pair.prop)
+                st.retrained += 1
+                outcome = f"{len(a.ds) - n0} samples; {info}"
+            a._trace(
+                {
+                    "event": "refine",
+                    "iteration": a.iteration,
+                    "ops": a.iteration - it0,
+                    "pair": str(pair),
+                    "object": const,
+                    "value": value,
+                    "held_out_loss": None if loss is None else round(loss, 4),
+                    "visits": st.visits[key],
+                    "outcome": outcome,
+                    "samples_added": len(a.ds) - n0,
+                }
+            )
+            if hasattr(a.env, "get_state"):
+                a.save_checkpoint()
+            if a.progress:
+                a.progress(
+                    {
+                        "iteration": a.iteration,
+                        "budget": a.budget_end,
+                        "action": f"refine({pair}, {const})",
+                        "outcome": outcome,
+                        "samples": len(a.ds),
+                        "objects": len(a.k.objects),
+                        "done": len(a.pairs),
+                        "pairs": len(a.pairs),
+                    }
+                )
+            idle = idle + 1 if a.iteration == it0 else 0
+            if idle >= max(3, len(cands)):  # every object tried without one operation spent: stuck
+                a._trace({"event": "refine_end", "iteration": a.iteration, "why": "no viewpoint reachable"})
+                return
