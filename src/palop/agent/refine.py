@@ -2,26 +2,30 @@
 
 The paper's agent stops once every pair is learned (or explored for); in most scenes that leaves
 part of the budget unspent. With ``AgentConfig.refine`` set, the agent goes on: it picks an object
-whose value of a learned pair's property it knows, walks to viewpoints around it that add what the
-pair's data lack (distance and bearing, up to ``refine_far`` from the object, where views of the
-offline kind are taken), looks at it (centred and turned aside: partial views), labels the crops,
-and retrains the pair on the grown data before it picks again.
+whose value of a learned pair's property it knows, and one of the two values; for the value the
+object does not have, it first sets it by acting (a plan for ``known(o, v)``, as the main loop:
+the agent's own action is what makes the label); then it walks to viewpoints around the object that
+add what the pair's data lack (distance and bearing, up to ``refine_far`` from the object, where
+views of the offline kind are taken), looks at it (centred and turned aside: partial views),
+labels the crops, and retrains the pair on the grown data before it picks again.
 
-Which object comes next:
+Which (object, value) comes next:
 
 * ``"unsure"``: the one the current classifier is most wrong or unsure about: the mean
-  cross-entropy of the known value, first over the object's latest crops in the data, then, once
-  visited, over the fresh crops of its last visit, scored *before* they were trained on (held out);
-  divided by one plus the visits it has had, so no object takes the whole budget;
+  cross-entropy of the value, first over the object's latest crops of it in the data (1, a coin's,
+  when there are none), then, once visited, over the fresh crops of its last visit, scored *before*
+  they were trained on (held out); divided by one plus the visits it has had, so no object takes
+  the whole budget;
 * ``"cycle"``: the least visited (the control: the same visits, no classifier in the choice).
 
-Ties go to the object nearest the agent. Every visit is one ``refine`` trace event and a checkpoint;
+Ties go to the object nearest the agent. A value the agent cannot set is not tried again. Every visit is one ``refine`` trace event and a checkpoint;
 a resumed run goes on with the same visit counts and scores.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -36,6 +40,7 @@ __all__ = ["Refiner", "RefineState"]
 
 _RECENT = 6  # an object's latest crops that score it before its first visit
 _EPS = 1e-4
+_STEPS = 6  # actions a refine visit may take to set the value it is for
 
 
 @dataclass
@@ -44,10 +49,12 @@ class RefineState:
 
     visits: dict[str, int] = field(default_factory=dict)
     loss: dict[str, float] = field(default_factory=dict)
+    unreachable: set[str] = field(default_factory=set)  # values the agent could not set by acting
     rounds: int = 0
     iterations: int = 0
     samples: int = 0
     retrained: int = 0
+    flips: int = 0  # visits that first set the other value by acting
 
     def report(self) -> dict:
         return {
@@ -55,6 +62,7 @@ class RefineState:
             "iterations": self.iterations,
             "samples": self.samples,
             "retrained": self.retrained,
+            "flips": self.flips,
             "objects": len(self.visits),
         }
 
@@ -72,8 +80,9 @@ class Refiner:
         self.st: RefineState = agent.refined
 
     def candidates(self) -> list[tuple[str, Pair, str, bool]]:
-        """(key, pair, object, known value) for every learned pair with a model and every object of
-        its type whose value the agent knows (not given up)."""
+        """(key, pair, object, value) for every learned pair with a model, every object of its type
+        whose value the agent knows (not given up), and both values: the one it has, and the other,
+        which the agent sets first by acting (a plan for ``known(o, v)``)."""
         a, k = self.a, self.a.k
         models = getattr(a.trainer, "models", {})
         out = []
@@ -81,12 +90,38 @@ class Refiner:
             if f"{p.type}:{p.prop}" not in models or not k.learned(p.type, p.prop):
                 continue
             for o, t in sorted(k.objects.items()):
-                if t != p.type or o in k.ignored:
+                if t != p.type or o in k.ignored or k.known_value(o, p.prop) is None:
                     continue
-                v = k.known_value(o, p.prop)
-                if v is not None:
-                    out.append((f"{p}|{o}", p, o, v))
+                for v in (True, False):
+                    key = f"{p}|{o}|{v}"
+                    if key not in self.st.unreachable:
+                        out.append((key, p, o, v))
         return out
+
+    def set_value(self, pair: Pair, const: str, value: bool) -> bool:
+        """Make the object's value ``value`` by acting: plans for ``known(o, v)`` with the learning
+        domain, one action at a time (as the main loop), at most ``_STEPS`` actions."""
+        from dataclasses import replace
+
+        from ..pddl.ast import And, Atom
+        from ..planning import Plan
+
+        a, k = self.a, self.a.k
+        goal = And((Atom("known", (const, a.c.value(pair.prop, value))),))
+        for _ in range(_STEPS):
+            if k.known_value(const, pair.prop) == value:
+                return True
+            if const not in k.objects:
+                return False
+            k.sanitize()
+            t = time.perf_counter()
+            r = a.planner.plan(a.c.domain, replace(a.c.problem(k.objects, k.state), goal=goal), a.cfg.plan_timeout)
+            a.n.plan_seconds += time.perf_counter() - t
+            a.n.plans += 1
+            if not isinstance(r, Plan) or all(name in a.aux for name, _ in r.steps):
+                return False
+            a.step_plan(r)
+        return k.known_value(const, pair.prop) == value
 
     def prior_loss(self, pair: Pair, const: str, value: bool) -> float:
         """The classifier's mean cross-entropy on the object's latest crops of the value in the data."""
@@ -169,8 +204,15 @@ class Refiner:
                 return
             key, pair, const, value = self.pick(cands)
             it0, n0 = a.iteration, len(a.ds)
+            loss = None
             try:
-                loss = self.visit(pair, const, value)
+                flip = a.k.known_value(const, pair.prop) != value
+                if flip:
+                    st.flips += 1
+                if not flip or self.set_value(pair, const, value):
+                    loss = self.visit(pair, const, value)
+                elif const in a.k.objects:
+                    st.unreachable.add(key)
             finally:
                 st.visits[key] = st.visits.get(key, 0) + 1
                 st.rounds += 1
@@ -191,6 +233,7 @@ class Refiner:
                     "pair": str(pair),
                     "object": const,
                     "value": value,
+                    "flip": flip,
                     "held_out_loss": None if loss is None else round(loss, 4),
                     "visits": st.visits[key],
                     "outcome": outcome,
