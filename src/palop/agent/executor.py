@@ -240,5 +240,5 @@ class Executor:
         t0 = time.perf_counter()
         info = a.trainer.train(pair, a.ds, a.run_dir)
         a.n.train_seconds += time.perf_counter() - t0
-        a.trained[str(pair)] = info
+        a.trained[str(pair)] = {**info, "iteration": a.iteration}  # when: later crops are held out from it
         return "trained" if info.get("trained") else f"recorded ({getattr(a.trainer, 'name', 'trainer')})"

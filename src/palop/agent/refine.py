@@ -11,11 +11,12 @@ labels the crops, and retrains the pair on the grown data before it picks again.
 
 Which (object, value) comes next:
 
-* ``"unsure"``: the one the current classifier is most wrong or unsure about: the mean
-  cross-entropy of the value, first over the object's latest crops of it in the data (1, a coin's,
-  when there are none), then, once visited, over the fresh crops of its last visit, scored *before*
-  they were trained on (held out); divided by one plus the visits it has had, so no object takes
-  the whole budget;
+* ``"unsure"``: the one the current classifier is most wrong or unsure about on views it was not
+  trained on: the mean cross-entropy of the value over the object's latest crops of it that came in
+  after the pair was last trained (frames of every walk label objects of known value), else over
+  the crops of its last visit, scored before they were trained on, else a coin's (ln 2: a value
+  the agent would have to set, never seen since); divided by one plus the visits it has had, so no
+  object takes the whole budget;
 * ``"cycle"``: the least visited (the control: the same visits, no classifier in the choice).
 
 Ties go to the object nearest the agent. A value the agent cannot set is not tried again. Every visit is one ``refine`` trace event and a checkpoint;
@@ -40,6 +41,7 @@ __all__ = ["Refiner", "RefineState"]
 
 _RECENT = 6  # an object's latest crops that score it before its first visit
 _EPS = 1e-4
+_COIN = math.log(2)  # the cross-entropy of a coin: the score of a value nothing held out tells of
 _STEPS = 6  # actions a refine visit may take to set the value it is for
 
 
@@ -123,20 +125,21 @@ class Refiner:
             a.step_plan(r)
         return k.known_value(const, pair.prop) == value
 
-    def prior_loss(self, pair: Pair, const: str, value: bool) -> float:
-        """The classifier's mean cross-entropy on the object's latest crops of the value in the data."""
+    def held_out_loss(self, pair: Pair, const: str, value: bool) -> float | None:
+        """The classifier's mean cross-entropy on the object's latest crops of the value that came in
+        after the pair was last trained (passive labels of every frame: held out from the model);
+        None when there are none."""
         from ..learn.train import readable_crops
 
         a = self.a
         clf = a.trainer.models[f"{pair.type}:{pair.prop}"]  # type: ignore[attr-defined]
+        since = int(a.trained.get(str(pair), {}).get("iteration", -1))
         held = a.ds.samples(pair.type, pair.prop)
-        mine = [s for s in held if a.k.resolve(s.const) == const and s.positive == value][-_RECENT:]
-        if not mine:
-            return 1.0  # nothing held of it yet: as unsure as a coin
-        crops, bad = readable_crops(a.ds, [s.file for s in mine])
-        keep = [s for i, s in enumerate(mine) if i not in set(bad)]
+        mine = [s for s in held if s.step > since and s.positive == value and a.k.resolve(s.const) == const]
+        crops, bad = readable_crops(a.ds, [s.file for s in mine[-_RECENT:]])
+        keep = [s for i, s in enumerate(mine[-_RECENT:]) if i not in set(bad)]
         if not keep:
-            return 1.0
+            return None
         q = clf.predict_proba(crops, keys=[str(a.ds.root / s.file) for s in keep])
         return float(np.mean([_xent(float(x), value) for x in q]))
 
@@ -151,13 +154,14 @@ class Refiner:
     def pick(self, cands: list[tuple[str, Pair, str, bool]]) -> tuple[str, Pair, str, bool]:
         mode, st = self.a.cfg.refine, self.st
         if mode == "unsure":
+            loss = {}
             for key, p, o, v in cands:
-                if key not in st.loss:
-                    st.loss[key] = self.prior_loss(p, o, v)
+                fresh = self.held_out_loss(p, o, v)
+                loss[key] = fresh if fresh is not None else st.loss.get(key, _COIN)
 
             def score(c) -> tuple:
                 n = st.visits.get(c[0], 0)
-                return (-round(st.loss[c[0]] / (1 + n), 9), self.distance(c[2]))
+                return (-round(loss[c[0]] / (1 + n), 9), self.distance(c[2]))
 
         else:
 
