@@ -148,3 +148,30 @@ def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp
     # a run without refine stops at the goal with budget left
     s0 = run_agent(run_config("bathroom_20", 400, "faucet:toggled", sufficient=10), tmp_path / "r0")
     assert s0["stop"] == "goal" and s0["iterations"] < 400 and s0["refined"]["visits"] == 0
+
+
+def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_survives_a_checkpoint(tmp_path):
+    from types import SimpleNamespace
+
+    from palop.agent.checkpoint import VERSION, load_checkpoint, save_checkpoint
+    from palop.agent.refine import Refiner, RefineState
+    from palop.pddl import Pair
+
+    pos = {"a": (3.0, 0.0, 0.0), "b": (1.0, 0.0, 0.0)}
+    agent = SimpleNamespace(
+        cfg=SimpleNamespace(refine="cycle"),
+        refined=RefineState(),
+        anchorer=SimpleNamespace(by_name=lambda c: SimpleNamespace(position=pos[c])),
+        obs=SimpleNamespace(pose=(0.0, 0.0, 0.0, 0.0)),
+    )
+    r = Refiner(agent)
+    p = Pair("cup", "dirty")
+    cands = [(f"{p}|{o}|{v}", p, o, v) for o in ("a", "b") for v in (True, False)]
+    assert r.pick(cands)[0] == f"{p}|b|True"  # none visited: the nearest
+    agent.refined.visits = {f"{p}|b|True": 1, f"{p}|b|False": 1}
+    assert r.pick(cands)[2] == "a"  # b visited: a, farther
+    agent.refined.loss[f"{p}|a|True"] = 2.5
+    agent.refined.unreachable.add(f"{p}|a|False")
+    save_checkpoint(tmp_path / "c.pkl", {"version": VERSION, "refined": agent.refined})
+    back = load_checkpoint(tmp_path / "c.pkl")["refined"]
+    assert back == agent.refined and back.report()["visits"] == 0
