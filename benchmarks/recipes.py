@@ -121,18 +121,18 @@ def augmented_features_of(ds, cache_dir: Path, fc, copies: int, seed: int = 0) -
     from palop.learn.train import load_crops
 
     files = sorted({s.file for s in ds.samples()})
-    key = hashlib.sha1(f"{Path(ds.root).resolve()}#aug{copies}s{seed}".encode()).hexdigest()[:16]
+    # "content": copies drawn from the crop's pixels (augment_crop), not from its file name as before
+    key = hashlib.sha1(f"{Path(ds.root).resolve()}#aug{copies}s{seed}content".encode()).hexdigest()[:16]
     path = cache_dir / f"{key}.npz"
     if path.exists():
         with np.load(path) as z:
             return dict(zip(z["files"].tolist(), z["feats"]))
-    root = str(ds.root) + "/"
     have: dict[str, np.ndarray] = {}
     for i in range(0, len(files), 128):
         chunk = files[i : i + 128]
         crops = dict(zip(chunk, load_crops(ds, chunk)))
         names = [f"{f}#aug{j}" for j in range(copies) for f in chunk]
-        ims = {n: augment_crop(crops[n.rsplit("#aug", 1)[0]], root + n, seed) for n in names}
+        ims = {n: augment_crop(crops[n.rsplit("#aug", 1)[0]], int(n.rsplit("#aug", 1)[1]), seed) for n in names}
         f = fc.features(names, lambda ks, ims=ims: [ims[k] for k in ks])
         have.update(zip(names, f))
         fc.feats.clear()

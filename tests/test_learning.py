@@ -125,16 +125,34 @@ def test_augmented_copies_are_smaller_partial_views_made_the_same_each_time():
 
     rng = np.random.default_rng(0)
     im = rng.integers(0, 255, (60, 40, 3), dtype=np.uint8)
-    a, b, c = augment_crop(im, "k"), augment_crop(im, "k"), augment_crop(im, "other")
-    assert np.array_equal(a, b) and a.dtype == np.uint8 and a.shape[2] == 3
+    a, b, c = augment_crop(im, 0), augment_crop(im.copy(), 0), augment_crop(im, 1)
+    assert np.array_equal(a, b) and a.dtype == np.uint8 and a.shape[2] == 3  # the pixels decide, not the object
     assert a.shape[0] <= 60 and a.shape[1] <= 40 and a.shape[0] * a.shape[1] < 60 * 40
     assert not np.array_equal(a, c) or a.shape != c.shape
+    other = im.copy()
+    other[0, 0] ^= 1  # another crop: other copies
+    assert all(not np.array_equal(augment_crop(other, i), augment_crop(im, i)) for i in range(3))
     with pytest.raises(ConfigError, match="--augment"):
         ClassifierConfig(augment=17).validate()
     x = [rng.integers(0, 255, (20, 16, 3), dtype=np.uint8) for _ in range(6)]
     clf = make_classifier("resnet18", "t:p", epochs=1, input_size=32, batch_size=4, augment=2)
     hist = clf.fit(x, [True] * 3 + [False] * 3, groups=list("aaabbb"))
     assert len(hist) == 1 and np.isfinite(hist[0]["loss"])
+
+
+def test_the_same_crops_train_the_same_model_in_any_folder():
+    """Augmented copies come from the crops' pixels: where a run's dataset lies changes nothing."""
+    from palop.learn.classifiers import make_classifier
+
+    rng = np.random.default_rng(3)
+    x = [rng.integers(0, 255, (24, 20, 3), dtype=np.uint8) for _ in range(8)]
+    y = [True] * 4 + [False] * 4
+    heads = []
+    for root in ("/runs/a/run", "/elsewhere/b"):
+        clf = make_classifier("efficientnet-lite0-linear", "t:p", augment=1, linear_epochs=20)
+        clf.fit(x, y, keys=[f"{root}/images/t/{i}.png" for i in range(8)], groups=list("aabbccdd"))
+        heads.append(clf.head["weight"].numpy())
+    assert np.array_equal(heads[0], heads[1])
 
 
 def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():

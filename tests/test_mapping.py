@@ -94,3 +94,28 @@ def test_novel_viewpoints_go_where_the_views_held_are_not():
     # far views held of other cups: the picks come close
     close = nav.novel_viewpoints("o", 8, 0.45, 1.4, [], [1.5] * 20)
     assert sum(where(n)[0] < 1.0 for n in close) >= 4 and sum(where(n)[0] < 1.0 for n in far) == 0
+
+
+def test_close_to_holds_at_every_node_approach_picks_for_a_large_object():
+    """go_close_to of a bed: approach's nodes lie 0.5-1.1 m from its side, up to 1.6 m from its centre;
+    the proximity predicate (close_distance 1.3 m) is measured from the side, so each of them counts."""
+    import types
+
+    from palop.config import AgentConfig
+
+    nav = _open_navigator()
+    bed = types.SimpleNamespace(position=(0.0, 0.0, 0.4), extent=1.0)
+    nav.body.anchor = lambda c: bed
+    close = AgentConfig().close_distance
+    goals = nav.lattice.nodes_near(nav.map, 0.0, 0.0, 0.5 + 0.5 * bed.extent, 1.1 + 0.5 * bed.extent)
+    assert goals
+    centre, side = [], []
+    for n in goals:
+        x, y = nav.lattice.world(n)
+        nav.body.obs = types.SimpleNamespace(pose=(x, y, 0.0, 30.0))
+        centre.append(nav.distance("bed_0"))
+        side.append(nav.side_distance("bed_0"))
+    assert max(side) <= close < max(centre)  # measured from the centre, most of them were "unreachable"
+    assert sum(c > close for c in centre) > len(goals) / 3
+    nav.body.obs = types.SimpleNamespace(pose=(0.2, 0.0, 0.0, 30.0))  # standing over it: zero, not negative
+    assert nav.side_distance("bed_0") == 0.0

@@ -40,7 +40,7 @@ class AgentConfig:
     plan_timeout: float = 20.0
     sufficient: int | None = None  # samples of (t, v) that make sufficient_obs(t, v) true; None: see resolve()
     min_sightings: int = 3  # sightings before an anchor enters the problem
-    close_distance: float = 1.3  # the proximity predicate holds within this of the object's centre, metres
+    close_distance: float = 1.3  # the proximity predicate holds within this of the object's side, metres
     observe_views: int = 8  # viewpoints an observe(o, t, v) visits
     observe_frames: int = 3  # frames at each viewpoint: centred, turned 30 degrees left and right
     observe_near: float = 0.45  # observe's viewpoints lie this far from the object's side at least, metres

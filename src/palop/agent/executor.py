@@ -92,7 +92,7 @@ class Executor:
         """Approach the object and face it; the proximity predicate holds if it ends within close_distance."""
         k, nav = self.a.k, self.a.nav
         k.clear_near()
-        if nav.approach(const) and nav.distance(const) <= self.a.cfg.close_distance:
+        if nav.approach(const) and nav.side_distance(const) <= self.a.cfg.close_distance:
             const = k.resolve(const)
             k.set_near(const)
             return "reached"
@@ -159,7 +159,7 @@ class Executor:
                     got += 1
         k.clear_near()
         const = k.resolve(const)
-        if const in k.objects and nav.distance(const) <= cfg.close_distance:
+        if const in k.objects and nav.side_distance(const) <= cfg.close_distance:
             k.set_near(const)
         return f"{got} views"
 

@@ -179,6 +179,14 @@ class Navigator:
         a = self.body.anchor(const)
         return math.hypot(a.position[0] - self.pose[0], a.position[1] - self.pose[1])  # type: ignore[attr-defined]
 
+    def side_distance(self, const: str) -> float:
+        """Horizontal distance from the agent to the object's side: to its centre less half its extent.
+
+        The side is where :meth:`approach` and :meth:`viewpoints` measure from, so a node they pick
+        0.5-1.1 m from the side of a large object (a bed) is that far from it here too.
+        """
+        return max(0.0, self.distance(const) - 0.5 * float(self.body.anchor(const).extent))  # type: ignore[attr-defined]
+
     def face(self, const: str) -> bool:
         """Turn and tilt towards an anchored object; True when it is sighted in the frame."""
         camera_height = float(self.body.obs.cam_to_world[2, 3])  # type: ignore[attr-defined]

@@ -163,15 +163,17 @@ def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | 
     return (w * len(w) / w.sum()).astype(np.float32) if len(w) else w.astype(np.float32)
 
 
-def augment_crop(im: np.ndarray, key: str, seed: int = 0) -> np.ndarray:
-    """One augmented copy of a crop, the same for the same (key, seed): shrunk to 35-100% of its size
-    (a farther view, fewer pixels), a window of 65-100% of each side kept (a partial view), brightness
-    and contrast moved up to 15%."""
+def augment_crop(im: np.ndarray, copy: int = 0, seed: int = 0) -> np.ndarray:
+    """The ``copy``-th augmented copy of a crop: shrunk to 35-100% of its size (a farther view, fewer
+    pixels), a window of 65-100% of each side kept (a partial view), brightness and contrast moved up
+    to 15%. The same for the same (pixels, copy, seed), wherever the crop is stored: the copy draws
+    from the crop's content, not its file, so the same data train the same model in any folder."""
     import zlib
 
     from PIL import Image
 
-    rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
+    im = np.ascontiguousarray(im)
+    rng = np.random.default_rng([seed, copy, zlib.crc32(im.tobytes()), *im.shape[:2]])
     h, w = im.shape[:2]
     fh, fw = rng.uniform(0.65, 1.0, 2)
     ch, cw = max(2, round(h * fh)), max(2, round(w * fw))
@@ -300,9 +302,9 @@ class PropertyClassifier:
         w = sample_weights(y > 0.5, groups, self.cfg.balance)
         if self.cfg.augment:  # copies weigh as their crop: the balance above is kept
             keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
-            extra = [(f"{k}#aug{i}", im) for i in range(self.cfg.augment) for k, im in zip(keys, images)]
-            images = list(images) + [augment_crop(im, k, self.cfg.seed) for k, im in extra]
-            keys = keys + [k for k, _ in extra]
+            extra = [(i, f"{k}#aug{i}", im) for i in range(self.cfg.augment) for k, im in zip(keys, images)]
+            images = list(images) + [augment_crop(im, i, self.cfg.seed) for i, _, im in extra]
+            keys = keys + [k for _, k, _ in extra]
             y = np.concatenate([y] * (self.cfg.augment + 1))
             w = np.concatenate([w] * (self.cfg.augment + 1))
         torch = _torch()
