@@ -175,3 +175,41 @@ def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_sur
     save_checkpoint(tmp_path / "c.pkl", {"version": VERSION, "refined": agent.refined})
     back = load_checkpoint(tmp_path / "c.pkl")["refined"]
     assert back == agent.refined and back.report()["visits"] == 0
+
+
+def test_an_object_action_out_of_reach_goes_nearer_once_and_tries_again():
+    """The environment answers "too far" (a bed's centre lies farther than its side): the executor
+    approaches to 0.3-0.8 m and sends the action once more, instead of failing it three times."""
+    import types
+
+    import numpy as np
+
+    from palop.agent.executor import Executor
+    from palop.pddl.compiler import BaseEffects
+
+    calls: list = []
+    mask = np.zeros((8, 8), bool)
+    mask[2:5, 3:6] = True
+    sighting = types.SimpleNamespace(detection=types.SimpleNamespace(mask=mask))
+    answers = [types.SimpleNamespace(success=False, error="bed_0 is too far (1.62 m > 1.5 m)")]
+    answers.append(types.SimpleNamespace(success=True, error=""))
+
+    def op(action):
+        calls.append(action)
+        return answers.pop(0)
+
+    known: dict = {}
+    k = types.SimpleNamespace(set_by_action=lambda c, p, v: known.update({(c, p): v}))
+    def approach(c, rmin=0.5, rmax=1.1):
+        calls.append((rmin, rmax))
+        return True
+
+    nav = types.SimpleNamespace(face=lambda c: True, approach=approach)
+    agent = types.SimpleNamespace(k=k, nav=nav, sensed=lambda c: sighting, op=op)
+    ex = Executor.__new__(Executor)
+    ex.a, ex.fail_count, ex.tentative = agent, {}, None
+    ex.effects = {"dirty": BaseEffects(name="dirty", sets=(("dirty", True),), proximity=False)}
+    ex.binding = {"dirty": {"action": "DirtyObject"}}
+    assert ex.object_action("dirty", "bed_0") == "done"
+    assert calls[1] == (0.3, 0.8) and calls[0]["action"] == calls[2]["action"] == "DirtyObject"
+    assert 0 < calls[0]["x"] < 1 and known == {("bed_0", "dirty"): True} and ex.fail_count == {}

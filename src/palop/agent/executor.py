@@ -109,10 +109,12 @@ class Executor:
         if s is None:
             self._undo(const, sets)
             return self.fail(const, "not visible")
-        ys, xs = np.nonzero(s.detection.mask)
-        i = int(np.argmin((ys - ys.mean()) ** 2 + (xs - xs.mean()) ** 2))  # a mask pixel near its centre
-        h, w = s.detection.mask.shape
-        obs = self.a.op({**self.binding[name], "x": (xs[i] + 0.5) / w, "y": (ys[i] + 0.5) / h})
+        obs = self.a.op({**self.binding[name], **_aim(s.detection.mask)})
+        if not obs.success and "too far" in obs.error and nav.approach(const, 0.3, 0.8):
+            # out of the environment's reach (a large object's centre is farther than its side): go nearer, once
+            s = self.a.sensed(const)
+            if s is not None:
+                obs = self.a.op({**self.binding[name], **_aim(s.detection.mask)})
         if obs.success:
             for prop, value in sets:
                 k.set_by_action(const, prop, value)
@@ -242,3 +244,11 @@ class Executor:
         a.n.train_seconds += time.perf_counter() - t0
         a.trained[str(pair)] = {**info, "iteration": a.iteration}  # when: later crops are held out from it
         return "trained" if info.get("trained") else f"recorded ({getattr(a.trainer, 'name', 'trainer')})"
+
+
+def _aim(mask: np.ndarray) -> dict:
+    """The screen point (x, y in 0-1) an object action aims at: a mask pixel near the mask's centre."""
+    ys, xs = np.nonzero(mask)
+    i = int(np.argmin((ys - ys.mean()) ** 2 + (xs - xs.mean()) ** 2))
+    h, w = mask.shape
+    return {"x": (xs[i] + 0.5) / w, "y": (ys[i] + 0.5) / h}
