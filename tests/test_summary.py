@@ -162,3 +162,33 @@ def test_experiment_compare_pairs_cells_by_scene_and_seed(tmp_path):
     assert "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 2 / 2 / 0 |" in r.output
     r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"), "--variant", "nd"])
     assert r.exit_code == 1 and "no (scene, seed) of variant 'nd' in common" in r.output
+
+
+def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
+    """Results shipped without their runs (docs/results/*/cells.csv) read back to the same scores, and
+    compare against a fresh experiment's folder; a bad row names its file and line."""
+    root = tmp_path / "exp"
+    cells = _cells([0.8, 0.6], [0.9, 0.5])
+    _write_folder(root, cells)
+    s = write_summary(root, load_cells(root))
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "side-cells.csv").write_text((root / "cells.csv").read_text())
+    back = load_cells(shipped / "side-cells.csv")
+    assert len(back) == 6
+    assert summarize([{**c, "scores": cell_scores(c["evaluation"])} for c in back]) == s["variants"]
+    (shipped / "cells.csv").write_text((root / "cells.csv").read_text())
+    assert len(load_cells(shipped)) == 6  # a folder with a cells.csv and no runs
+    r = CliRunner().invoke(app, ["experiment", "compare", str(root), str(shipped / "side-cells.csv")])
+    assert r.exit_code == 0, r.output
+    assert "4 (scene, seed) pairs" in r.output and "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 0 / 0 / 4 |" in r.output
+    r = CliRunner().invoke(app, ["experiment", "summary", str(shipped / "side-cells.csv")])
+    assert r.exit_code == 1 and "give the folder it is in" in r.output
+    bad = tmp_path / "bad.csv"
+    lines = (root / "cells.csv").read_text().splitlines()
+    bad.write_text("\n".join(lines[:2] + [lines[2].replace(",0,gtd,", ",zero,gtd,", 1)] + lines[3:]) + "\n")
+    with pytest.raises(ConfigError, match=r"bad\.csv:3: invalid literal"):
+        load_cells(bad)
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ConfigError, match=r"other\.csv:1: not a palop cells\.csv"):
+        load_cells(tmp_path / "other.csv")

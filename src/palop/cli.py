@@ -948,6 +948,10 @@ def experiment_summary(
     from .experiments.summary import load_cells, render_results, replace_readme_block, write_summary
 
     try:
+        if folder.is_file():
+            raise ConfigError(
+                f"{folder}: a file; give the folder it is in (summary.json and cells.csv are written there)"
+            )
         summary = write_summary(folder, load_cells(folder))
         md = render_results(summary, paper_table())
         if readme is not None:
@@ -964,8 +968,10 @@ def experiment_summary(
 
 @experiment_app.command("compare")
 def experiment_compare(
-    a: Path = typer.Argument(..., help="an experiment's folder (the one compared)"),
-    b: Path = typer.Argument(..., help="another experiment's folder (the reference)"),
+    a: Path = typer.Argument(..., help="an experiment's folder, or a cells.csv (the one compared)"),
+    b: Path = typer.Argument(
+        ..., help="another experiment's folder, or a cells.csv such as one under docs/results (the reference)"
+    ),
     variant: str = typer.Option("gtd", "--variant", help="the variant compared (gtd, nd, offline)"),
     json_out: Path | None = typer.Option(None, "--json", help="also write the comparison here (JSON)"),
 ) -> None:

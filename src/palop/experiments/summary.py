@@ -26,7 +26,16 @@ import numpy as np
 
 from ..evaluate.metrics import bootstrap_ci
 
-__all__ = ["cell_scores", "summarize", "write_summary", "compare", "render_results", "METRICS"]
+__all__ = [
+    "cell_scores",
+    "summarize",
+    "write_summary",
+    "compare",
+    "render_results",
+    "load_cells",
+    "read_cells_csv",
+    "METRICS",
+]
 
 METRICS = ("coverage", "f1_learned_pairs", "f1_all_present_pairs", "recall_all_present_pairs", "precision", "recall")
 
@@ -143,7 +152,7 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
     tmp.replace(root / "summary.json")
     with open(root / "cells.csv.tmp", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["scene", "seed", "variant", "pair", "G", "G_pos", "T", "T_trained", "precision", "recall", "f1"])
+        w.writerow(CELLS_CSV_COLUMNS)
         for c in cells:
             for pair, r in sorted(c["evaluation"]["pairs"].items()):
                 w.writerow(
@@ -242,15 +251,62 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+CELLS_CSV_COLUMNS = ("scene", "seed", "variant", "pair", "G", "G_pos", "T", "T_trained", "precision", "recall", "f1")
+
+
+def read_cells_csv(path: Path) -> list[dict]:
+    """The cells of a ``cells.csv`` (:func:`write_summary`'s, e.g. one shipped under ``docs/results``)
+    as :func:`load_cells` gives them: one dict per (scene, seed, variant) with the pairs' rows as its
+    evaluation. A malformed row raises :class:`~palop.errors.ConfigError` naming the file and line."""
+    from ..errors import ConfigError
+
+    path = Path(path)
+    ints, floats = ("G", "G_pos", "T", "T_trained"), ("precision", "recall", "f1")
+    cells: dict[tuple, dict] = {}
+    try:
+        fh = open(path, newline="")
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read ({e.strerror})") from e
+    with fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in CELLS_CSV_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise ConfigError(f"{path}:1: not a palop cells.csv (no column {', '.join(missing)})")
+        for row in reader:
+            line = reader.line_num
+            try:
+                seed = int(row["seed"])
+                r: dict = {k: int(row[k]) if row[k] not in ("", None) else None for k in ints}
+                r.update({k: float(row[k]) if row[k] not in ("", None) else None for k in floats})
+            except ValueError as e:
+                raise ConfigError(f"{path}:{line}: {e}") from e
+            if not row["scene"] or not row["variant"] or ":" not in row["pair"]:
+                raise ConfigError(f"{path}:{line}: a row needs a scene, a variant and a pair TYPE:PROPERTY")
+            key = (row["scene"], seed, row["variant"])
+            cell = cells.setdefault(
+                key, {"scene": key[0], "seed": seed, "variant": key[2], "evaluation": {"variant": key[2], "pairs": {}}}
+            )
+            cell["evaluation"]["pairs"][row["pair"]] = r
+    if not cells:
+        raise ConfigError(f"{path}: no cell in it")
+    return list(cells.values())
+
+
 def load_cells(root: Path) -> list[dict]:
     """Every finished cell under an experiment's folder (``SCENE/VARIANT-SEED/done.json`` and
     ``SCENE/offline/done.json``) with its evaluation, for :func:`write_summary`; the evaluation is
-    read beside ``done.json`` when the recorded path no longer exists (a copied or moved folder)."""
+    read beside ``done.json`` when the recorded path no longer exists (a copied or moved folder).
+    ``root`` may also be a ``cells.csv`` file, or a folder with one and no finished cell (results
+    shipped without their runs): its rows are the cells (:func:`read_cells_csv`)."""
     from ..errors import ConfigError
 
     root = Path(root)
+    if root.is_file() and root.suffix == ".csv":
+        return read_cells_csv(root)
     if not root.is_dir():
-        raise ConfigError(f"{root}: not an experiment folder (give the [experiment] out of a config)")
+        raise ConfigError(f"{root}: not an experiment folder (give the [experiment] out of a config) nor a cells.csv")
+    if not any(root.glob("*/*/done.json")) and (root / "cells.csv").is_file():
+        return read_cells_csv(root / "cells.csv")
     cells = []
     for done in sorted(root.glob("*/*/done.json")):
         try:
