@@ -192,3 +192,29 @@ def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
     (tmp_path / "other.csv").write_text("a,b\n1,2\n")
     with pytest.raises(ConfigError, match=r"other\.csv:1: not a palop cells\.csv"):
         load_cells(tmp_path / "other.csv")
+
+
+def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
+    """`summary FOLDER --with CSV`: GTD and the baseline shipped as a cells.csv, ND run later in the
+    folder; one summary over both, the folder's own cells winning over the copy's."""
+    first = tmp_path / "first"
+    _write_folder(first, _cells([0.8, 0.6], [0.9, 0.5]))
+    write_summary(first, load_cells(first))
+    later = tmp_path / "later"
+    nd = [{"scene": "kitchen_20", "seed": 0, "variant": "nd", "evaluation": _ev({"cup:dirty": (50, 10, 0.7, 0.7, 0.7)})}]
+    gtd_again = [{"scene": "kitchen_20", "seed": 0, "variant": "gtd", "evaluation": _ev({"cup:dirty": (50, 10, 0.1, 0.1, 0.1)})}]
+    for c in nd + gtd_again:
+        key = f"{c['scene']}/{c['variant']}-{c['seed']}"
+        (later / key / "run").mkdir(parents=True)
+        (later / key / "run" / "evaluation.json").write_text(json.dumps({**c["evaluation"], "variant": c["variant"]}))
+        cell = {"kind": "agent", "scene": c["scene"], "variant": c["variant"], "seed": c["seed"]}
+        (later / key / "done.json").write_text(json.dumps({"cell": cell, "evaluation": "/gone"}))
+    r = CliRunner().invoke(app, ["experiment", "summary", str(later), "--with", str(first / "cells.csv")])
+    assert r.exit_code == 0, r.output
+    assert "5 cells the folder has not" in r.output  # 6 shipped, kitchen_20 gtd-0 is the folder's
+    s = json.loads((later / "summary.json").read_text())
+    assert {v: s["variants"][v]["cells"] for v in s["variants"]} == {"gtd": 4, "nd": 1, "offline": 2}
+    k0 = [c for c in s["per_cell"] if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 0, "gtd")]
+    assert len(k0) == 1 and k0[0]["scores"]["f1_learned_pairs"] == pytest.approx(0.1)
+    r = CliRunner().invoke(app, ["experiment", "summary", str(later), "--with", str(tmp_path / "nope.csv")])
+    assert r.exit_code == 1 and "nope.csv: cannot read" in r.output

@@ -942,17 +942,34 @@ def experiment_summary(
     readme: Path | None = typer.Option(
         None, "--readme", help="also rewrite this file's results-table block (between its two marker lines)"
     ),
+    also: list[Path] = typer.Option(
+        [],
+        "--with",
+        help="a cells.csv whose cells the folder has not (repeatable): a protocol run in parts, e.g. "
+        "GTD shipped in docs/results/NAME/cells.csv and ND run later",
+    ),
 ) -> None:
     """Score every finished cell of an experiment again: summary.json and cells.csv, and the results tables."""
     from .evaluate.table import paper_table
-    from .experiments.summary import load_cells, render_results, replace_readme_block, write_summary
+    from .experiments.summary import (
+        load_cells,
+        merge_cells,
+        read_cells_csv,
+        render_results,
+        replace_readme_block,
+        write_summary,
+    )
 
     try:
         if folder.is_file():
             raise ConfigError(
                 f"{folder}: a file; give the folder it is in (summary.json and cells.csv are written there)"
             )
-        summary = write_summary(folder, load_cells(folder))
+        cells = load_cells(folder)
+        for csv_path in also:
+            cells, added = merge_cells(cells, read_cells_csv(csv_path))
+            typer.echo(f"--with {csv_path}: {added} cells the folder has not")
+        summary = write_summary(folder, cells)
         md = render_results(summary, paper_table())
         if readme is not None:
             if not readme.exists():

@@ -34,6 +34,7 @@ __all__ = [
     "render_results",
     "load_cells",
     "read_cells_csv",
+    "merge_cells",
     "METRICS",
 ]
 
@@ -290,6 +291,14 @@ def read_cells_csv(path: Path) -> list[dict]:
     if not cells:
         raise ConfigError(f"{path}: no cell in it")
     return list(cells.values())
+
+
+def merge_cells(cells: list[dict], extra: list[dict]) -> tuple[list[dict], int]:
+    """``cells`` and those of ``extra`` whose (scene, seed, variant) ``cells`` has not; and how many
+    were added (a cell in both is ``cells``'s: a run's own results win over a copy's)."""
+    have = {(c["scene"], c["seed"], c["variant"]) for c in cells}
+    new = [c for c in extra if (c["scene"], c["seed"], c["variant"]) not in have]
+    return cells + new, len(new)
 
 
 def load_cells(root: Path) -> list[dict]:
