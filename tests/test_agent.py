@@ -210,6 +210,6 @@ def test_an_object_action_out_of_reach_goes_nearer_once_and_tries_again():
     ex.a, ex.fail_count, ex.tentative = agent, {}, None
     ex.effects = {"dirty": BaseEffects(name="dirty", sets=(("dirty", True),), proximity=False)}
     ex.binding = {"dirty": {"action": "DirtyObject"}}
-    assert ex.object_action("dirty", "bed_0") == "done"
+    assert ex.object_action("dirty", "bed_0") == "done, after going nearer"  # counted by `palop trace`
     assert calls[1] == (0.3, 0.8) and calls[0]["action"] == calls[2]["action"] == "DirtyObject"
     assert 0 < calls[0]["x"] < 1 and known == {("bed_0", "dirty"): True} and ex.fail_count == {}

@@ -110,19 +110,21 @@ class Executor:
             self._undo(const, sets)
             return self.fail(const, "not visible")
         obs = self.a.op({**self.binding[name], **_aim(s.detection.mask)})
+        nearer = ""
         if not obs.success and "too far" in obs.error and nav.approach(const, 0.3, 0.8):
             # out of the environment's reach (a large object's centre is farther than its side): go nearer, once
+            nearer = ", after going nearer"  # in the outcome, so `palop trace` counts the retries
             s = self.a.sensed(const)
             if s is not None:
                 obs = self.a.op({**self.binding[name], **_aim(s.detection.mask)})
         if obs.success:
             for prop, value in sets:
                 k.set_by_action(const, prop, value)
-            return "done"
+            return "done" + nearer
         if "already" in obs.error:  # the effect held already: the value is now known
             for prop, value in sets:
                 k.set_by_action(const, prop, value)
-            return "already (" + obs.error.split("already", 1)[1].strip() + ")"
+            return "already (" + obs.error.split("already", 1)[1].strip() + ")" + nearer
         self._undo(const, sets)
         return self.fail(const, obs.error)
 
