@@ -82,6 +82,9 @@ def test_incremental_cache_is_reused_and_state_only_changes_are_cheap():
     c = compiled("fast")
     objs, facts = random_state(c, 40, 3)
     pl = make_planner("palop")
+    # the agenda's time cap (1 s) falls back to search on a loaded machine, which plans otherwise: the
+    # test is about the caches, so the agenda gets the whole time
+    pl.agenda_max_s = 60.0
     r1 = pl.plan(c.domain, c.problem(objs, facts), 60)
     g = pl.stats["schema_groundings"]
     # apply the first step and replan: no new grounding
