@@ -64,7 +64,15 @@ def recipes() -> dict[str, dict]:
         "aug2+objects+wd1e-1": {"augment": 2, "balance": "objects", "linear_weight_decay": 1e-1},
         "aug2+wd1e-1": {"augment": 2, "linear_weight_decay": 1e-1},
         "aug2": {"augment": 2},
+        # the default, with a crop seen again from the same pose (the same pixels, object and value) once
+        "default+distinct": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "distinct": True},
     }
+
+
+def file_digests(ds) -> dict[str, str]:
+    """file -> digest of its bytes (the same pixels are the same PNG bytes: one encoder)."""
+    root = Path(ds.root)
+    return {f: hashlib.md5((root / f).read_bytes()).hexdigest() for f in sorted({s.file for s in ds.samples()})}
 
 
 def view_weights(samples, labels, with_objects: bool, bins: int = 5) -> np.ndarray:
@@ -168,12 +176,16 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
         tc, gc = T.counts(), G.counts()
         pairs = sorted({(t, p) for t, p, _ in gc if tc.get((t, p, True)) and tc.get((t, p, False))})
         out: dict[str, dict] = {name: {} for name in configs}
+        digest = file_digests(T) if any(c.distinct for c in configs.values()) else {}
         for t, p in pairs:
-            ts, gs = T.samples(t, p), G.samples(t, p)
-            xt = np.stack([ft[s.file] for s in ts])
+            all_ts, gs = T.samples(t, p), G.samples(t, p)
             xg = np.stack([fg[s.file] for s in gs])
-            yt = [s.positive for s in ts]
+            seen: set = set()
+            firsts = [s for s in all_ts if (k := (digest.get(s.file), s.const, s.positive)) not in seen and not seen.add(k)]
             for name, cfg in configs.items():
+                ts = firsts if cfg.distinct else all_ts
+                xt = np.stack([ft[s.file] for s in ts])
+                yt = [s.positive for s in ts]
                 clf = PropertyClassifier(cfg, f"{t}:{p}")
                 how = recipes()[name].get("_weights")
                 groups = [s.const for s in ts]

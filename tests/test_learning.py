@@ -155,6 +155,29 @@ def test_the_same_crops_train_the_same_model_in_any_folder():
     assert np.array_equal(heads[0], heads[1])
 
 
+def test_distinct_leaves_out_a_view_seen_again_and_trains_as_without_the_repeats():
+    """`distinct = true`: the same pixels of the same object and value count once (the agent back at
+    a pose sees the same view again); another object's or value's copy of them stays."""
+    from palop.learn.classifiers import ClassifierConfig, distinct_crops, make_classifier
+
+    rng = np.random.default_rng(5)
+    x = [rng.integers(0, 255, (24, 20, 3), dtype=np.uint8) for _ in range(6)]
+    y = [True, True, True, False, False, False]
+    g = list("aabbcc")
+    crops, labels, groups = x + [x[0].copy(), x[0].copy(), x[3].copy()], y + [True, False, False], g + ["a", "a", "c"]
+    assert distinct_crops(crops, labels, groups) == [0, 1, 2, 3, 4, 5, 7, 8]  # 6 repeats 0; 7: other value
+    assert distinct_crops(crops, labels, None) == [0, 1, 2, 3, 4, 5, 7]  # 8 repeats 3 when objects are not told
+    assert ClassifierConfig.from_spec("efficientnet-lite0-linear:distinct=true").distinct
+    keep = distinct_crops(crops, labels, groups)
+    without = ([crops[i] for i in keep], [labels[i] for i in keep], [groups[i] for i in keep])
+    heads = []
+    for (ims, ys, gs), on in (((crops, labels, groups), True), (without, False)):
+        clf = make_classifier("efficientnet-lite0-linear", "t:p", augment=1, linear_epochs=20, distinct=on)
+        clf.fit(ims, ys, groups=gs)
+        heads.append(clf.head["weight"].numpy())
+    assert np.allclose(heads[0], heads[1], atol=1e-6)
+
+
 def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
     """benchmarks/recipes.py trains on cached features: it must be what fit does with the crops."""
     from palop.learn.classifiers import ClassifierConfig, FeatureCache, PropertyClassifier

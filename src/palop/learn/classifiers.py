@@ -74,6 +74,9 @@ class ClassifierConfig:
     # extra training copies of each crop, each made smaller (a farther view), cut (a partial view) and
     # lit differently: T's views are close and whole, G's are as random navigation sees objects
     augment: int = 1
+    # identical crops (the same pixels) of the same object and value count once: the agent that comes
+    # back to a pose sees the same view again, and T holds it again
+    distinct: bool = False
 
     @classmethod
     def from_spec(cls, spec: str) -> ClassifierConfig:
@@ -161,6 +164,29 @@ def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | 
             if m.any():
                 w[m] *= 0.5 / w[m].sum()
     return (w * len(w) / w.sum()).astype(np.float32) if len(w) else w.astype(np.float32)
+
+
+def distinct_crops(
+    images: Sequence[np.ndarray], labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | None = None
+) -> list[int]:
+    """Indices of the first crop of each (pixels, label, group): a repeat of the same view of the
+    same object with the same value is left out (``distinct = true``)."""
+    import hashlib
+
+    seen: set[tuple] = set()
+    keep = []
+    for i, im in enumerate(images):
+        a = np.ascontiguousarray(im)
+        k = (
+            hashlib.blake2b(a.tobytes(), digest_size=16).digest(),
+            a.shape,
+            bool(labels[i]),
+            groups[i] if groups else None,
+        )
+        if k not in seen:
+            seen.add(k)
+            keep.append(i)
+    return keep
 
 
 def augment_crop(im: np.ndarray, copy: int = 0, seed: int = 0) -> np.ndarray:
@@ -299,6 +325,12 @@ class PropertyClassifier:
             raise ConfigError(f"fit needs crops and as many labels, got {len(images)} and {len(y)}")
         if groups is not None and len(groups) != len(y):
             raise ConfigError(f"fit needs one group a crop, got {len(groups)} for {len(y)} crops")
+        if self.cfg.distinct:
+            keep = distinct_crops(images, y > 0.5, groups)
+            images = [images[i] for i in keep]
+            y = y[keep]
+            groups = [groups[i] for i in keep] if groups is not None else None
+            keys = [keys[i] for i in keep] if keys is not None else None
         w = sample_weights(y > 0.5, groups, self.cfg.balance)
         if self.cfg.augment:  # copies weigh as their crop: the balance above is kept
             keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
