@@ -942,13 +942,34 @@ def experiment_summary(
     readme: Path | None = typer.Option(
         None, "--readme", help="also rewrite this file's results-table block (between its two marker lines)"
     ),
+    also: list[Path] = typer.Option(
+        [],
+        "--with",
+        help="a cells.csv whose cells the folder has not (repeatable): a protocol run in parts, e.g. "
+        "GTD shipped in docs/results/NAME/cells.csv and ND run later",
+    ),
 ) -> None:
     """Score every finished cell of an experiment again: summary.json and cells.csv, and the results tables."""
     from .evaluate.table import paper_table
-    from .experiments.summary import load_cells, render_results, replace_readme_block, write_summary
+    from .experiments.summary import (
+        load_cells,
+        merge_cells,
+        read_cells_csv,
+        render_results,
+        replace_readme_block,
+        write_summary,
+    )
 
     try:
-        summary = write_summary(folder, load_cells(folder))
+        if folder.is_file():
+            raise ConfigError(
+                f"{folder}: a file; give the folder it is in (summary.json and cells.csv are written there)"
+            )
+        cells = load_cells(folder)
+        for csv_path in also:
+            cells, added = merge_cells(cells, read_cells_csv(csv_path))
+            typer.echo(f"--with {csv_path}: {added} cells the folder has not")
+        summary = write_summary(folder, cells)
         md = render_results(summary, paper_table())
         if readme is not None:
             if not readme.exists():
@@ -964,8 +985,10 @@ def experiment_summary(
 
 @experiment_app.command("compare")
 def experiment_compare(
-    a: Path = typer.Argument(..., help="an experiment's folder (the one compared)"),
-    b: Path = typer.Argument(..., help="another experiment's folder (the reference)"),
+    a: Path = typer.Argument(..., help="an experiment's folder, or a cells.csv (the one compared)"),
+    b: Path = typer.Argument(
+        ..., help="another experiment's folder, or a cells.csv such as one under docs/results (the reference)"
+    ),
     variant: str = typer.Option("gtd", "--variant", help="the variant compared (gtd, nd, offline)"),
     json_out: Path | None = typer.Option(None, "--json", help="also write the comparison here (JSON)"),
 ) -> None:
