@@ -216,5 +216,11 @@ def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     assert {v: s["variants"][v]["cells"] for v in s["variants"]} == {"gtd": 4, "nd": 1, "offline": 2}
     k0 = [c for c in s["per_cell"] if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 0, "gtd")]
     assert len(k0) == 1 and k0[0]["scores"]["f1_learned_pairs"] == pytest.approx(0.1)
+    r = CliRunner().invoke(
+        app, ["experiment", "summary", str(later), "--with", str(first / "cells.csv"), "--with-variant", "offline"]
+    )
+    assert r.exit_code == 0 and "2 cells the folder has not" in r.output  # the baseline's alone
+    s = json.loads((later / "summary.json").read_text())
+    assert {v: s["variants"][v]["cells"] for v in s["variants"]} == {"gtd": 1, "nd": 1, "offline": 2}
     r = CliRunner().invoke(app, ["experiment", "summary", str(later), "--with", str(tmp_path / "nope.csv")])
     assert r.exit_code == 1 and "nope.csv: cannot read" in r.output

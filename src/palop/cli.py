@@ -948,6 +948,9 @@ def experiment_summary(
         help="a cells.csv whose cells the folder has not (repeatable): a protocol run in parts, e.g. "
         "GTD shipped in docs/results/NAME/cells.csv and ND run later",
     ),
+    with_variant: list[str] = typer.Option(
+        [], "--with-variant", help="take only this variant's cells from the --with files (repeatable; default: all)"
+    ),
 ) -> None:
     """Score every finished cell of an experiment again: summary.json and cells.csv, and the results tables."""
     from .evaluate.table import paper_table
@@ -967,7 +970,8 @@ def experiment_summary(
             )
         cells = load_cells(folder)
         for csv_path in also:
-            cells, added = merge_cells(cells, read_cells_csv(csv_path))
+            extra = [c for c in read_cells_csv(csv_path) if not with_variant or c["variant"] in with_variant]
+            cells, added = merge_cells(cells, extra)
             typer.echo(f"--with {csv_path}: {added} cells the folder has not")
         summary = write_summary(folder, cells)
         md = render_results(summary, paper_table())
