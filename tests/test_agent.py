@@ -118,6 +118,15 @@ def test_novel_viewpoints_run_and_label_right(tmp_path):
     assert s["samples"] > 50 and s["label_accuracy"] == 1.0
 
 
+def test_distinct_views_label_each_object_value_from_each_pose_once(tmp_path):
+    s = run_agent(run_config("bathroom_20", 300, "faucet:toggled", distinct_views=True), tmp_path / "r")
+    views = [(x.const, x.prop, x.positive, tuple(x.pose)) for x in Dataset(tmp_path / "r").samples()]
+    assert len(views) == s["samples"] > 30 and s["label_accuracy"] == 1.0
+    assert len(set(views)) == len(views)  # no object's value saved twice from one pose
+    assert s["failures"].get("view repeated", 0) > 0  # the agent did come back to a pose it had labelled from
+    assert s["config"]["agent"]["distinct_views"] is True
+
+
 def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp_path):
     out = tmp_path / "r"
     cfg = run_config("bathroom_20", 400, "faucet:toggled", classifier="efficientnet-lite0-linear", sufficient=10,

@@ -65,6 +65,10 @@ class AgentConfig:
     nav_budget: int = 80  # low-level operations one navigation may spend
     map_radius: float = 0.15  # obstacles grown by this for paths (optimistic: the environment refuses a bad move)
     passive_labels: bool = True  # label every frame in which an object of known value is seen
+    # label an object's known value from each pose once (position and heading, to the millimetre):
+    # a view seen again from the same pose is the same picture, so T[t,v] and `sufficient` count
+    # distinct views. Off (the paper's): only a passive label equal to the object's last one is skipped
+    distinct_views: bool = False
     max_failures: int = 3  # failed actions on an object before the agent gives it up
     max_repeats: int = 4  # the same action on an object this often in a row, no sample added: a loop
     record_frames: int = 1  # keep every k-th frame, small, for `palop view` (0: none)

@@ -80,6 +80,7 @@ def agent_state(agent) -> dict:
         "agent": {
             "repeat": agent.repeat,
             "last_label_pose": agent.last_label_pose,
+            "labelled_views": agent.labelled_views,
             "map_explored": agent.map_explored,
             "beliefs": agent.beliefs,
             "trained": agent.trained,
@@ -131,5 +132,6 @@ def restore_agent(agent, state: dict) -> None:
     a = state["agent"]
     agent.repeat, agent.last_label_pose, agent.map_explored = a["repeat"], a["last_label_pose"], a["map_explored"]
     agent.beliefs, agent.trained, agent.x.fail_count = a["beliefs"], a["trained"], a["fail_count"]
+    agent.labelled_views = a.get("labelled_views", set())  # checkpoints from before distinct_views: none
     if "refined" in a:  # checkpoints from before the refine phase have none
         agent.refined = a["refined"]

@@ -143,6 +143,7 @@ class Agent:
         self.budget_end = start_iteration + config.iterations
         self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing
         self.last_label_pose: dict[tuple[str, str], tuple] = {}
+        self.labelled_views: set[tuple] = set()  # (object, property, value, pose): distinct_views
         self.map_explored = False
         self.last_crop: dict[str, tuple[int, np.ndarray]] = {}
         self.beliefs: dict[str, float] = {}
@@ -443,6 +444,12 @@ class Agent:
             if source == "passive" and self.last_label_pose.get(key) == (pose, val):
                 continue  # the same view of the same state: not a new sample
             self.last_label_pose[key] = (pose, val)
+            if self.cfg.distinct_views:
+                view = (a.name, prop, val, pose)
+                if view in self.labelled_views:
+                    self.count("view repeated")
+                    continue  # seen from here before, in this state: the same picture
+                self.labelled_views.add(view)
             d = s.detection
             x0, y0, x1, y1 = _expand(d.box, self.obs.rgb.shape, 0.1)
             crop = self.obs.rgb[y0:y1, x0:x1]
