@@ -73,6 +73,46 @@ def _open_navigator():
     return nav
 
 
+class _Pocket:
+    """A body in a pocket whose only way out is due east (heading 0): every other move is refused."""
+
+    def __init__(self, yaw: float) -> None:
+        import types
+
+        self.obs = types.SimpleNamespace(pose=(0.0, 0.0, yaw, 30.0), success=True)
+        self.iteration, self.events = 0, []
+
+    def op(self, action):
+        import types
+
+        x, y, yaw, h = self.obs.pose
+        self.iteration += 1
+        turn = {"RotateLeft": 30.0, "RotateRight": -30.0}.get(action)
+        if turn is not None:
+            self.obs = types.SimpleNamespace(pose=(x, y, (yaw + turn) % 360, h), success=True)
+            return self.obs
+        heading = (yaw + {"MoveAhead": 0, "MoveLeft": 90, "MoveBack": 180, "MoveRight": 270}[action]) % 360
+        ok = abs(((heading + 180) % 360) - 180) < 1
+        self.obs = types.SimpleNamespace(pose=(x + 0.25 * ok, y, yaw, h), success=ok)
+        return self.obs
+
+    def count(self, what):
+        self.events.append(what)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 30.0, 60.0, 300.0, 330.0])
+def test_escape_tries_every_heading_out_of_a_pocket(yaw):
+    """Boxed in on the map, the escape finds the one free move whatever heading the agent faces
+    (before: the moves at two of the three 30-degree offsets only, so from 300 or 30 degrees, say,
+    a way out due east was never tried and every later approach failed as unreachable)."""
+    from palop.agent.navigation import Navigator
+
+    body = _Pocket(yaw)
+    nav = Navigator(body, (0.0, 0.0), yaw, 80)
+    assert nav._escape()
+    assert body.obs.pose[0] == pytest.approx(0.25) and body.events == ["escape"]
+
+
 def test_novel_viewpoints_go_where_the_views_held_are_not():
     import math
 

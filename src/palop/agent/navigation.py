@@ -147,9 +147,10 @@ class Navigator:
         return False
 
     def _escape(self) -> bool:
-        """Boxed in on the map: try the four moves (and the same after a 30-degree turn) for real."""
+        """Boxed in on the map: try the four moves, and the same after one and two 30-degree turns
+        (all 12 headings), for real. The way out of a pocket is often only the way in."""
         self._last_lattice = self.lattice
-        for turn in (None, "RotateLeft"):
+        for turn in (None, "RotateLeft", "RotateLeft"):
             if turn:
                 self.body.op(turn)
             for act in ("MoveAhead", "MoveLeft", "MoveRight", "MoveBack"):
