@@ -74,7 +74,8 @@ def _open_navigator():
 
 
 class _Pocket:
-    """A body in a pocket whose only way out is due east (heading 0): every other move is refused."""
+    """A body at the closed end of a corridor that runs due east (heading 0), 0.25 m a move: every
+    move that leaves the corridor, or goes west of its end, is refused."""
 
     def __init__(self, yaw: float) -> None:
         import types
@@ -91,9 +92,10 @@ class _Pocket:
         if turn is not None:
             self.obs = types.SimpleNamespace(pose=(x, y, (yaw + turn) % 360, h), success=True)
             return self.obs
-        heading = (yaw + {"MoveAhead": 0, "MoveLeft": 90, "MoveBack": 180, "MoveRight": 270}[action]) % 360
-        ok = abs(((heading + 180) % 360) - 180) < 1
-        self.obs = types.SimpleNamespace(pose=(x + 0.25 * ok, y, yaw, h), success=ok)
+        heading = math.radians(yaw + {"MoveAhead": 0, "MoveLeft": 90, "MoveBack": 180, "MoveRight": 270}[action])
+        nx, ny = x + 0.25 * math.cos(heading), y + 0.25 * math.sin(heading)
+        ok = abs(ny) < 0.01 and nx > -0.01
+        self.obs = types.SimpleNamespace(pose=(nx, ny, yaw, h) if ok else (x, y, yaw, h), success=ok)
         return self.obs
 
     def count(self, what):
@@ -111,6 +113,12 @@ def test_escape_tries_every_heading_out_of_a_pocket(yaw):
     nav = Navigator(body, (0.0, 0.0), yaw, 80)
     assert nav._escape()
     assert body.obs.pose[0] == pytest.approx(0.25) and body.events == ["escape"]
+    # the next escape of the same navigation goes on along the corridor, not back to where it began
+    assert nav._escape(avoid=[(0.0, 0.0), (0.25, 0.0)])
+    assert body.obs.pose[0] == pytest.approx(0.5)
+    # at the corridor's end, with the only way out where an escape began: no escape
+    closed = Navigator(_Pocket(yaw), (0.0, 0.0), yaw, 80)
+    assert not closed._escape(avoid=[(0.25, 0.0)])
 
 
 def test_novel_viewpoints_go_where_the_views_held_are_not():

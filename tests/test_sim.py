@@ -155,3 +155,24 @@ def test_heldout_scenes_are_new_deterministic_layouts():
     assert a.size != c.size and a.split == "heldout"
     assert expand_scenes(["heldout"], "scenes") == heldout_names(5) and len(heldout_names(5)) == 20
     assert generate_scene("bathroom_12345").split == "heldout"
+
+
+def test_free_gives_one_answer_on_either_side_of_a_cells_edge():
+    """A position a float's rounding puts a hair to either side of an occupancy cell's edge fits or
+    not alike (before: the same move was refused as MoveLeft and allowed as MoveAhead, and an agent
+    in a pocket could not get out the way it came in)."""
+    import math
+
+    sim = _sim("bathroom_20", width=64, height=64)
+    w, d = sim.spec.size
+    r, res = sim.cfg.agentRadius, sim.res
+    rng = np.random.default_rng(0)
+    differ = checked = 0
+    for _ in range(4000):
+        # the disc's right edge on a cell's edge, a random y: the cell to the right decides
+        k = int(rng.integers(2, int(w / res) - 2))
+        x, y = k * res - w / 2 - r, float(rng.uniform(-d / 2 + r, d / 2 - r))
+        answers = {sim.free(v, y) for v in (math.nextafter(x, -9.0), x, math.nextafter(x, 9.0))}
+        checked += 1
+        differ += len(answers) > 1
+    assert checked == 4000 and differ == 0

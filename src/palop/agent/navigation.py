@@ -9,7 +9,7 @@ lattice; it knows nothing of domains or properties.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -17,6 +17,10 @@ import numpy as np
 from .mapping import Lattice, OccupancyMap
 
 __all__ = ["Navigator", "Body"]
+
+#: the four moves, as offsets from the heading (degrees counter-clockwise; yaw 0 faces +x)
+_MOVES = (("MoveAhead", 0.0), ("MoveLeft", 90.0), ("MoveRight", -90.0), ("MoveBack", 180.0))
+_ESCAPES = 4  # escapes one navigation may make before it gives up
 
 
 class Body(Protocol):
@@ -115,6 +119,7 @@ class Navigator:
         """
         end = self.body.iteration + budget
         escapes = 0
+        trail: list[tuple[float, float]] = []  # where this navigation's escapes started from
         self.align()
         while self.body.iteration < end:
             here = self.here()
@@ -127,7 +132,8 @@ class Navigator:
                 # try the lattices turned by 30 and 60 degrees through where the agent stands
                 new = self._relattice(goals)
                 if new is None:
-                    if escapes >= 2 or not self._escape():
+                    trail.append((self.pose[0], self.pose[1]))
+                    if escapes >= _ESCAPES or not self._escape(avoid=trail):
                         return False
                     escapes += 1
                     old = self._last_lattice
@@ -146,14 +152,21 @@ class Navigator:
                 return True
         return False
 
-    def _escape(self) -> bool:
+    def _escape(self, avoid: Sequence[tuple[float, float]] = ()) -> bool:
         """Boxed in on the map: try the four moves, and the same after one and two 30-degree turns
-        (all 12 headings), for real. The way out of a pocket is often only the way in."""
+        (all 12 headings), for real; a move back to where an escape of this navigation started is
+        not tried (a narrow way out is followed, not walked back and forth). The way out of a
+        pocket is often only the way in."""
         self._last_lattice = self.lattice
+        x0, y0 = self.pose[0], self.pose[1]
         for turn in (None, "RotateLeft", "RotateLeft"):
             if turn:
                 self.body.op(turn)
-            for act in ("MoveAhead", "MoveLeft", "MoveRight", "MoveBack"):
+            for act, offset in _MOVES:
+                h = math.radians(self.pose[2] + offset)
+                to = (x0 + self.lattice.step * math.cos(h), y0 + self.lattice.step * math.sin(h))
+                if any(math.hypot(to[0] - p[0], to[1] - p[1]) < 0.1 for p in avoid):
+                    continue
                 if self.body.op(act).success:  # type: ignore[attr-defined]
                     x, y, yaw = self.pose[0], self.pose[1], self.pose[2]
                     self.map.mark_free(x, y, 0.1)

@@ -216,9 +216,11 @@ class HouseSim:
         self.occ = occ
 
     def free(self, x: float, y: float) -> bool:
-        """Whether the agent (a disc) fits at (x, y)."""
+        """Whether the agent (a disc) fits at (x, y). The disc is shrunk by a micrometre, so a
+        position that float rounding puts a hair to either side of a cell's edge gets one answer
+        (a move to the same place, by MoveAhead or by MoveLeft, is not refused one way only)."""
         w, d = self.spec.size
-        r = self.cfg.agentRadius
+        r = self.cfg.agentRadius - 1e-6
         if abs(x) > w / 2 - r or abs(y) > d / 2 - r:
             return False
         i0, i1 = int((x - r + w / 2) / self.res), int((x + r + w / 2) / self.res) + 1
