@@ -222,5 +222,9 @@ def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     assert r.exit_code == 0 and "2 cells the folder has not" in r.output  # the baseline's alone
     s = json.loads((later / "summary.json").read_text())
     assert {v: s["variants"][v]["cells"] for v in s["variants"]} == {"gtd": 1, "nd": 1, "offline": 2}
+    # the paper's Table 2 layout over every cell summarized, the shipped ones too
+    head = (later / "table.md").read_text().splitlines()[0]
+    assert all(f"precision {v}" in head for v in ("ND", "GTD", "OFFLINE")) and "precision paper ND" in head
+    assert (later / "table.tex").exists() and "cup" in (later / "table.csv").read_text()
     r = CliRunner().invoke(app, ["experiment", "summary", str(later), "--with", str(tmp_path / "nope.csv")])
     assert r.exit_code == 1 and "nope.csv: cannot read" in r.output

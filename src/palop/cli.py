@@ -952,7 +952,8 @@ def experiment_summary(
         [], "--with-variant", help="take only this variant's cells from the --with files (repeatable; default: all)"
     ),
 ) -> None:
-    """Score every finished cell of an experiment again: summary.json and cells.csv, and the results tables."""
+    """Score every finished cell of an experiment again: summary.json and cells.csv, the results
+    tables, and the paper's Table 2 layout over every cell (table.md, .tex, .csv)."""
     from .evaluate.table import paper_table
     from .experiments.summary import (
         load_cells,
@@ -961,6 +962,7 @@ def experiment_summary(
         render_results,
         replace_readme_block,
         write_summary,
+        write_tables,
     )
 
     try:
@@ -974,6 +976,7 @@ def experiment_summary(
             cells, added = merge_cells(cells, extra)
             typer.echo(f"--with {csv_path}: {added} cells the folder has not")
         summary = write_summary(folder, cells)
+        write_tables(folder, cells)
         md = render_results(summary, paper_table())
         if readme is not None:
             if not readme.exists():
@@ -983,7 +986,8 @@ def experiment_summary(
         _fail(e)
     typer.echo(md, nl=False)
     typer.echo(
-        f"wrote {folder / 'summary.json'} and {folder / 'cells.csv'}" + (f"; updated {readme}" if readme else "")
+        f"wrote {folder / 'summary.json'}, {folder / 'cells.csv'} and {folder / 'table.md'} (.tex, .csv)"
+        + (f"; updated {readme}" if readme else "")
     )
 
 

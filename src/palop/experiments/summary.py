@@ -30,6 +30,7 @@ __all__ = [
     "cell_scores",
     "summarize",
     "write_summary",
+    "write_tables",
     "compare",
     "render_results",
     "load_cells",
@@ -131,6 +132,25 @@ def compare(cells: list[dict], variant: str, against: str = "offline") -> dict |
         out[m + "_ci95"] = bootstrap_ci(diffs)
         out[m + "_at_least_as_good"] = sum(d >= 0 for d in diffs)
     return out
+
+
+def write_tables(root: Path, cells: list[dict]) -> dict:
+    """Write the paper's Table 2 layout over ``cells`` (every variant, each pair's |G|, |T| the scored
+    models were trained on, precision and recall beside the paper's) as ``table.md`` (with the
+    paper's numbers), ``table.tex`` and ``table.csv`` in ``root``; returns the table's data. The
+    same tables as the runner's, but over every cell given, not only the cells one ``experiment
+    run`` planned (a run with ``--variants`` or ``--seeds`` tabulates those alone)."""
+    from ..evaluate.table import build_table, render_table
+
+    root = Path(root)
+    by_variant: dict[str, list[dict]] = {}
+    for c in cells:
+        by_variant.setdefault(c["variant"], []).append(c["evaluation"])
+    tab = build_table(by_variant)
+    (root / "table.md").write_text(render_table(tab, "md", with_paper=True))
+    (root / "table.tex").write_text(render_table(tab, "latex"))
+    (root / "table.csv").write_text(render_table(tab, "csv"))
+    return tab
 
 
 def write_summary(root: Path, cells: list[dict]) -> dict:
