@@ -186,15 +186,18 @@ def _scratch(dst: Path) -> None:
 
 
 def test_the_results_tables_are_generated_from_the_shipped_summary():
-    """The README's results tables are what `palop experiment summary --readme` makes of
-    docs/results/paper/summary.json: a number typed by hand, or a summary changed without the README
-    (or the other way round), fails here."""
+    """The README's results tables are what `palop experiment summary --readme` makes of the
+    shipped summary its marker line names (docs/results/NAME/summary.json): a number typed by hand,
+    or a summary changed without the README (or the other way round), fails here."""
     from palop.evaluate.table import paper_table
     from palop.experiments.summary import README_BEGIN, README_END, render_results, replace_readme_block
 
     text = README.read_text()
     assert text.count(README_BEGIN) == 1 and text.count(README_END) == 1
-    summary = json.loads((ROOT / "docs/results/paper/summary.json").read_text())
+    marker = next(s for s in text.splitlines() if s.startswith(README_BEGIN))
+    shipped = re.search(r"from (docs/results/[\w.-]+/summary\.json)", marker)
+    assert shipped, f"the results-table marker names no docs/results/NAME/summary.json: {marker}"
+    summary = json.loads((ROOT / shipped.group(1)).read_text())
     assert replace_readme_block(text, render_results(summary, paper_table())) == text
 
 
