@@ -152,9 +152,7 @@ BENCH = Path(__file__).resolve().parents[2] / "shared" / "pddl-bench"
 
 @pytest.mark.parametrize("planner", ["palop", "fd", "fd-translate"])
 def test_every_time_limit_is_kept_on_foreign_and_learning_tasks(planner):
-    """A limit too short for the task: the planner answers within the limit + 1 s, whatever the stage
-    (the learning problem's grounding alone takes about 3.5 s; 1 s of slack, not 0.5, because the
-    fast suite on 2 busy cores once took 0.9 s for a 0.3 s limit)."""
+    """A limit too short for the task: the planner answers within the limit + 0.5 s, whatever the stage."""
     import time
 
     from palop.pddl import read_domain, read_problem
@@ -176,5 +174,5 @@ def test_every_time_limit_is_kept_on_foreign_and_learning_tasks(planner):
             r = pl.plan(dom, prob, limit)
             took = time.perf_counter() - t
             assert isinstance(r, (Plan, Timeout))
-            assert took <= limit + 1.0, (planner, limit, took, r)
+            assert took <= limit + 0.5, (planner, limit, took, r)
         pl.close()
