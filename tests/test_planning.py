@@ -150,6 +150,72 @@ def test_unknown_planner_suggests():
 BENCH = Path(__file__).resolve().parents[2] / "shared" / "pddl-bench"
 
 
+def test_an_alarm_as_the_translation_ends_is_harmless(monkeypatch):
+    """SIGALRM delivered just as FD's translator returns is handled after the timer is disarmed.
+
+    It must neither raise out of the planner nor leave its handler installed (a later alarm would
+    then fire anywhere in the process): simulated by handling the signal right after the disarm.
+    """
+    import signal
+
+    from palop.planning import fast_downward as fdm
+
+    monkeypatch.setattr(fdm, "_translate", lambda d, p: "SAS")
+    real = signal.setitimer
+
+    def setitimer(which, seconds, *rest):
+        out = real(which, 0)  # never arm for real
+        handler = signal.getsignal(signal.SIGALRM)
+        if seconds == 0 and callable(handler):
+            handler(signal.SIGALRM, None)  # the signal that was pending when the timer was disarmed
+        return out
+
+    monkeypatch.setattr(signal, "setitimer", setitimer)
+    before = signal.getsignal(signal.SIGALRM)
+    assert fdm._translate_in_process("domain.pddl", "problem.pddl", 5.0) == "SAS"
+    assert signal.getsignal(signal.SIGALRM) is before
+
+
+def test_each_grounding_stage_stops_soon_after_its_deadline():
+    """A passed deadline stops grounding, relevance and the SAS+ text after a small share of their work.
+
+    The share is measured against the same stage run without a deadline, side by side, so a busy
+    machine slows both alike; stages that checked their deadline too rarely overran a 0.05 s limit
+    by seconds under load.
+    """
+    from palop.planning.grounding import GroundingTimeout, _ground_action, _relevant, static_predicates, strips_goal
+    from palop.planning.sas import SasTask
+    from palop.pddl.semantics import Universe
+
+    c = compiled("fast")
+    objs, facts = random_state(c, 1500, seed=3)
+    prob = c.problem(objs, facts)
+    sp = static_predicates(c.domain)
+    stat = frozenset(f for f in prob.init if f[0] in sp)
+    u = Universe(c.domain, prob.objects)
+    goal = strips_goal(prob.goal)
+    per_schema = {a.name: _ground_action(a, u, stat, sp) for a in c.domain.actions.values()}
+    big = max(per_schema, key=lambda n: len(per_schema[n]))
+    acts = [g for got in per_schema.values() for g in got]
+    rel = _relevant(acts, goal)
+    assert len(per_schema[big]) > 2000 and len(rel) > 5000  # the stages have work to stop
+
+    stages = {
+        "grounding": lambda d: _ground_action(c.domain.actions[big], u, stat, sp, d),
+        "relevance": lambda d: _relevant(acts, goal, d),
+        "sas": lambda d: SasTask(rel, goal, d),
+    }
+    for name, run in stages.items():
+        t = time.perf_counter()
+        run(float("inf"))
+        whole = time.perf_counter() - t
+        t = time.perf_counter()
+        with pytest.raises(GroundingTimeout):
+            run(time.perf_counter())
+        stopped = time.perf_counter() - t
+        assert stopped < 0.2 * whole, (name, stopped, whole)
+
+
 @pytest.mark.parametrize("planner", ["palop", "fd", "fd-translate"])
 def test_every_time_limit_is_kept_on_foreign_and_learning_tasks(planner):
     """A limit too short for the task: the planner answers within the limit + 0.5 s, whatever the stage."""

@@ -47,7 +47,14 @@ class Universe:
         key = t if isinstance(t, str) else "|".join(t)
         got = self._by_type.get(key)
         if got is None:
-            got = [o for o, ts in self.type_of.items() if any(self.domain.is_subtype(x, t) for x in ts)]
+            ok: dict[tuple[str, ...], bool] = {}  # objects share few declared types: decide each once
+            got = []
+            for o, ts in self.type_of.items():
+                hit = ok.get(ts)
+                if hit is None:
+                    hit = ok[ts] = any(self.domain.is_subtype(x, t) for x in ts)
+                if hit:
+                    got.append(o)
             self._by_type[key] = got
         return got
 

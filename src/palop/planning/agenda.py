@@ -20,7 +20,7 @@ import time
 from collections import OrderedDict
 
 from ..pddl.ast import Fact
-from .grounding import GroundAction, _relevant
+from .grounding import GroundAction, GroundingTimeout, _relevant
 
 __all__ = ["AgendaPlanner"]
 
@@ -212,7 +212,10 @@ class AgendaPlanner:
                 return None
             st = self.subtasks.get(g)
             if st is None:
-                st = self.subtasks[g] = _SubTask(_relevant(self.actions, [g]), g)
+                try:
+                    st = self.subtasks[g] = _SubTask(_relevant(self.actions, [g], deadline), g)
+                except GroundingTimeout:
+                    return None
             proj = s & st.atoms
             key = (g, proj)
             sub = self.memo.get(key)

@@ -185,9 +185,14 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
     if timeout <= 0:
         return None
     main = threading.current_thread() is threading.main_thread()
+    armed = [main]
     if main:
 
         def _alarm(signum, frame):
+            # a signal that arrived just as the translation ended is handled after the timer is
+            # disarmed (Python runs handlers between bytecodes): it must neither raise nor re-arm
+            if not armed[0]:
+                return
             # raised where the interpreter happens to be; if that is a place that swallows it (a gc
             # callback, an unraisable context), the timer fires again shortly
             signal.setitimer(signal.ITIMER_REAL, 0.05)
@@ -200,6 +205,7 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
     except _TranslateTimeout:
         return None
     finally:
+        armed[0] = False  # first, before any call (Python runs signal handlers at calls and jumps)
         if main:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)

@@ -199,7 +199,7 @@ def _ground_action(
             return
         for o in candidates(i):
             count[0] += 1
-            if count[0] % 4096 == 0 and time.perf_counter() > deadline:
+            if count[0] % 256 == 0 and time.perf_counter() > deadline:
                 raise GroundingTimeout(a.name)
             b[names[i]] = o
             if all(_check(at, pos, b, static) for at, pos in checks[i]):
@@ -225,12 +225,19 @@ def _check(at: Atom, pos: bool, b: dict[str, str], static: frozenset[Fact]) -> b
     return (at.ground(b) in static) == pos
 
 
-def _relevant(acts: list[GroundAction], goal: list[Fact]) -> list[GroundAction]:
-    """Backward relevance: keep actions that add a needed atom or delete a must-be-false one."""
+def _relevant(acts: list[GroundAction], goal: list[Fact], deadline: float = float("inf")) -> list[GroundAction]:
+    """Backward relevance: keep actions that add a needed atom or delete a must-be-false one.
+
+    Raises GroundingTimeout after ``deadline`` (checked every 1024 actions indexed or kept).
+    """
+    import time
+
     need_true, need_false = set(goal), set()
     by_add: dict[Fact, list[int]] = {}
     by_del: dict[Fact, list[int]] = {}
     for i, a in enumerate(acts):
+        if i % 1024 == 1023 and time.perf_counter() > deadline:
+            raise GroundingTimeout("relevance")
         for f in a.add:
             by_add.setdefault(f, []).append(i)
         for f in a.delete:
@@ -243,6 +250,8 @@ def _relevant(acts: list[GroundAction], goal: list[Fact]) -> list[GroundAction]:
             if i in keep:
                 continue
             keep.add(i)
+            if len(keep) % 1024 == 0 and time.perf_counter() > deadline:
+                raise GroundingTimeout("relevance")
             a = acts[i]
             for g in a.pre_pos:
                 if g not in need_true:

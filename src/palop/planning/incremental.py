@@ -96,6 +96,8 @@ class IncrementalPlanner(Planner):
         parts_keys = []
         grounded: list[GroundAction] = []
         for a in domain.actions.values():
+            if time.perf_counter() > deadline:
+                raise GroundingTimeout(a.name)
             pools = tuple(tuple(u.of_type(p.type)) for p in a.params)
             stat = frozenset(f for pred in checked[a.name] for f in static_by_pred.get(pred, ()))
             key = (id(domain), a.name, pools, stat)
@@ -111,7 +113,7 @@ class IncrementalPlanner(Planner):
         tkey = (tuple(parts_keys), tuple(goal))
         task = self._tasks.get(tkey)
         if task is None:
-            task = SasTask(_relevant(grounded, goal), goal)
+            task = SasTask(_relevant(grounded, goal, deadline), goal, deadline)
             self._put(self._tasks, tkey, task)
             self.stats["task_builds"] += 1
         else:

@@ -6,8 +6,10 @@ written anew, which is what makes replanning cheap.
 
 from __future__ import annotations
 
+import time
+
 from ..pddl.ast import Fact
-from .grounding import GroundAction
+from .grounding import GroundAction, GroundingTimeout
 
 __all__ = ["SasTask"]
 
@@ -19,9 +21,12 @@ def _atom_name(f: Fact) -> str:
 class SasTask:
     """SAS+ text for ``actions`` and ``goal``; value 0 means the atom holds, 1 that it does not."""
 
-    def __init__(self, actions: list[GroundAction], goal: list[Fact]) -> None:
+    def __init__(self, actions: list[GroundAction], goal: list[Fact], deadline: float = float("inf")) -> None:
+        """Raises GroundingTimeout after ``deadline`` (checked every 1024 operators)."""
         atoms: dict[Fact, int] = {}
-        for a in actions:
+        for i, a in enumerate(actions):
+            if i % 1024 == 1023 and time.perf_counter() > deadline:
+                raise GroundingTimeout("SAS+ variables")
             for f in (*a.pre_pos, *a.pre_neg, *a.add, *a.delete):
                 atoms.setdefault(f, len(atoms))
         for f in goal:
@@ -37,6 +42,8 @@ class SasTask:
         self.head = "\n".join(head) + "\n"
         tail = ["begin_goal", str(len(goal))] + [f"{atoms[f]} 0" for f in goal] + ["end_goal", str(len(actions))]
         for i, a in enumerate(actions):
+            if i % 1024 == 1023 and time.perf_counter() > deadline:
+                raise GroundingTimeout("SAS+ text")
             pre: dict[int, int] = {atoms[f]: 0 for f in a.pre_pos}
             for f in a.pre_neg:
                 v = atoms[f]
