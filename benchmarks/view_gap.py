@@ -1,0 +1,163 @@
+"""Where the agent's classifiers go wrong on G: by how far each G view lies from the views T holds.
+
+For every finished cell of an experiment folder (``SCENE/VARIANT-SEED/run`` beside ``SCENE/G``),
+each pair with both values in T is trained with palop's default recipe on cached features (as
+``benchmarks/recipes.py`` trains it, the same as ``fit``), every G crop of the pair is predicted, and
+the crops are binned by
+
+* the distance from the G view's position to the nearest position T saw the same object from
+  (an object T never saw falls in the last bin), and
+* the cosine similarity of the G crop's features to the nearest T crop's (quartiles).
+
+Each bin reports its share of G, its positive rate, precision, recall and false positives. If the
+G views near T's are predicted no better than the far ones, observing from new viewpoints cannot
+close a precision gap; the ``ceiling`` line says what precision would be if every G view were
+predicted as well as those within 25 cm of a T view of their object.
+
+Use it on validation scenes only (a development tool).
+
+    python benchmarks/view_gap.py --runs runs/experiments/validation-too-far
+    python benchmarks/view_gap.py --quick     # one short run on kitchen_20 (minutes)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, result_line, write_json  # noqa: E402
+from recipes import BEFORE, augmented_features_of, cells_of, features_of, quick_runs, recipes  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+DIST_BINS = [(0.0, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, float("inf"))]
+
+
+def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
+    """One row a G crop: truth, prediction, distance to T's nearest view of the object, similarity."""
+    from palop.learn import Dataset
+    from palop.learn.classifiers import PropertyClassifier, sample_weights
+
+    T, G = Dataset(run), Dataset(g)
+    try:
+        ft, fg = features_of(T, cache_dir, fc), features_of(G, cache_dir, fc)
+        fa = augmented_features_of(T, cache_dir, fc, cfg.augment) if cfg.augment else {}
+        tc, gc = T.counts(), G.counts()
+        pairs = sorted({(t, p) for t, p, _ in gc if tc.get((t, p, True)) and tc.get((t, p, False))})
+        out = []
+        for t, p in pairs:
+            ts, gs = T.samples(t, p), G.samples(t, p)
+            xt = np.stack([ft[s.file] for s in ts])
+            yt = [s.positive for s in ts]
+            w = sample_weights(yt, [s.const for s in ts], cfg.balance)
+            x, y = xt, list(yt)
+            for j in range(cfg.augment):  # as fit makes them: each copy weighs as its crop
+                x = np.concatenate([x, np.stack([fa[f"{s.file}#aug{j}"] for s in ts])])
+            y, w = y * (cfg.augment + 1), np.concatenate([w] * (cfg.augment + 1))
+            clf = PropertyClassifier(cfg, f"{t}:{p}")
+            clf.fit_features(x, y, weights=w)
+            xg = np.stack([fg[s.file] for s in gs])
+            prob = clf.predict_features(xg)
+            unit_t = xt / np.linalg.norm(xt, axis=1, keepdims=True)
+            unit_g = xg / np.linalg.norm(xg, axis=1, keepdims=True)
+            sim = (unit_g @ unit_t.T).max(1)
+            where: dict[str, list[tuple[float, float]]] = {}
+            for s in ts:
+                where.setdefault(s.const, []).append((s.pose[0], s.pose[1]))
+            for s, pr, sm in zip(gs, prob, sim):
+                seen = np.asarray(where.get(s.const, []), float)
+                d = float(np.hypot(seen[:, 0] - s.pose[0], seen[:, 1] - s.pose[1]).min()) if len(seen) else float("inf")
+                out.append({"pair": f"{t}:{p}", "truth": bool(s.positive), "pred": bool(pr > cfg.threshold),
+                            "dist": d, "sim": float(sm)})
+        return out
+    finally:
+        T.close()
+        G.close()
+
+
+def scores(rows: list[dict]) -> dict:
+    tp = sum(r["pred"] and r["truth"] for r in rows)
+    fp = sum(r["pred"] and not r["truth"] for r in rows)
+    fn = sum(r["truth"] and not r["pred"] for r in rows)
+    return {"crops": len(rows), "positive_rate": sum(r["truth"] for r in rows) / max(1, len(rows)),
+            "precision": tp / max(1, tp + fp), "recall": tp / max(1, tp + fn), "false_positives": fp}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=Path, help="an experiment folder of finished cells (validation scenes)")
+    ap.add_argument("--quick", action="store_true", help="without --runs: one 400-iteration run of kitchen_20")
+    ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "cache" / "features")
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "view_gap.json")
+    a = ap.parse_args()
+    from palop.learn.classifiers import ClassifierConfig, FeatureCache
+
+    cfg = ClassifierConfig(**(BEFORE | recipes()["default"]))
+    work = None
+    if a.runs is None:
+        if not a.quick:
+            ap.error("give --runs FOLDER (finished validation cells) or --quick")
+        from palop.sim.gl import choose_backend
+
+        choose_backend()
+        work = Path(tempfile.mkdtemp(prefix="palop-bench-viewgap-"))
+        print("a short run of kitchen_20 (400 iterations) ...", flush=True)
+        folder = quick_runs(work)
+    else:
+        folder = a.runs
+    cells = cells_of(folder)
+    if not cells:
+        ap.error(f"no finished cells in {folder} (expected SCENE/VARIANT-SEED/run beside SCENE/G)")
+    fc = FeatureCache(96, 1)
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    for i, (name, run, g) in enumerate(cells, 1):
+        got = cell_rows(run, g, cfg, a.cache if work is None else work / "features", fc)
+        rows += got
+        print(f"[{i}/{len(cells)}] {name}: {len(got)} G crops ({time.perf_counter() - t0:.0f} s)", flush=True)
+    by_dist = []
+    for lo, hi in DIST_BINS:
+        b = scores([r for r in rows if lo <= r["dist"] < hi])
+        by_dist.append({"from_m": lo, "to_m": hi, **b, "share": b["crops"] / max(1, len(rows))})
+    edges = np.quantile([r["sim"] for r in rows], [0.25, 0.5, 0.75]) if rows else np.zeros(3)
+    by_sim = []
+    for k in range(4):
+        lo = -1.0 if k == 0 else float(edges[k - 1])
+        hi = 2.0 if k == 3 else float(edges[k])
+        by_sim.append({"quartile": k + 1, "from": lo, "to": hi, **scores([r for r in rows if lo <= r["sim"] < hi])})
+    whole = scores(rows)
+    near = by_dist[0]
+    # what observing from new viewpoints could reach at most: every G view as well predicted as the near ones
+    ceiling = near["precision"]
+    print(f"\n{len(cells)} cells of {folder}: {whole['crops']} G crops, precision {whole['precision']:.3f}, "
+          f"recall {whole['recall']:.3f}\n")
+    print("| G view's distance to T's nearest view of the object | share of G | positive rate | precision | recall | FP |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for b in by_dist:
+        span = f"{b['from_m']:.2f}-{b['to_m']:.2f} m" if np.isfinite(b["to_m"]) else f">= {b['from_m']:.2f} m (or unseen)"
+        print(f"| {span} | {b['share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    print("\n| similarity to T's nearest crop (quartile) | positive rate | precision | recall | FP |")
+    print("|---|---:|---:|---:|---:|")
+    for b in by_sim:
+        print(f"| {b['quartile']} ({b['from']:.2f}-{b['to']:.2f}) | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    print(f"\nceiling: precision {ceiling:.3f} if every G view were predicted as the views within 25 cm are "
+          f"(now {whole['precision']:.3f})")
+    out = a.out.with_name("view_gap-quick.json") if a.quick and a.runs is None else a.out
+    write_json(out, {"machine": machine(), "runs": str(folder), "cells": len(cells), "recipe": recipes()["default"],
+                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "ceiling_precision": ceiling})
+    print(result_line(cells=len(cells), precision=whole["precision"], precision_near=near["precision"],
+                      share_near=near["share"], precision_far=by_dist[3]["precision"],
+                      precision_least_similar=by_sim[0]["precision"], precision_most_similar=by_sim[3]["precision"]))
+    if work is not None:
+        import shutil
+
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
