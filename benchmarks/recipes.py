@@ -66,7 +66,48 @@ def recipes() -> dict[str, dict]:
         "aug2": {"augment": 2},
         # the default, with a crop seen again from the same pose (the same pixels, object and value) once
         "default+distinct": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "distinct": True},
+        # the default on the views T also holds with the other value, from the same pose (10 cm, 15
+        # degrees, 5 degrees of horizon): minimal pairs, where only the property differs; and, the
+        # control, on as many views drawn at random (seeded)
+        "default+paired": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "paired"},
+        "default+paired-size": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "paired-size"},
     }
+
+
+def paired_views(samples) -> np.ndarray:
+    """True for a view whose object T also holds with the other value from about the same pose."""
+    pose = np.array([s.pose for s in samples], float).reshape(-1, 4)
+    y = np.array([s.positive for s in samples], bool)
+    const = np.array([s.const for s in samples])
+    out = np.zeros(len(samples), bool)
+    for c in np.unique(const):
+        idx = np.nonzero(const == c)[0]
+        pos, neg = idx[y[idx]], idx[~y[idx]]
+        if not len(pos) or not len(neg):
+            continue
+        a, b = pose[pos][:, None, :], pose[neg][None, :, :]
+        close = (
+            (np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]) < 0.1)
+            & (np.abs((a[..., 2] - b[..., 2] + 180) % 360 - 180) < 15)
+            & (np.abs(a[..., 3] - b[..., 3]) < 5)
+        )
+        out[pos] = close.any(1)
+        out[neg] = close.any(0)
+    return out
+
+
+def kept(samples, how: str | None, seed: int = 0):
+    """The training views a recipe keeps: all, the paired ones, or as many drawn at random."""
+    if how is None:
+        return samples
+    mask = paired_views(samples)
+    if how == "paired-size":
+        pick = np.zeros(len(samples), bool)
+        pick[np.random.default_rng(seed).choice(len(samples), int(mask.sum()), replace=False)] = True
+        mask = pick
+    out = [s for s, m in zip(samples, mask) if m]
+    ys = {s.positive for s in out}
+    return out if len(ys) == 2 else samples  # one value left: the recipe cannot train, keep all
 
 
 def file_digests(ds) -> dict[str, str]:
@@ -183,7 +224,7 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
             seen: set = set()
             firsts = [s for s in all_ts if (k := (digest.get(s.file), s.const, s.positive)) not in seen and not seen.add(k)]
             for name, cfg in configs.items():
-                ts = firsts if cfg.distinct else all_ts
+                ts = kept(firsts if cfg.distinct else all_ts, recipes()[name].get("_keep"))
                 xt = np.stack([ft[s.file] for s in ts])
                 yt = [s.positive for s in ts]
                 clf = PropertyClassifier(cfg, f"{t}:{p}")
