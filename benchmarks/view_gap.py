@@ -7,7 +7,8 @@ the crops are binned by
 
 * the distance from the G view's position to the nearest position T saw the same object from
   (an object T never saw falls in the last bin), and
-* the cosine similarity of the G crop's features to the nearest T crop's (quartiles).
+* the cosine similarity of the G crop's features to the nearest T crop's (quartiles), and
+* the camera's horizon (degrees looking down) in the G view.
 
 Each bin reports its share of G, its positive rate, precision, recall and false positives. If the
 G views near T's are predicted no better than the far ones, observing from new viewpoints cannot
@@ -35,7 +36,19 @@ from _common import machine, result_line, write_json  # noqa: E402
 from recipes import BEFORE, augmented_features_of, cells_of, features_of, quick_runs, recipes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
+HORIZON_BINS = [(-30.0, 10.0), (10.0, 20.0), (20.0, 27.0), (27.0, 33.0), (33.0, 40.0), (40.0, 50.0), (50.0, 61.0)]
 DIST_BINS = [(0.0, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, float("inf"))]
+
+
+def t_horizons(run: Path) -> list[float]:
+    """The camera's horizon in every view of T (degrees down)."""
+    from palop.learn import Dataset
+
+    T = Dataset(run)
+    try:
+        return [float(s.pose[3]) for s in T.samples()]
+    finally:
+        T.close()
 
 
 def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
@@ -73,7 +86,7 @@ def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
                 seen = np.asarray(where.get(s.const, []), float)
                 d = float(np.hypot(seen[:, 0] - s.pose[0], seen[:, 1] - s.pose[1]).min()) if len(seen) else float("inf")
                 out.append({"pair": f"{t}:{p}", "truth": bool(s.positive), "pred": bool(pr > cfg.threshold),
-                            "dist": d, "sim": float(sm)})
+                            "dist": d, "sim": float(sm), "horizon": float(s.pose[3])})
         return out
     finally:
         T.close()
@@ -115,10 +128,12 @@ def main() -> None:
         ap.error(f"no finished cells in {folder} (expected SCENE/VARIANT-SEED/run beside SCENE/G)")
     fc = FeatureCache(96, 1)
     rows: list[dict] = []
+    horizons: list[float] = []
     t0 = time.perf_counter()
     for i, (name, run, g) in enumerate(cells, 1):
         got = cell_rows(run, g, cfg, a.cache if work is None else work / "features", fc)
         rows += got
+        horizons += t_horizons(run)
         print(f"[{i}/{len(cells)}] {name}: {len(got)} G crops ({time.perf_counter() - t0:.0f} s)", flush=True)
     by_dist = []
     for lo, hi in DIST_BINS:
@@ -130,6 +145,10 @@ def main() -> None:
         lo = -1.0 if k == 0 else float(edges[k - 1])
         hi = 2.0 if k == 3 else float(edges[k])
         by_sim.append({"quartile": k + 1, "from": lo, "to": hi, **scores([r for r in rows if lo <= r["sim"] < hi])})
+    by_horizon = []
+    for lo, hi in HORIZON_BINS:
+        b = scores([r for r in rows if lo <= r["horizon"] < hi])
+        by_horizon.append({"from_deg": lo, "to_deg": hi, **b, "share": b["crops"] / max(1, len(rows))})
     whole = scores(rows)
     near = by_dist[0]
     # what observing from new viewpoints could reach at most: every G view as well predicted as the near ones
@@ -145,11 +164,19 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|")
     for b in by_sim:
         print(f"| {b['quartile']} ({b['from']:.2f}-{b['to']:.2f}) | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    print("\n| G view's horizon (degrees down) | share of G | positive rate | precision | recall | FP |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for b in by_horizon:
+        print(f"| {b['from_deg']:.0f}-{b['to_deg']:.0f} | {b['share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    t_h = [h for h in horizons if h is not None]
+    if t_h:
+        print(f"\nT's views at a horizon of 27-33 degrees: {np.mean([(27 <= h < 33) for h in t_h]):.2f} of {len(t_h)}")
     print(f"\nceiling: precision {ceiling:.3f} if every G view were predicted as the views within 25 cm are "
           f"(now {whole['precision']:.3f})")
     out = a.out.with_name("view_gap-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": len(cells), "recipe": recipes()["default"],
-                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "ceiling_precision": ceiling})
+                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon,
+                     "t_share_horizon_27_33": float(np.mean([(27 <= h < 33) for h in horizons])) if horizons else None, "ceiling_precision": ceiling})
     print(result_line(cells=len(cells), precision=whole["precision"], precision_near=near["precision"],
                       share_near=near["share"], precision_far=by_dist[3]["precision"],
                       precision_least_similar=by_sim[0]["precision"], precision_most_similar=by_sim[3]["precision"]))
