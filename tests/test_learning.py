@@ -198,6 +198,31 @@ def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
     assert np.allclose(a.predict_features(f[:5]), b.predict_features(f[:5]), atol=1e-6)
 
 
+def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():
+    """benchmarks/recipes.py's paired recipes keep the views T holds with the other value from the same pose."""
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace as S
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from recipes import kept, paired_views
+
+    ts = [
+        S(const="a", positive=True, pose=(0.0, 0.0, 90.0, 30.0)),
+        S(const="a", positive=False, pose=(0.05, 0.0, 100.0, 30.0)),  # 5 cm and 10 degrees away: paired
+        S(const="a", positive=False, pose=(0.0, 0.0, 90.0, 60.0)),  # another horizon: not
+        S(const="b", positive=False, pose=(0.0, 0.0, 90.0, 30.0)),  # another object: not
+        S(const="a", positive=True, pose=(1.0, 0.0, 90.0, 30.0)),  # 1 m away: not
+        S(const="a", positive=True, pose=(0.0, 0.0, 359.0, 30.0)),
+        S(const="a", positive=False, pose=(0.0, 0.0, 5.0, 30.0)),  # 6 degrees across north: paired
+    ]
+    assert paired_views(ts).tolist() == [True, True, False, False, False, True, True]
+    assert kept(ts, "paired") == [ts[0], ts[1], ts[5], ts[6]]
+    assert len(kept(ts, "paired-size")) == 4 and kept(ts, None) is ts
+    one = [ts[0], ts[4]]  # one value only: nothing to train on, all kept
+    assert kept(one, "paired") == one
+
+
 def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
     from palop.config import RunConfig
     from palop.learn.classifiers import ClassifierConfig
