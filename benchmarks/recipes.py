@@ -71,6 +71,10 @@ def recipes() -> dict[str, dict]:
         # control, on as many views drawn at random (seeded)
         "default+paired": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "paired"},
         "default+paired-size": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "paired-size"},
+        # the default on a random share of T (seeded): how precision grows with the amount of T
+        "default+quarter": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.25"},
+        "default+half": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.5"},
+        "default+three-quarters": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.75"},
     }
 
 
@@ -97,10 +101,15 @@ def paired_views(samples) -> np.ndarray:
 
 
 def kept(samples, how: str | None, seed: int = 0):
-    """The training views a recipe keeps: all, the paired ones, or as many drawn at random."""
+    """The training views a recipe keeps: all, the paired ones, as many drawn at random, or a random share."""
     if how is None:
         return samples
-    mask = paired_views(samples)
+    if how.startswith("share:"):
+        n = max(2, int(round(float(how[6:]) * len(samples))))
+        mask = np.zeros(len(samples), bool)
+        mask[np.random.default_rng(seed).choice(len(samples), min(n, len(samples)), replace=False)] = True
+    else:
+        mask = paired_views(samples)
     if how == "paired-size":
         pick = np.zeros(len(samples), bool)
         pick[np.random.default_rng(seed).choice(len(samples), int(mask.sum()), replace=False)] = True
