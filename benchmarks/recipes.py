@@ -268,6 +268,27 @@ def quick_runs(work: Path) -> Path:
     return work
 
 
+def cells_to_score(ap: argparse.ArgumentParser, a: argparse.Namespace, name: str) -> tuple[Path, list, Path | None]:
+    """The folder and finished cells a benchmark scores: ``--runs``, or with ``--quick`` a short run
+    of its own in a temporary folder (returned as the third value, for the caller to remove)."""
+    work = None
+    if a.runs is None:
+        if not a.quick:
+            ap.error("give --runs FOLDER (finished validation cells) or --quick")
+        from palop.sim.gl import choose_backend
+
+        choose_backend()
+        work = Path(tempfile.mkdtemp(prefix=f"palop-bench-{name}-"))
+        print("a short run of kitchen_20 (400 iterations) ...", flush=True)
+        folder = quick_runs(work)
+    else:
+        folder = a.runs
+    cells = cells_of(folder)
+    if not cells:
+        ap.error(f"no finished cells in {folder} (expected SCENE/VARIANT-SEED/run beside SCENE/G)")
+    return folder, cells, work
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, help="an experiment folder of finished cells (validation scenes)")
@@ -285,21 +306,7 @@ def main() -> None:
         n: ClassifierConfig(**(BEFORE | {k: v for k, v in recipes()[n].items() if not k.startswith("_")}))
         for n in names
     }
-    work = None
-    if a.runs is None:
-        if not a.quick:
-            ap.error("give --runs FOLDER (finished validation cells) or --quick")
-        from palop.sim.gl import choose_backend
-
-        choose_backend()
-        work = Path(tempfile.mkdtemp(prefix="palop-bench-recipes-"))
-        print("a short run of kitchen_20 (400 iterations) ...", flush=True)
-        folder = quick_runs(work)
-    else:
-        folder = a.runs
-    cells = cells_of(folder)
-    if not cells:
-        ap.error(f"no finished cells in {folder} (expected SCENE/VARIANT-SEED/run beside SCENE/G)")
+    folder, cells, work = cells_to_score(ap, a, "recipes")
     fc = FeatureCache(96, 1)
     per_cell: dict[str, dict] = {}
     t0 = time.perf_counter()

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -33,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _common import machine, result_line, write_json  # noqa: E402
-from recipes import BEFORE, augmented_features_of, cells_of, features_of, quick_runs, recipes  # noqa: E402
+from recipes import BEFORE, augmented_features_of, cells_to_score, features_of, recipes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 HORIZON_BINS = [(-30.0, 10.0), (10.0, 20.0), (20.0, 27.0), (27.0, 33.0), (33.0, 40.0), (40.0, 50.0), (50.0, 61.0)]
@@ -111,21 +110,7 @@ def main() -> None:
     from palop.learn.classifiers import ClassifierConfig, FeatureCache
 
     cfg = ClassifierConfig(**(BEFORE | recipes()["default"]))
-    work = None
-    if a.runs is None:
-        if not a.quick:
-            ap.error("give --runs FOLDER (finished validation cells) or --quick")
-        from palop.sim.gl import choose_backend
-
-        choose_backend()
-        work = Path(tempfile.mkdtemp(prefix="palop-bench-viewgap-"))
-        print("a short run of kitchen_20 (400 iterations) ...", flush=True)
-        folder = quick_runs(work)
-    else:
-        folder = a.runs
-    cells = cells_of(folder)
-    if not cells:
-        ap.error(f"no finished cells in {folder} (expected SCENE/VARIANT-SEED/run beside SCENE/G)")
+    folder, cells, work = cells_to_score(ap, a, "viewgap")
     fc = FeatureCache(96, 1)
     rows: list[dict] = []
     horizons: list[float] = []
