@@ -127,6 +127,20 @@ def test_distinct_views_label_each_object_value_from_each_pose_once(tmp_path):
     assert s["config"]["agent"]["distinct_views"] is True
 
 
+def test_mix_others_shows_each_value_beside_both_values_of_the_other_property(tmp_path):
+    """bathroom_00's cup starts dirty and empty: without mixing, T[cup, filled] holds clean cups only."""
+    s = run_agent(run_config("bathroom_00", 500, "cup:dirty,cup:filled", sufficient=20, mix_others=True),
+                  tmp_path / "r")
+    assert s["label_accuracy"] == 1.0 and s["failures"].get("mix others: set", 0) >= 2
+    assert set(s["learned"]) == {"(cup, dirty)", "(cup, filled)"}
+    samples = Dataset(tmp_path / "r").samples()
+    other = {"dirty": "filled", "filled": "dirty"}
+    frame = {(x.step, x.const, x.prop): x.positive for x in samples}
+    for prop in other:  # both values of the property, each beside both values of the other (labelled in the same frame)
+        seen = {(x.positive, frame.get((x.step, x.const, other[prop]))) for x in samples if x.prop == prop}
+        assert seen >= {(True, True), (True, False), (False, True), (False, False)}, (prop, seen)
+
+
 def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp_path):
     out = tmp_path / "r"
     cfg = run_config("bathroom_20", 400, "faucet:toggled", classifier="efficientnet-lite0-linear", sufficient=10,

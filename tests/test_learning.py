@@ -223,6 +223,27 @@ def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():
     assert kept(one, "paired") == one
 
 
+def test_other_property_reads_the_other_value_from_the_same_frame_and_splits_g_by_it():
+    """benchmarks/other_property.py: q's label comes from the same frame; counts split by q; phi."""
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace as S
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from other_property import other_of, phi, split_counts
+
+    def smp(step, const, prop, pos):
+        return S(run="r", segment=0, step=step, const=const, prop=prop, positive=pos)
+
+    ss = [smp(1, "a", "filled", True), smp(1, "a", "dirty", False), smp(2, "a", "filled", False), smp(2, "b", "dirty", True)]
+    values = {(s.run, s.segment, s.step, s.const, s.prop): s.positive for s in ss}
+    assert other_of([ss[0], ss[2]], values, "dirty") == [False, None]  # step 2's dirty is b's, not a's
+    c = split_counts([True, True, False, False], [0.9, 0.2, 0.8, 0.1], [False, True, True, None], 0.5)
+    assert c == {"q=False": [1, 0, 0, 0], "q=True": [0, 1, 1, 0], "all": [1, 1, 1, 1]}  # [tp, fp, fn, tn]
+    assert phi({(True, True): 5, (False, False): 5}) == 1.0 and phi({(True, False): 3, (False, False): 4}) is None
+    assert abs(phi({(True, True): 2, (True, False): 2, (False, True): 2, (False, False): 2})) < 1e-12
+
+
 def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
     from palop.config import RunConfig
     from palop.learn.classifiers import ClassifierConfig

@@ -55,6 +55,11 @@ class AgentConfig:
     # about, from viewpoints the data lack, up to refine_far away, and retrain) or "cycle" (the same
     # visits, least visited first: the control); palop.agent.refine
     refine: str = "none"
+    # G draws every property of an object at random, the agent's plans leave each object as they
+    # found it or with the property off: halfway through each observe (and refine visit) of an
+    # object whose type has other learned properties, set each of them to its other value by acting,
+    # so T[t,p] holds both values of p beside both values of the others (off: the paper's)
+    mix_others: bool = False
     refine_views: int = 3  # viewpoints a refine visit goes to
     refine_far: float = 2.5  # ... at most this far from the object's side, metres
     # which pairs a plan is for: "plan" (the paper's: every pair's goal at once, in whatever order the

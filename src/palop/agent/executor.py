@@ -152,13 +152,26 @@ class Executor:
             picks = nav.viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far)
         if not picks:
             return self.fail(const, "no viewpoint")
+        mix = cfg.mix_others and bool(self.others(type_name, prop))
+        have = a.ds.count(type_name, prop, positive)
+        half = have + max(1, (a.sufficient - have + 1) // 2)  # halfway from here to sufficient
+
+        def halfway() -> bool:
+            return mix and a.ds.count(type_name, prop, positive) >= half
+
         for node in picks:
             if a.iteration >= end or enough():  # passive labels may have made T[t,v] sufficient on the way
                 break
+            if halfway():
+                mix = False
+                self.mix_others(const, type_name, prop)
+                const = k.resolve(const)
+                if const not in k.objects or const in k.ignored:
+                    break
             if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
                 continue
             if nav.face(const):
-                for s in self.look(const, stop=enough):
+                for s in self.look(const, stop=lambda: enough() or halfway()):
                     a.label(s, "observe", [prop])  # saved already if passive labelling saw this frame
                     got += 1
         k.clear_near()
@@ -166,6 +179,45 @@ class Executor:
         if const in k.objects and nav.side_distance(const) <= cfg.close_distance:
             k.set_near(const)
         return f"{got} views"
+
+    def others(self, type_name: str, prop: str) -> list[str]:
+        """The type's other learned properties (those ``mix_others`` sets)."""
+        return [q for q in self.a.props_of.get(type_name, []) if q != prop]
+
+    def setter(self, type_name: str, prop: str, value: bool) -> str | None:
+        """A base action with a low-level binding that sets ``prop`` to ``value`` on an object of the type."""
+        base = self.a.c.base
+        for name, eff in self.effects.items():
+            act = base.actions.get(name)
+            if eff.proximity or eff.sets != ((prop, value),) or name not in self.binding or act is None:
+                continue
+            if act.params and base.is_subtype(type_name, act.params[0].type):
+                return name
+        return None
+
+    def mix_others(self, const: str, type_name: str, prop: str) -> int:
+        """Set each of the object's other learned properties to its other value by acting (one whose
+        value is unknown: to true; an "already" answer tells it held), so the views that follow show
+        ``prop``'s value beside the others' other values. Returns how many were set."""
+        a, k = self.a, self.a.k
+        done = 0
+        for q in self.others(type_name, prop):
+            const = k.resolve(const)
+            if const not in k.objects or const in k.ignored:
+                break
+            have = k.known_value(const, q)
+            name = self.setter(type_name, q, True if have is None else not have)
+            if name is None:
+                continue
+            self.tentative = const  # frames before the environment confirms it are not labelled
+            try:
+                outcome = self.object_action(name, const)
+            finally:
+                self.tentative = None
+            ok = outcome.startswith(("done", "already"))
+            a.count("mix others: set" if ok else "mix others: failed")
+            done += ok
+        return done
 
     def look(self, const: str, stop=lambda: False):
         """The object's sightings in ``observe_frames`` frames from here: centred (the agent faces it

@@ -179,9 +179,16 @@ class Refiner:
         picks = nav.novel_viewpoints(const, cfg.refine_views, cfg.observe_near, cfg.refine_far, seen, other)
         losses: list[float] = []
         end = a.iteration + cfg.observe_budget
-        for node in picks:
+        mix = cfg.mix_others and bool(x.others(pair.type, pair.prop))
+        for i, node in enumerate(picks):
             if a.iteration >= end:
                 break
+            if mix and i and i >= len(picks) // 2:  # halfway: the other properties' other values
+                mix = False
+                x.mix_others(const, pair.type, pair.prop)
+                const = a.k.resolve(const)
+                if const not in a.k.objects:
+                    break
             if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
                 continue
             if not nav.face(const):
