@@ -176,6 +176,35 @@ def test_an_alarm_as_the_translation_ends_is_harmless(monkeypatch):
     assert signal.getsignal(signal.SIGALRM) is before
 
 
+def test_an_alarm_outside_the_translators_code_is_not_spent_there(monkeypatch):
+    """SIGALRM handled in a gc callback (test tools install them; it swallows what it raises) must
+    not be spent there: the handler tries again shortly and raises in the translator's own code."""
+    import signal
+    import sys
+
+    from palop.planning import fast_downward as fdm
+
+    calls, swallowed = [], []
+    real = signal.setitimer
+    monkeypatch.setattr(signal, "setitimer", lambda which, seconds, *rest: calls.append(seconds) or real(which, 0))
+
+    def callback(handler):  # a frame of neither the translator nor _translate, as a gc callback's
+        try:
+            handler(signal.SIGALRM, sys._getframe())
+        except fdm._TranslateTimeout:
+            swallowed.append(True)
+
+    def translate(d, p):
+        handler = signal.getsignal(signal.SIGALRM)
+        callback(handler)
+        assert not swallowed and calls[-1] == 0.005  # not raised there; the timer set again, soon
+        handler(signal.SIGALRM, sys._getframe())  # in the translator's code: the time is up
+        return "SAS"
+
+    monkeypatch.setattr(fdm, "_translate", translate)
+    assert fdm._translate_in_process("domain.pddl", "problem.pddl", 5.0) is None
+
+
 def test_each_grounding_stage_stops_soon_after_its_deadline():
     """A passed deadline stops grounding, relevance and the SAS+ text after a small share of their work.
 

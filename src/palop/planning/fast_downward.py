@@ -193,8 +193,12 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
             # disarmed (Python runs handlers between bytecodes): it must neither raise nor re-arm
             if not armed[0]:
                 return
-            # raised where the interpreter happens to be; if that is a place that swallows it (a gc
-            # callback, an unraisable context), the timer fires again shortly
+            if not _in_translator(frame):
+                # elsewhere (a gc callback, which swallows what it raises; the standard library):
+                # try again in a moment, where the translator's own code runs
+                signal.setitimer(signal.ITIMER_REAL, 0.005)
+                return
+            # raised in the translator's code; should something there swallow it, the timer fires again
             signal.setitimer(signal.ITIMER_REAL, 0.05)
             raise _TranslateTimeout()
 
@@ -209,6 +213,16 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
         if main:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
+
+
+def _in_translator(frame) -> bool:
+    """True when the interrupted frame is the translator's code (FD's ``translate`` package, or
+    ``_translate`` here): a raise there unwinds to ``_translate_in_process``. A gc callback that runs
+    inside the translation (test tools install them) would swallow it instead."""
+    if frame is None:
+        return True
+    name = frame.f_code.co_filename
+    return frame.f_code is _translate.__code__ or f"fast_downward{os.sep}translate" in name
 
 
 def _translate(domain_file: str, problem_file: str) -> str:
