@@ -195,8 +195,11 @@ def main() -> None:
 
         print(f"{k:22s} {f(row['q_known_share']):>8s} {f(ph):>7s} {f(sp.get('q=False', (None,))[0])} "
               f"{f(sp.get('q=True', (None,))[0])} {f(sp.get('q=False', (None, None))[1])} {f(sp.get('q=True', (None, None))[1])}")
-    all_t = pooled(on_g)
-    print(f"\nall two-property pairs, T-trained: P {all_t['all']['precision']:.3f} R {all_t['all']['recall']:.3f}")
+    all_t = pooled(on_g) or {"all": {"precision": None, "recall": None, "counts": [0, 0, 0, 0]}}
+    if on_g:
+        print(f"\nall two-property pairs, T-trained: P {all_t['all']['precision']:.3f} R {all_t['all']['recall']:.3f}")
+    else:
+        print("\nno two-property pair has both values in T: nothing to score")
     b_out = {sub: pooled(acc) for sub, acc in on_b.items()}
     if b_out:
         print(f"\nB ({len(b_scenes)} scenes), the same number of crops a pair: pooled over pairs and scenes")
