@@ -176,3 +176,44 @@ def test_free_gives_one_answer_on_either_side_of_a_cells_edge():
         checked += 1
         differ += len(answers) > 1
     assert checked == 4000 and differ == 0
+
+
+def test_start_pose_is_never_in_a_pocket_the_agent_cannot_leave():
+    """A room split by a wall into a big region and a small pocket: every seed starts in the big
+    region, and a seed whose first draw was there keeps its start (the draw is only repeated)."""
+    from palop.sim.motion import free_cells, start_pose
+
+    def free(x, y):  # a 4 m x 4 m room; a wall at x = 1.0 shuts off the strip x > 1.0
+        return abs(x - 1.0) > 0.2
+
+    cells, region = free_cells((4.0, 4.0), 0.25, free)
+    pocket = {k for k in range(len(cells)) if cells[k][0] > 1.0}
+    assert pocket and region == set(range(len(cells))) - pocket
+    moved = 0
+    for seed in range(40):
+        x, y, yaw, hor = start_pose((4.0, 4.0), 0.25, free, seed)
+        assert x < 1.0 and yaw % 30 == 0 and hor == 0
+        rng = np.random.default_rng(seed)
+        first = int(rng.integers(len(cells)))
+        if first in region:
+            assert (x, y, yaw) == (*cells[first], float(rng.integers(12)) * 30.0)
+        else:
+            moved += 1
+    assert moved > 0  # some seeds' first draw fell in the pocket
+    assert start_pose((4.0, 4.0), 0.25, lambda x, y: False, 0) is None
+
+
+def test_livingroom_25_seed_0_starts_where_it_can_reach_the_room():
+    """livingroom_25 has a pocket of 10 free cells behind furniture; seed 0's first draw lands in it
+    (an agent started there never got out: in the final protocol it learned 27% of the scene's pairs)."""
+    from palop.sim.motion import free_cells
+
+    sim = _sim("livingroom_25", width=64, height=64)
+    cells, region = free_cells(sim.spec.size, sim.cfg.gridSize, sim.free)
+    assert len(cells) - len(region) == 10 and len(region) == 191
+    rng = np.random.default_rng(0)
+    assert int(rng.integers(len(cells))) not in region
+    sim.reset(0)
+    here = min(range(len(cells)), key=lambda k: np.hypot(cells[k][0] - sim.pose[0], cells[k][1] - sim.pose[1]))
+    assert here in region and np.allclose(cells[here], sim.pose[:2])
+    sim.close()

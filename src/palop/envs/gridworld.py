@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
-from ..sim.motion import MOVES, camera_to_world, intrinsics, move
+from ..sim.motion import MOVES, camera_to_world, intrinsics, move, start_pose
 
 __all__ = [
     "GridConfig",
@@ -206,20 +206,14 @@ class GridWorld:
 
     # --- state ----------------------------------------------------------------------------------
     def reset(self, seed: int = 0) -> None:
-        """The layout's initial property values, the agent on a free lattice cell drawn from ``seed``."""
+        """The layout's initial property values, the agent on a free lattice cell drawn from ``seed``
+        (:func:`~palop.sim.motion.start_pose`: never in a pocket the agent cannot leave)."""
         for o, p in zip(self.objects, self.initial):
             o.props = dict(p)
-        rng = np.random.default_rng(seed)
-        w, d = self.layout.size
-        g = self.cfg.gridSize
-        cells = [
-            (float(x), float(y))
-            for x in np.arange(-w / 2 + g, w / 2 - g / 2, g)
-            for y in np.arange(-d / 2 + g, d / 2 - g / 2, g)
-            if self.free(x, y)
-        ]
-        x, y = cells[int(rng.integers(len(cells)))]
-        self.pose[:] = (x, y, float(rng.integers(12)) * 30.0, 0.0)
+        pose = start_pose(self.layout.size, self.cfg.gridSize, self.free, seed)
+        if pose is None:
+            raise ConfigError(f"layout {self.layout.name!r} has no free cell for the agent")
+        self.pose[:] = pose
 
     def free(self, x: float, y: float) -> bool:
         """True when the agent (a disc of agentRadius) fits at (x, y)."""

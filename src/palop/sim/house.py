@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import ConfigError, MissingDependencyError
 from .catalog import ACTIONS, TYPE_PROPERTIES
 from .gl import import_mujoco
-from .motion import MOVES, camera_to_world, intrinsics, move
+from .motion import MOVES, camera_to_world, intrinsics, move, start_pose
 from .render import Offscreen
 from .scene import WALL_H, WALL_T, SceneSpec, generate_scene
 
@@ -243,21 +243,15 @@ class HouseSim:
         self.mj.mj_forward(self.model, self.data)
 
     def reset(self, seed: int = 0) -> None:
-        """Initial property values of the scene, the agent on a free cell drawn from ``seed``."""
+        """Initial property values of the scene, the agent on a free cell drawn from ``seed``
+        (:func:`~palop.sim.motion.start_pose`: never in a pocket the agent cannot leave)."""
         for o, p in zip(self.objects, self.initial_props):
             o.props = dict(p)
         self._apply_all()
-        rng = np.random.default_rng(seed)
-        w, d = self.spec.size
-        g = self.cfg.gridSize
-        cells = [
-            (x, y)
-            for x in np.arange(-w / 2 + g, w / 2 - g / 2, g)
-            for y in np.arange(-d / 2 + g, d / 2 - g / 2, g)
-            if self.free(x, y)
-        ]
-        x, y = cells[int(rng.integers(len(cells)))]
-        self.pose[:] = (x, y, float(rng.integers(12)) * 30.0, 0.0)
+        pose = start_pose(self.spec.size, self.cfg.gridSize, self.free, seed)
+        if pose is None:
+            raise ConfigError(f"scene {self.spec.name!r} has no free cell for the agent")
+        self.pose[:] = pose
 
     # --- camera -------------------------------------------------------------------------------
     def _camera(self) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MOVES", "intrinsics", "camera_to_world", "move"]
+__all__ = ["MOVES", "intrinsics", "camera_to_world", "move", "free_cells", "start_pose"]
 
 MOVES = (
     "MoveAhead",
@@ -84,3 +84,62 @@ def move(
     if action == "Pass":
         return True, ""
     raise ValueError(f"not a move: {action!r}")
+
+
+def free_cells(
+    size: tuple[float, float], grid: float, free: Callable[[float, float], bool]
+) -> tuple[list[tuple[float, float]], set[int]]:
+    """The free cells of a room's lattice (``grid`` apart, one step in from the walls), and the
+    indices of those in its largest 4-connected region.
+
+    Furniture can close off a pocket of free cells (livingroom_25 has one of 10 cells beside 191);
+    an agent started in it can never get out.
+    """
+    w, d = size
+    xs = np.arange(-w / 2 + grid, w / 2 - grid / 2, grid)
+    ys = np.arange(-d / 2 + grid, d / 2 - grid / 2, grid)
+    cells: list[tuple[float, float]] = []
+    at: dict[tuple[int, int], int] = {}
+    for i, x in enumerate(xs):
+        for j, y in enumerate(ys):
+            if free(float(x), float(y)):
+                at[i, j] = len(cells)
+                cells.append((float(x), float(y)))
+    best: set[int] = set()
+    seen: set[tuple[int, int]] = set()
+    for start in at:
+        if start in seen:
+            continue
+        region: set[int] = set()
+        todo = [start]
+        seen.add(start)
+        while todo:
+            i, j = todo.pop()
+            region.add(at[i, j])
+            for nb in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+                if nb in at and nb not in seen:
+                    seen.add(nb)
+                    todo.append(nb)
+        if len(region) > len(best):
+            best = region
+    return cells, best
+
+
+def start_pose(
+    size: tuple[float, float], grid: float, free: Callable[[float, float], bool], seed: int
+) -> tuple[float, float, float, float] | None:
+    """The agent's start (x, y, yaw, horizon) for ``seed``: a free cell and a heading in 30 degree steps.
+
+    The cell is drawn from all free cells (:func:`free_cells`), and drawn again while it lies outside
+    the largest connected region, so a start that was never shut in keeps the cell and heading it
+    always had for its seed. None when no cell is free.
+    """
+    cells, region = free_cells(size, grid, free)
+    if not region:
+        return None
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(len(cells)))
+    while k not in region:
+        k = int(rng.integers(len(cells)))
+    x, y = cells[k]
+    return x, y, float(rng.integers(12)) * 30.0, 0.0
