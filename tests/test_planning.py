@@ -271,3 +271,27 @@ def test_every_time_limit_is_kept_on_foreign_and_learning_tasks(planner):
             assert isinstance(r, (Plan, Timeout))
             assert took <= limit + 0.5, (planner, limit, took, r)
         pl.close()
+
+
+@pytest.mark.parametrize("planner", ["fd", "fd-translate"])
+def test_the_time_limit_covers_writing_the_task(planner, monkeypatch):
+    """Writing the PDDL files counts against the limit: a task whose writing takes longer than the
+    limit gets Timeout at once (before: the translator and search got the whole limit after it)."""
+    import palop.planning.fast_downward as fdm
+
+    d = parse_domain(UNSOLVABLE_D.replace(":precondition (a) ", ""))
+    p = parse_problem(UNSOLVABLE_P, domain=d)
+    pl = make_planner(planner)
+    assert isinstance(pl.plan(d, p, 30.0), Plan)
+    write = fdm.write_problem
+
+    def slow(problem):
+        time.sleep(0.4)
+        return write(problem)
+
+    monkeypatch.setattr(fdm, "write_problem", slow)
+    t = time.perf_counter()
+    r = pl.plan(d, p, 0.3)
+    took = time.perf_counter() - t
+    assert isinstance(r, Timeout) and took < 0.4 + 0.25, (r, took)
+    pl.close()

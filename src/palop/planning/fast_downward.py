@@ -137,6 +137,9 @@ class FastDownwardCLI(Planner):
         with tempfile.TemporaryDirectory(prefix="palop-fd-") as tmp:
             Path(tmp, "domain.pddl").write_text(write_domain(expand_either(domain)))
             Path(tmp, "problem.pddl").write_text(write_problem(problem))
+            left = timeout - (time.perf_counter() - t0)  # the limit covers writing the task too
+            if left <= 0:
+                return Timeout(time.perf_counter() - t0, self.name)
             cmd = [
                 sys.executable,
                 str(fd_root() / "fast-downward.py"),
@@ -150,7 +153,7 @@ class FastDownwardCLI(Planner):
                 "--condition-normalization-strategy",
                 "axiomatize_disjunctions",
             ]
-            got = _run(cmd, timeout, cwd=tmp)
+            got = _run(cmd, left, cwd=tmp)
             dt = time.perf_counter() - t0
             if got is None:
                 return Timeout(dt, self.name)
@@ -262,7 +265,8 @@ class FastDownwardTranslate(Planner):
             df, pf = os.path.join(tmp, "domain.pddl"), os.path.join(tmp, "problem.pddl")
             Path(df).write_text(write_domain(expand_either(domain)))
             Path(pf).write_text(write_problem(problem))
-            sas = _translate_in_process(df, pf, timeout)
+            # the limit covers writing the task too (a big learning task takes a while to write)
+            sas = _translate_in_process(df, pf, timeout - (time.perf_counter() - t0))
         if sas is None:
             return Timeout(time.perf_counter() - t0, self.name)
         left = timeout - (time.perf_counter() - t0)
