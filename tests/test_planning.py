@@ -295,3 +295,35 @@ def test_the_time_limit_covers_writing_the_task(planner, monkeypatch):
     took = time.perf_counter() - t
     assert isinstance(r, Timeout) and took < 0.4 + 0.25, (r, took)
     pl.close()
+
+
+def test_the_translator_runs_with_the_callers_objects_frozen_out_of_the_collector(monkeypatch):
+    """A full garbage collection of a big process cannot be interrupted by the alarm: the objects
+    that existed before the translation are frozen while it runs (so a collection scans only what
+    the translator made) and unfrozen after, whether it finished or ran out of time."""
+    import gc
+
+    import palop.planning.fast_downward as fdm
+
+    d = parse_domain(UNSOLVABLE_D.replace(":precondition (a) ", ""))
+    p = parse_problem(UNSOLVABLE_P, domain=d)
+    seen = []
+    translate = fdm._translate
+
+    def spy(domain_file, problem_file):
+        seen.append(gc.get_freeze_count())
+        return translate(domain_file, problem_file)
+
+    monkeypatch.setattr(fdm, "_translate", spy)
+    assert gc.get_freeze_count() == 0
+    assert isinstance(make_planner("fd-translate").plan(d, p, 30.0), Plan)
+    assert seen and seen[-1] > 0 and gc.get_freeze_count() == 0
+
+    def slow(domain_file, problem_file):
+        seen.append(gc.get_freeze_count())
+        while True:
+            translate(domain_file, problem_file)
+
+    monkeypatch.setattr(fdm, "_translate", slow)
+    assert isinstance(make_planner("fd-translate").plan(d, p, 0.2), Timeout)
+    assert seen[-1] > 0 and gc.get_freeze_count() == 0

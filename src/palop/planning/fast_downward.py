@@ -177,8 +177,11 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
     """Run FD's translator in this process and return the SAS text (None on timeout).
 
     The time limit is enforced with SIGALRM, which only the main thread can receive; in
-    another thread the translation runs unbounded.
+    another thread the translation runs unbounded. The objects that exist before the translation
+    are frozen out of the garbage collector while it runs: a full collection of a big process (a
+    test session, an agent with torch loaded) cannot be interrupted and would overrun the limit.
     """
+    import gc
     import threading
 
     t0 = time.perf_counter()
@@ -207,6 +210,9 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
 
         old = signal.signal(signal.SIGALRM, _alarm)
         signal.setitimer(signal.ITIMER_REAL, max(timeout, 0.001))
+    frozen = gc.isenabled() and gc.get_freeze_count() == 0  # a caller's own freeze is left alone
+    if frozen:
+        gc.freeze()
     try:
         return _translate(domain_file, problem_file)
     except _TranslateTimeout:
@@ -216,6 +222,8 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
         if main:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
+        if frozen:
+            gc.unfreeze()
 
 
 def _in_translator(frame) -> bool:
