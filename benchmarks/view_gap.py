@@ -8,7 +8,9 @@ the crops are binned by
 * the distance from the G view's position to the nearest position T saw the same object from
   (an object T never saw falls in the last bin), and
 * the cosine similarity of the G crop's features to the nearest T crop's (quartiles), and
-* the camera's horizon (degrees looking down) in the G view.
+* the camera's horizon (degrees looking down) in the G view, and
+* the crop's box: its share of the frame's area, and whether it touches the frame's edge (a
+  partial view); T's share of each bin beside G's.
 
 Each bin reports its share of G, its positive rate, precision, recall and false positives. If the
 G views near T's are predicted no better than the far ones, observing from new viewpoints cannot
@@ -37,15 +39,27 @@ from recipes import BEFORE, augmented_features_of, cells_to_score, features_of, 
 ROOT = Path(__file__).resolve().parent.parent
 HORIZON_BINS = [(-30.0, 10.0), (10.0, 20.0), (20.0, 27.0), (27.0, 33.0), (33.0, 40.0), (40.0, 50.0), (50.0, 61.0)]
 DIST_BINS = [(0.0, 0.25), (0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, float("inf"))]
+AREA_BINS = [(0.0, 0.01), (0.01, 0.03), (0.03, 0.1), (0.1, 0.3), (0.3, 1.01)]  # box area / frame area
+FRAME = 224  # the embedded simulator's frame, pixels a side
 
 
-def t_horizons(run: Path) -> list[float]:
-    """The camera's horizon in every view of T (degrees down)."""
+def box_traits(box) -> tuple[float, bool]:
+    """(share of the frame's area, touches the frame's edge) of a crop's box."""
+    x0, y0, x1, y1 = box
+    return (x1 - x0) * (y1 - y0) / FRAME**2, min(x0, y0) <= 0 or max(x1, y1) >= FRAME
+
+
+def t_views(run: Path) -> list[dict]:
+    """The camera's horizon (degrees down) and the box's traits in every view of T."""
     from palop.learn import Dataset
 
     T = Dataset(run)
     try:
-        return [float(s.pose[3]) for s in T.samples()]
+        out = []
+        for s in T.samples():
+            area, edge = box_traits(s.box)
+            out.append({"horizon": float(s.pose[3]), "area": area, "edge": edge})
+        return out
     finally:
         T.close()
 
@@ -84,8 +98,9 @@ def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
             for s, pr, sm in zip(gs, prob, sim):
                 seen = np.asarray(where.get(s.const, []), float)
                 d = float(np.hypot(seen[:, 0] - s.pose[0], seen[:, 1] - s.pose[1]).min()) if len(seen) else float("inf")
+                area, edge = box_traits(s.box)
                 out.append({"pair": f"{t}:{p}", "truth": bool(s.positive), "pred": bool(pr > cfg.threshold),
-                            "dist": d, "sim": float(sm), "horizon": float(s.pose[3])})
+                            "dist": d, "sim": float(sm), "horizon": float(s.pose[3]), "area": area, "edge": edge})
         return out
     finally:
         T.close()
@@ -113,12 +128,12 @@ def main() -> None:
     folder, cells, work = cells_to_score(ap, a, "viewgap")
     fc = FeatureCache(96, 1)
     rows: list[dict] = []
-    horizons: list[float] = []
+    tviews: list[dict] = []
     t0 = time.perf_counter()
     for i, (name, run, g) in enumerate(cells, 1):
         got = cell_rows(run, g, cfg, a.cache if work is None else work / "features", fc)
         rows += got
-        horizons += t_horizons(run)
+        tviews += t_views(run)
         print(f"[{i}/{len(cells)}] {name}: {len(got)} G crops ({time.perf_counter() - t0:.0f} s)", flush=True)
     by_dist = []
     for lo, hi in DIST_BINS:
@@ -134,6 +149,16 @@ def main() -> None:
     for lo, hi in HORIZON_BINS:
         b = scores([r for r in rows if lo <= r["horizon"] < hi])
         by_horizon.append({"from_deg": lo, "to_deg": hi, **b, "share": b["crops"] / max(1, len(rows))})
+    by_area = []
+    for lo, hi in AREA_BINS:
+        b = scores([r for r in rows if lo <= r["area"] < hi])
+        t_share = sum(lo <= v["area"] < hi for v in tviews) / max(1, len(tviews))
+        by_area.append({"from": lo, "to": hi, **b, "share": b["crops"] / max(1, len(rows)), "t_share": t_share})
+    by_edge = []
+    for edge in (False, True):
+        b = scores([r for r in rows if r["edge"] == edge])
+        t_share = sum(v["edge"] == edge for v in tviews) / max(1, len(tviews))
+        by_edge.append({"touches_edge": edge, **b, "share": b["crops"] / max(1, len(rows)), "t_share": t_share})
     whole = scores(rows)
     near = by_dist[0]
     # what observing from new viewpoints could reach at most: every G view as well predicted as the near ones
@@ -153,6 +178,15 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|---:|")
     for b in by_horizon:
         print(f"| {b['from_deg']:.0f}-{b['to_deg']:.0f} | {b['share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    print("\n| box's share of the frame | share of G | share of T | positive rate | precision | recall | FP |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for b in by_area:
+        print(f"| {b['from']:.2f}-{min(b['to'], 1.0):.2f} | {b['share']:.2f} | {b['t_share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    print("\n| box touches the frame's edge | share of G | share of T | positive rate | precision | recall | FP |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for b in by_edge:
+        print(f"| {'yes' if b['touches_edge'] else 'no'} | {b['share']:.2f} | {b['t_share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    horizons = [v["horizon"] for v in tviews]
     t_h = [h for h in horizons if h is not None]
     if t_h:
         print(f"\nT's views at a horizon of 27-33 degrees: {np.mean([(27 <= h < 33) for h in t_h]):.2f} of {len(t_h)}")
@@ -160,11 +194,12 @@ def main() -> None:
           f"(now {whole['precision']:.3f})")
     out = a.out.with_name("view_gap-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": len(cells), "recipe": recipes()["default"],
-                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon,
+                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge,
                      "t_share_horizon_27_33": float(np.mean([(27 <= h < 33) for h in horizons])) if horizons else None, "ceiling_precision": ceiling})
     print(result_line(cells=len(cells), precision=whole["precision"], precision_near=near["precision"],
                       share_near=near["share"], precision_far=by_dist[3]["precision"],
-                      precision_least_similar=by_sim[0]["precision"], precision_most_similar=by_sim[3]["precision"]))
+                      precision_least_similar=by_sim[0]["precision"], precision_most_similar=by_sim[3]["precision"],
+                      precision_edge=by_edge[1]["precision"], precision_inside=by_edge[0]["precision"]))
     if work is not None:
         import shutil
 
