@@ -115,6 +115,17 @@ def scores(rows: list[dict]) -> dict:
             "precision": tp / max(1, tp + fp), "recall": tp / max(1, tp + fn), "false_positives": fp}
 
 
+def print_bins(title: str, bins: list[dict], label, with_t: bool = False) -> None:
+    """One markdown table: a row a bin, its share of G (and of T), positive rate, precision, recall, FP."""
+    t_col = " share of T |" if with_t else ""
+    print(f"\n| {title} | share of G |{t_col} positive rate | precision | recall | FP |")
+    print("|---|---:|" + ("---:|" if with_t else "") + "---:|---:|---:|---:|")
+    for b in bins:
+        t_val = f" {b['t_share']:.2f} |" if with_t else ""
+        print(f"| {label(b)} | {b['share']:.2f} |{t_val} {b['positive_rate']:.2f} | {b['precision']:.3f} | "
+              f"{b['recall']:.3f} | {b['false_positives']} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, help="an experiment folder of finished cells (validation scenes)")
@@ -174,18 +185,9 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|")
     for b in by_sim:
         print(f"| {b['quartile']} ({b['from']:.2f}-{b['to']:.2f}) | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
-    print("\n| G view's horizon (degrees down) | share of G | positive rate | precision | recall | FP |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for b in by_horizon:
-        print(f"| {b['from_deg']:.0f}-{b['to_deg']:.0f} | {b['share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
-    print("\n| box's share of the frame | share of G | share of T | positive rate | precision | recall | FP |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for b in by_area:
-        print(f"| {b['from']:.2f}-{min(b['to'], 1.0):.2f} | {b['share']:.2f} | {b['t_share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
-    print("\n| box touches the frame's edge | share of G | share of T | positive rate | precision | recall | FP |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for b in by_edge:
-        print(f"| {'yes' if b['touches_edge'] else 'no'} | {b['share']:.2f} | {b['t_share']:.2f} | {b['positive_rate']:.2f} | {b['precision']:.3f} | {b['recall']:.3f} | {b['false_positives']} |")
+    print_bins("G view's horizon (degrees down)", by_horizon, lambda b: f"{b['from_deg']:.0f}-{b['to_deg']:.0f}")
+    print_bins("box's share of the frame", by_area, lambda b: f"{b['from']:.2f}-{min(b['to'], 1.0):.2f}", with_t=True)
+    print_bins("box touches the frame's edge", by_edge, lambda b: "yes" if b["touches_edge"] else "no", with_t=True)
     horizons = [v["horizon"] for v in tviews]
     t_h = [h for h in horizons if h is not None]
     if t_h:
