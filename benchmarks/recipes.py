@@ -146,10 +146,16 @@ def view_weights(samples, labels, with_objects: bool, bins: int = 5) -> np.ndarr
     return (out * len(out) / out.sum()).astype(np.float32)
 
 
+def size_tag(fc) -> str:
+    """The cache key's part for the network's input size: none for the default 96 px (the older keys)."""
+    return "" if fc.size == 96 else f"@{fc.size}"
+
+
 def features_of(ds, cache_dir: Path, fc) -> dict[str, np.ndarray]:
-    """file -> pooled feature for every crop of a dataset, cached in ``cache_dir`` by the dataset's path."""
+    """file -> pooled feature for every crop of a dataset, cached in ``cache_dir`` by the dataset's path
+    (and the input size)."""
     files = sorted({s.file for s in ds.samples()})
-    key = hashlib.sha1(str(Path(ds.root).resolve()).encode()).hexdigest()[:16]
+    key = hashlib.sha1(f"{Path(ds.root).resolve()}{size_tag(fc)}".encode()).hexdigest()[:16]
     path = cache_dir / f"{key}.npz"
     have: dict[str, np.ndarray] = {}
     if path.exists():
@@ -180,7 +186,7 @@ def augmented_features_of(ds, cache_dir: Path, fc, copies: int, seed: int = 0) -
 
     files = sorted({s.file for s in ds.samples()})
     # "content": copies drawn from the crop's pixels (augment_crop), not from its file name as before
-    key = hashlib.sha1(f"{Path(ds.root).resolve()}#aug{copies}s{seed}content".encode()).hexdigest()[:16]
+    key = hashlib.sha1(f"{Path(ds.root).resolve()}#aug{copies}s{seed}content{size_tag(fc)}".encode()).hexdigest()[:16]
     path = cache_dir / f"{key}.npz"
     if path.exists():
         with np.load(path) as z:
@@ -295,6 +301,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="without --runs: one 400-iteration run of kitchen_20")
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "cache" / "features")
     ap.add_argument("--only", help="comma-separated recipe names (default: all)")
+    ap.add_argument("--input-size", type=int, default=96, help="the network's input size in pixels (default 96)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "recipes.json")
     a = ap.parse_args()
     from palop.learn.classifiers import ClassifierConfig, FeatureCache
@@ -303,11 +310,11 @@ def main() -> None:
     if a.only:
         names = [names[0]] + [n for n in a.only.split(",") if n != names[0]]
     configs = {
-        n: ClassifierConfig(**(BEFORE | {k: v for k, v in recipes()[n].items() if not k.startswith("_")}))
+        n: ClassifierConfig(**(BEFORE | {k: v for k, v in recipes()[n].items() if not k.startswith("_")}), input_size=a.input_size)
         for n in names
     }
     folder, cells, work = cells_to_score(ap, a, "recipes")
-    fc = FeatureCache(96, 1)
+    fc = FeatureCache(a.input_size, 1)
     per_cell: dict[str, dict] = {}
     t0 = time.perf_counter()
     for i, (name, run, g) in enumerate(cells, 1):

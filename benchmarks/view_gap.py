@@ -10,7 +10,9 @@ the crops are binned by
 * the cosine similarity of the G crop's features to the nearest T crop's (quartiles), and
 * the camera's horizon (degrees looking down) in the G view, and
 * the crop's box: its share of the frame's area, and whether it touches the frame's edge (a
-  partial view); T's share of each bin beside G's.
+  partial view); T's share of each bin beside G's, and
+* what T holds of the G crop's object: both values, only the crop's value, only the other value,
+  or nothing (does the classifier learn the object rather than the property?).
 
 Each bin reports its share of G, its positive rate, precision, recall and false positives. If the
 G views near T's are predicted no better than the far ones, observing from new viewpoints cannot
@@ -93,18 +95,33 @@ def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
             unit_g = xg / np.linalg.norm(xg, axis=1, keepdims=True)
             sim = (unit_g @ unit_t.T).max(1)
             where: dict[str, list[tuple[float, float]]] = {}
+            values: dict[str, set[bool]] = {}
             for s in ts:
                 where.setdefault(s.const, []).append((s.pose[0], s.pose[1]))
+                values.setdefault(s.const, set()).add(bool(s.positive))
             for s, pr, sm in zip(gs, prob, sim):
                 seen = np.asarray(where.get(s.const, []), float)
                 d = float(np.hypot(seen[:, 0] - s.pose[0], seen[:, 1] - s.pose[1]).min()) if len(seen) else float("inf")
                 area, edge = box_traits(s.box)
                 out.append({"pair": f"{t}:{p}", "truth": bool(s.positive), "pred": bool(pr > cfg.threshold),
-                            "dist": d, "sim": float(sm), "horizon": float(s.pose[3]), "area": area, "edge": edge})
+                            "dist": d, "sim": float(sm), "horizon": float(s.pose[3]), "area": area, "edge": edge,
+                            "object_in_t": object_in_t(values.get(s.const, set()), bool(s.positive))})
         return out
     finally:
         T.close()
         G.close()
+
+
+OBJECT_IN_T = ("both values", "only this value", "only the other value", "not in T")
+
+
+def object_in_t(held: set[bool], value: bool) -> str:
+    """What T holds of a G crop's object, given the crop's value."""
+    if not held:
+        return OBJECT_IN_T[3]
+    if len(held) == 2:
+        return OBJECT_IN_T[0]
+    return OBJECT_IN_T[1] if value in held else OBJECT_IN_T[2]
 
 
 def scores(rows: list[dict]) -> dict:
@@ -170,6 +187,12 @@ def main() -> None:
         b = scores([r for r in rows if r["edge"] == edge])
         t_share = sum(v["edge"] == edge for v in tviews) / max(1, len(tviews))
         by_edge.append({"touches_edge": edge, **b, "share": b["crops"] / max(1, len(rows)), "t_share": t_share})
+    by_object = []
+    for kind in OBJECT_IN_T:
+        b = scores([r for r in rows if r["object_in_t"] == kind])
+        wrong = sum(r["pred"] != r["truth"] for r in rows if r["object_in_t"] == kind)
+        by_object.append({"object_in_t": kind, **b, "share": b["crops"] / max(1, len(rows)),
+                          "accuracy": 1 - wrong / max(1, b["crops"])})
     whole = scores(rows)
     near = by_dist[0]
     # what observing from new viewpoints could reach at most: every G view as well predicted as the near ones
@@ -188,6 +211,8 @@ def main() -> None:
     print_bins("G view's horizon (degrees down)", by_horizon, lambda b: f"{b['from_deg']:.0f}-{b['to_deg']:.0f}")
     print_bins("box's share of the frame", by_area, lambda b: f"{b['from']:.2f}-{min(b['to'], 1.0):.2f}", with_t=True)
     print_bins("box touches the frame's edge", by_edge, lambda b: "yes" if b["touches_edge"] else "no", with_t=True)
+    print_bins("what T holds of the crop's object", by_object, lambda b: b["object_in_t"])
+    print("accuracy: " + ", ".join(f"{b['object_in_t']} {b['accuracy']:.3f}" for b in by_object))
     horizons = [v["horizon"] for v in tviews]
     t_h = [h for h in horizons if h is not None]
     if t_h:
@@ -196,7 +221,7 @@ def main() -> None:
           f"(now {whole['precision']:.3f})")
     out = a.out.with_name("view_gap-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": len(cells), "recipe": recipes()["default"],
-                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge,
+                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge, "by_object_in_t": by_object,
                      "t_share_horizon_27_33": float(np.mean([(27 <= h < 33) for h in horizons])) if horizons else None, "ceiling_precision": ceiling})
     print(result_line(cells=len(cells), precision=whole["precision"], precision_near=near["precision"],
                       share_near=near["share"], precision_far=by_dist[3]["precision"],

@@ -198,6 +198,24 @@ def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
     assert np.allclose(a.predict_features(f[:5]), b.predict_features(f[:5]), atol=1e-6)
 
 
+def test_the_folded_backbone_gives_the_networks_pooled_features():
+    """FeatureCache runs EfficientNet-Lite0 with its batch norms folded: the same features, to rounding."""
+    from palop.learn.classifiers import preprocess
+    from palop.perception.backbone import effnet_lite0, pooled_features, torch_module
+
+    torch = torch_module()
+    rng = np.random.default_rng(0)
+    for size in (96, 131):  # an odd size too: asymmetric "same" padding at every stride-2 layer
+        crops = [rng.integers(0, 256, (40 + 7 * i, 30 + 5 * i, 3), dtype=np.uint8) for i in range(3)]
+        x = torch.from_numpy(preprocess(crops, size))
+        with torch.no_grad():
+            want = effnet_lite0(torch).eval().extract_features(x).mean(dim=(2, 3)).numpy()
+        got = pooled_features(torch)(x).numpy()
+        assert got.shape == (3, 1280)
+        assert np.abs(got - want).max() < 1e-4 * max(1.0, float(np.abs(want).max()))
+        assert np.abs(got - want).max() < 0.01 * float(np.abs(want).mean())
+
+
 def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():
     """benchmarks/recipes.py's paired recipes keep the views T holds with the other value from the same pose."""
     import sys

@@ -27,6 +27,7 @@ import numpy as np
 from ..config import DEFAULT_CLASSIFIER
 from ..errors import ConfigError, MissingDependencyError
 from ..perception.backbone import effnet_lite0 as _effnet_lite0
+from ..perception.backbone import pooled_features as _pooled_features
 from ..perception.backbone import torch_module as _torch
 from ..registry import Registry
 
@@ -259,10 +260,9 @@ class FeatureCache:
         self._net = None
 
     def net(self):
-        """The frozen EfficientNet-Lite0, loaded once."""
+        """The frozen EfficientNet-Lite0 (batch norms folded: ``pooled_features``), loaded once."""
         if self._net is None:
-            torch = _torch()
-            self._net = _effnet_lite0(torch).eval()
+            self._net = _pooled_features(_torch())
         return self._net
 
     def features(self, keys: Sequence[str], images: Callable[[list[str]], list[np.ndarray]]) -> np.ndarray:
@@ -275,8 +275,7 @@ class FeatureCache:
             for i in range(0, len(missing), 64):
                 ks = missing[i : i + 64]
                 x = torch.from_numpy(preprocess(images(ks), self.size))
-                with torch.no_grad():
-                    f = self.net().extract_features(x).mean(dim=(2, 3)).numpy()
+                f = self.net()(x).numpy()
                 for k, v in zip(ks, f):
                     self.feats[k] = v
         finally:

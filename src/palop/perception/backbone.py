@@ -11,7 +11,7 @@ import sys
 
 from ..errors import MissingDependencyError
 
-__all__ = ["torch_module", "effnet_lite0"]
+__all__ = ["torch_module", "effnet_lite0", "pooled_features"]
 
 
 def torch_module():
@@ -43,3 +43,58 @@ def effnet_lite0(torch):
     m.load_state_dict(sd, strict=True)
     m._fc = torch.nn.Linear(m._fc.in_features, 1)
     return m
+
+
+def _folded(torch, conv, bn) -> tuple:
+    """A convolution with the batch norm after it folded into its weights and bias (inference only):
+    (weight, bias, stride, symmetric padding, asymmetric padding or None, groups)."""
+    scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
+    weight = (conv.weight * scale.reshape(-1, 1, 1, 1)).detach()
+    bias = (bn.bias - bn.running_mean * scale).detach()
+    if conv.bias is not None:
+        bias = bias + (conv.bias * scale).detach()
+    pad = getattr(conv.static_padding, "padding", (0, 0, 0, 0))
+    left, right, top, bottom = pad
+    if left == right and top == bottom:
+        return weight, bias, tuple(conv.stride), (top, left), None, conv.groups
+    return weight, bias, tuple(conv.stride), (0, 0), tuple(pad), conv.groups
+
+
+def pooled_features(torch):
+    """The frozen EfficientNet-Lite0 as one function: images (N, 3, H, W), normalised -> pooled
+    features (N, 1280), the same as ``effnet_lite0(torch).eval().extract_features(x).mean((2, 3))``
+    (to float rounding, about 1e-5) in about half the time on a CPU: each batch norm folded into the
+    convolution before it, symmetric padding done by the convolution, and channels-last memory."""
+    functional = torch.nn.functional
+    net = effnet_lite0(torch).eval()
+    with torch.no_grad():
+        stem = _folded(torch, net._conv_stem, net._bn0)
+        head = _folded(torch, net._conv_head, net._bn1)
+        blocks = []
+        for block in net._blocks:
+            args = block._block_args
+            if block.has_se:  # pragma: no cover - Lite0 has no squeeze-and-excitation
+                raise NotImplementedError("squeeze-and-excitation blocks are not folded")
+            expand = _folded(torch, block._expand_conv, block._bn0) if args.expand_ratio != 1 else None
+            depthwise = _folded(torch, block._depthwise_conv, block._bn1)
+            project = _folded(torch, block._project_conv, block._bn2)
+            skip = bool(block.id_skip and args.stride == 1 and args.input_filters == args.output_filters)
+            blocks.append((expand, depthwise, project, skip))
+
+    def conv(x, folded, act: bool = True):
+        weight, bias, stride, padding, pad, groups = folded
+        if pad is not None:
+            x = functional.pad(x, pad)
+        x = functional.conv2d(x, weight, bias, stride, padding, 1, groups)
+        return functional.hardtanh(x, 0.0, 6.0) if act else x  # ReLU6, Lite0's activation
+
+    def features(x):
+        with torch.inference_mode():
+            x = conv(x.contiguous(memory_format=torch.channels_last), stem)
+            for expand, depthwise, project, skip in blocks:
+                y = conv(x, expand) if expand is not None else x
+                y = conv(conv(y, depthwise), project, act=False)
+                x = x + y if skip else y
+            return conv(x, head).mean(dim=(2, 3))
+
+    return features
