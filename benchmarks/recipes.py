@@ -75,6 +75,10 @@ def recipes() -> dict[str, dict]:
         "default+quarter": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.25"},
         "default+half": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.5"},
         "default+three-quarters": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.75"},
+        # with --features multi: the default recipe on wider features (slices of MultiFeatures')
+        **{f"default+{k}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": k} for k in MULTI_COLS},
+        "default+mean+stages+wd3e-2": {"balance": "objects", "augment": 1, "linear_weight_decay": 3e-2, "_cols": "mean+stages"},
+        "default+mean+stages+wd3e-1": {"balance": "objects", "augment": 1, "linear_weight_decay": 3e-1, "_cols": "mean+stages"},
     }
 
 
@@ -147,8 +151,56 @@ def view_weights(samples, labels, with_objects: bool, bins: int = 5) -> np.ndarr
 
 
 def size_tag(fc) -> str:
-    """The cache key's part for the network's input size: none for the default 96 px (the older keys)."""
-    return "" if fc.size == 96 else f"@{fc.size}"
+    """The cache key's part for the network's input size (none for the default 96 px: the older keys)
+    and for the features' kind (none for palop's pooled features)."""
+    return ("" if fc.size == 96 else f"@{fc.size}") + getattr(fc, "tag", "")
+
+
+# --features multi: per crop, [head mean 1280 | head max 1280 | the mean of the last block of each
+# stage from 40 channels up: 40, 80, 112, 192, 320] (pooled_features with stages and head_max);
+# recipes with "_cols" train on slices of it
+MULTI_COLS = {
+    "mean": [(0, 1280)],
+    "mean+max": [(0, 2560)],
+    "mean+stages": [(0, 1280), (2560, 3304)],
+    "all": [(0, 3304)],
+}
+
+
+class MultiFeatures:
+    """A FeatureCache-like extractor of the wider features above (benchmark only)."""
+
+    tag = "#multi"
+
+    def __init__(self, input_size: int = 96, threads: int = 1) -> None:
+        self.size, self.threads = input_size, threads
+        self.feats: dict[str, np.ndarray] = {}
+        self._fn = None
+
+    def _build(self):
+        from palop.perception.backbone import pooled_features, torch_module
+
+        torch = torch_module()
+        return torch, pooled_features(torch, stages=True, head_max=True)
+
+    def features(self, keys, images) -> np.ndarray:
+        from palop.learn.classifiers import preprocess
+
+        if self._fn is None:
+            self._fn = self._build()
+        torch, fn = self._fn
+        torch.set_num_threads(self.threads)
+        missing = [k for k in dict.fromkeys(keys) if k not in self.feats]
+        for i in range(0, len(missing), 64):
+            ks = missing[i : i + 64]
+            f = fn(torch.from_numpy(preprocess(images(ks), self.size))).numpy()
+            self.feats.update(zip(ks, f))
+        return np.stack([self.feats[k] for k in keys]) if keys else np.zeros((0, 3304), np.float32)
+
+
+def columns(x: np.ndarray, cols) -> np.ndarray:
+    """The slices ``cols`` of wider features (all of them when ``cols`` is None)."""
+    return x if cols is None else np.concatenate([x[:, a:b] for a, b in cols], 1)
 
 
 def features_of(ds, cache_dir: Path, fc) -> dict[str, np.ndarray]:
@@ -240,7 +292,8 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
             firsts = [s for s in all_ts if (k := (digest.get(s.file), s.const, s.positive)) not in seen and not seen.add(k)]
             for name, cfg in configs.items():
                 ts = kept(firsts if cfg.distinct else all_ts, recipes()[name].get("_keep"))
-                xt = np.stack([ft[s.file] for s in ts])
+                cols = MULTI_COLS.get(recipes()[name].get("_cols", ""))
+                xt = columns(np.stack([ft[s.file] for s in ts]), cols)
                 yt = [s.positive for s in ts]
                 clf = PropertyClassifier(cfg, f"{t}:{p}")
                 how = recipes()[name].get("_weights")
@@ -248,10 +301,10 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
                 w = view_weights(ts, yt, "objects" in how) if how else sample_weights(yt, groups, cfg.balance)
                 x, y = xt, list(yt)
                 for j in range(cfg.augment):  # as fit makes them: each copy weighs as its crop
-                    x = np.concatenate([x, np.stack([fa[f"{s.file}#aug{j}"] for s in ts])])
+                    x = np.concatenate([x, columns(np.stack([fa[f"{s.file}#aug{j}"] for s in ts]), cols)])
                 y, w = y * (cfg.augment + 1), np.concatenate([w] * (cfg.augment + 1))
                 clf.fit_features(x, y, weights=w)
-                prob = clf.predict_features(xg)
+                prob = clf.predict_features(columns(xg, cols))
                 row = pair_metrics([s.positive for s in gs], prob, clf.cfg.threshold)
                 row["G"] = len(gs)
                 out[name][f"{t}:{p}"] = row
@@ -302,6 +355,8 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "cache" / "features")
     ap.add_argument("--only", help="comma-separated recipe names (default: all)")
     ap.add_argument("--input-size", type=int, default=96, help="the network's input size in pixels (default 96)")
+    ap.add_argument("--features", choices=("pooled", "multi"), default="pooled",
+                    help="pooled: palop's (the default); multi: wider features for the default+mean/+max/+stages/+all recipes")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "recipes.json")
     a = ap.parse_args()
     from palop.learn.classifiers import ClassifierConfig, FeatureCache
@@ -314,7 +369,7 @@ def main() -> None:
         for n in names
     }
     folder, cells, work = cells_to_score(ap, a, "recipes")
-    fc = FeatureCache(a.input_size, 1)
+    fc = MultiFeatures(a.input_size, 1) if a.features == "multi" else FeatureCache(a.input_size, 1)
     per_cell: dict[str, dict] = {}
     t0 = time.perf_counter()
     for i, (name, run, g) in enumerate(cells, 1):

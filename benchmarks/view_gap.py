@@ -165,7 +165,7 @@ def main() -> None:
         print(f"[{i}/{len(cells)}] {name}: {len(got)} G crops ({time.perf_counter() - t0:.0f} s)", flush=True)
     by_dist = []
     for lo, hi in DIST_BINS:
-        b = scores([r for r in rows if lo <= r["dist"] < hi])
+        b = scores([r for r in rows if lo <= r["dist"] < hi or r["dist"] == hi == float("inf")])  # unseen: last
         by_dist.append({"from_m": lo, "to_m": hi, **b, "share": b["crops"] / max(1, len(rows))})
     edges = np.quantile([r["sim"] for r in rows], [0.25, 0.5, 0.75]) if rows else np.zeros(3)
     by_sim = []

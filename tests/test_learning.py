@@ -216,6 +216,53 @@ def test_the_folded_backbone_gives_the_networks_pooled_features():
         assert np.abs(got - want).max() < 0.01 * float(np.abs(want).mean())
 
 
+def test_stage_features_are_the_heads_then_each_stages_pooled_output():
+    """layers = "stages": [head mean 1280 | head max (if asked) | the means of STAGE_BLOCKS' outputs]."""
+    from palop.learn.classifiers import preprocess
+    from palop.perception.backbone import STAGE_BLOCKS, effnet_lite0, pooled_features, torch_module
+
+    torch = torch_module()
+    rng = np.random.default_rng(3)
+    x = torch.from_numpy(preprocess([rng.integers(0, 256, (50, 40, 3), dtype=np.uint8) for _ in range(2)], 96))
+    net = effnet_lite0(torch).eval()
+    taps = []
+    hooks = [net._blocks[i].register_forward_hook(lambda m, a, out: taps.append(out.mean(dim=(2, 3)))) for i in STAGE_BLOCKS]
+    with torch.no_grad():
+        h = net.extract_features(x)
+    for hk in hooks:
+        hk.remove()
+    want = torch.cat([h.mean(dim=(2, 3)), h.amax(dim=(2, 3)), *taps], 1).numpy()
+    got = pooled_features(torch, stages=True, head_max=True)(x).numpy()
+    assert got.shape == (2, 1280 + 1280 + 744) == want.shape
+    assert np.abs(got - want).max() < 1e-4 * max(1.0, float(np.abs(want).max()))
+    stages = pooled_features(torch, stages=True)(x).numpy()
+    assert np.allclose(stages, np.concatenate([want[:, :1280], want[:, 2560:]], 1), atol=1e-4)
+
+
+def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
+    from palop.errors import ConfigError
+    from palop.learn.classifiers import ClassifierConfig, FeatureCache, load_classifier, make_classifier
+
+    cfg = ClassifierConfig.from_spec("efficientnet-lite0-linear:layers=stages")
+    assert cfg.layers == "stages"
+    with pytest.raises(ConfigError, match="layers must be one of head, stages"):
+        ClassifierConfig.from_spec("efficientnet-lite0-linear:layers=pixels").validate()
+    rng = np.random.default_rng(0)
+    crops = [np.full((24, 24, 3), 40 if i % 2 else 200, np.uint8) + rng.integers(0, 20, (24, 24, 3), dtype=np.uint8) for i in range(16)]
+    labels = [bool(i % 2) for i in range(16)]
+    head_cache = FeatureCache()  # a cache of the other features: the classifier must not use it
+    clf = make_classifier("efficientnet-lite0-linear", "t:p", head_cache, layers="stages", augment=0, linear_epochs=30)
+    clf.fit(crops, labels)
+    assert clf.cache is not head_cache and clf.cache.layers == "stages"
+    assert clf.head["weight"].shape[1] == 2024
+    prob = clf.predict_proba(crops)
+    assert (prob[1::2] > 0.5).all() and (prob[::2] < 0.5).all()
+    clf.save(tmp_path / "m.pt")
+    again = load_classifier(tmp_path / "m.pt", FeatureCache())
+    assert again.cfg.layers == "stages"
+    assert np.allclose(again.predict_proba(crops), prob, atol=1e-5)
+
+
 def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():
     """benchmarks/recipes.py's paired recipes keep the views T holds with the other value from the same pose."""
     import sys

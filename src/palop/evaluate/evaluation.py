@@ -66,7 +66,7 @@ def evaluate_run(
         variant = variant or variant_of(detector)
         gcounts, tcounts = G.counts(), T.counts()
         pairs = sorted({(t, p) for t, p, _ in gcounts})
-        caches: dict[int, FeatureCache] = {}
+        caches: dict[tuple[int, str], FeatureCache] = {}
         rows: dict[str, dict] = {}
         kind = None
         for t, p in pairs:
@@ -92,7 +92,7 @@ def evaluate_run(
             if mp.exists():
                 clf = load_classifier(mp)
                 kind = clf.cfg.kind
-                cache = caches.setdefault(clf.cfg.input_size, FeatureCache(clf.cfg.input_size, clf.cfg.threads))
+                cache = caches.setdefault((clf.cfg.input_size, clf.cfg.layers), FeatureCache.for_config(clf.cfg))
                 clf.cache = cache
                 files = [s.file for s in gs]
                 prob = clf.predict_proba(load_crops(G, files), keys=[str(G.root / f) for f in files])

@@ -67,7 +67,7 @@ class TorchTrainer:
         n = 0
         for pt in sorted(RunDir(run_dir).models.glob("*.pt")):
             t, _, p = pt.stem.partition("-")
-            cache = self.features.setdefault(str(Path(run_dir)), FeatureCache(self.cfg.input_size, self.cfg.threads))
+            cache = self.features.setdefault(str(Path(run_dir)), FeatureCache.for_config(self.cfg))
             self.models[f"{t}:{p}"] = load_classifier(pt, cache)
             n += 1
         return n
@@ -93,7 +93,7 @@ class TorchTrainer:
                 rec["reason"] = f"{len(bad)} crops unreadable (e.g. {rec['skipped_example']}); too few of a value left"
                 return rec
         files = [s.file for s in samples]
-        cache = self.features.setdefault(str(dataset.root), FeatureCache(self.cfg.input_size, self.cfg.threads))
+        cache = self.features.setdefault(str(dataset.root), FeatureCache.for_config(self.cfg))
         clf = CLASSIFIERS.make(self.cfg.kind, config=self.cfg, pair=f"{pair.type}:{pair.prop}", features=cache)
         t0 = time.perf_counter()
         clf.fit(

@@ -60,11 +60,19 @@ def _folded(torch, conv, bn) -> tuple:
     return weight, bias, tuple(conv.stride), (0, 0), tuple(pad), conv.groups
 
 
-def pooled_features(torch):
+# the last block of each of EfficientNet-Lite0's stages from 40 channels up (of its 16 blocks):
+# 40, 80, 112, 192 and 320 channels, 744 features pooled
+STAGE_BLOCKS = (4, 7, 10, 14, 15)
+
+
+def pooled_features(torch, stages: bool = False, head_max: bool = False):
     """The frozen EfficientNet-Lite0 as one function: images (N, 3, H, W), normalised -> pooled
-    features (N, 1280), the same as ``effnet_lite0(torch).eval().extract_features(x).mean((2, 3))``
-    (to float rounding, about 1e-5) in about half the time on a CPU: each batch norm folded into the
-    convolution before it, symmetric padding done by the convolution, and channels-last memory."""
+    features: the head's mean over the image (N, 1280), the same as
+    ``effnet_lite0(torch).eval().extract_features(x).mean((2, 3))`` (to float rounding, about 1e-5)
+    in about half the time on a CPU: each batch norm folded into the convolution before it,
+    symmetric padding done by the convolution, and channels-last memory. ``head_max`` adds the
+    head's maximum over the image (1280 more), ``stages`` the mean of the output of the last block of
+    each stage (``STAGE_BLOCKS``, 744 more): the head's mean, its max, the stages, in that order."""
     functional = torch.nn.functional
     net = effnet_lite0(torch).eval()
     with torch.no_grad():
@@ -80,6 +88,7 @@ def pooled_features(torch):
             project = _folded(torch, block._project_conv, block._bn2)
             skip = bool(block.id_skip and args.stride == 1 and args.input_filters == args.output_filters)
             blocks.append((expand, depthwise, project, skip))
+    taps = set(STAGE_BLOCKS) if stages else set()
 
     def conv(x, folded, act: bool = True):
         weight, bias, stride, padding, pad, groups = folded
@@ -91,10 +100,15 @@ def pooled_features(torch):
     def features(x):
         with torch.inference_mode():
             x = conv(x.contiguous(memory_format=torch.channels_last), stem)
-            for expand, depthwise, project, skip in blocks:
+            pooled = []
+            for i, (expand, depthwise, project, skip) in enumerate(blocks):
                 y = conv(x, expand) if expand is not None else x
                 y = conv(conv(y, depthwise), project, act=False)
                 x = x + y if skip else y
-            return conv(x, head).mean(dim=(2, 3))
+                if i in taps:
+                    pooled.append(x.mean(dim=(2, 3)))
+            x = conv(x, head)
+            out = [x.mean(dim=(2, 3))] + ([x.amax(dim=(2, 3))] if head_max else [])
+            return torch.cat(out + pooled, 1) if len(out) + len(pooled) > 1 else out[0]
 
     return features
