@@ -106,7 +106,7 @@ def main() -> None:
     cfg = ClassifierConfig()
     folder, cells, work = cells_to_score(ap, a, "other-property")
     cache = a.cache if work is None else work / "features"
-    fc = FeatureCache(cfg.input_size, 1)
+    fc = FeatureCache.for_config(cfg)
     make_up: dict[str, dict] = defaultdict(dict)  # pair -> (p, q) -> crops of T
     known: dict[str, list[int]] = defaultdict(lambda: [0, 0])  # pair -> [crops with q labelled, crops]
     on_g: dict[str, dict] = defaultdict(dict)  # pair -> split -> counts, T-trained

@@ -10,6 +10,8 @@ in T, scored on G as ``evaluate_run`` scores: weighted precision / recall / F1 o
 recipe (the recipe before palop's default was chosen here; ``default`` is palop's default now).
 
 Use it on validation scenes only (it is a development tool: what it picks becomes a default).
+Every recipe trains on the features ``--features`` names: palop's default (``stages``), the last
+layer's only (``head``, the features of every table here before 2026-12-17), or ``multi``.
 
     python benchmarks/recipes.py --runs runs/experiments/pair-nearest-4scenes-gtd
     python benchmarks/recipes.py --quick            # one short run on kitchen_20 (minutes)
@@ -153,7 +155,8 @@ def view_weights(samples, labels, with_objects: bool, bins: int = 5) -> np.ndarr
 def size_tag(fc) -> str:
     """The cache key's part for the network's input size (none for the default 96 px: the older keys)
     and for the features' kind (none for palop's pooled features)."""
-    return ("" if fc.size == 96 else f"@{fc.size}") + getattr(fc, "tag", "")
+    layers = getattr(fc, "layers", "head")
+    return ("" if fc.size == 96 else f"@{fc.size}") + getattr(fc, "tag", "" if layers == "head" else f"#{layers}")
 
 
 # --features multi: per crop, [head mean 1280 | head max 1280 | the mean of the last block of each
@@ -355,8 +358,9 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "cache" / "features")
     ap.add_argument("--only", help="comma-separated recipe names (default: all)")
     ap.add_argument("--input-size", type=int, default=96, help="the network's input size in pixels (default 96)")
-    ap.add_argument("--features", choices=("pooled", "multi"), default="pooled",
-                    help="pooled: palop's (the default); multi: wider features for the default+mean/+max/+stages/+all recipes")
+    ap.add_argument("--features", choices=("stages", "head", "multi"), default="stages",
+                    help="the features every recipe trains on: stages (palop's default, layers = \"stages\"), head "
+                         "(the last layer's only, palop's before), multi (wider, for the default+mean/+max/+stages/+all recipes)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "recipes.json")
     a = ap.parse_args()
     from palop.learn.classifiers import ClassifierConfig, FeatureCache
@@ -365,11 +369,12 @@ def main() -> None:
     if a.only:
         names = [names[0]] + [n for n in a.only.split(",") if n != names[0]]
     configs = {
-        n: ClassifierConfig(**(BEFORE | {k: v for k, v in recipes()[n].items() if not k.startswith("_")}), input_size=a.input_size)
+        n: ClassifierConfig(**(BEFORE | {k: v for k, v in recipes()[n].items() if not k.startswith("_")}),
+                            input_size=a.input_size, layers="head" if a.features == "head" else "stages")
         for n in names
     }
     folder, cells, work = cells_to_score(ap, a, "recipes")
-    fc = MultiFeatures(a.input_size, 1) if a.features == "multi" else FeatureCache(a.input_size, 1)
+    fc = MultiFeatures(a.input_size, 1) if a.features == "multi" else FeatureCache(a.input_size, 1, a.features)
     per_cell: dict[str, dict] = {}
     t0 = time.perf_counter()
     for i, (name, run, g) in enumerate(cells, 1):

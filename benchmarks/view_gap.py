@@ -148,13 +148,15 @@ def main() -> None:
     ap.add_argument("--runs", type=Path, help="an experiment folder of finished cells (validation scenes)")
     ap.add_argument("--quick", action="store_true", help="without --runs: one 400-iteration run of kitchen_20")
     ap.add_argument("--cache", type=Path, default=ROOT / "runs" / "cache" / "features")
+    ap.add_argument("--layers", choices=("stages", "head"), default="stages",
+                    help="the classifier's features: stages (palop's default) or head (the last layer's only, before)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "view_gap.json")
     a = ap.parse_args()
     from palop.learn.classifiers import ClassifierConfig, FeatureCache
 
-    cfg = ClassifierConfig(**(BEFORE | recipes()["default"]))
+    cfg = ClassifierConfig(**(BEFORE | recipes()["default"]), layers=a.layers)
     folder, cells, work = cells_to_score(ap, a, "viewgap")
-    fc = FeatureCache(96, 1)
+    fc = FeatureCache.for_config(cfg)
     rows: list[dict] = []
     tviews: list[dict] = []
     t0 = time.perf_counter()

@@ -240,6 +240,7 @@ def test_stage_features_are_the_heads_then_each_stages_pooled_output():
 
 
 def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
+    """The default layers = "stages": 2024 features; a cache of other features is not used; old models load."""
     from palop.errors import ConfigError
     from palop.learn.classifiers import ClassifierConfig, FeatureCache, load_classifier, make_classifier
 
@@ -250,7 +251,7 @@ def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
     rng = np.random.default_rng(0)
     crops = [np.full((24, 24, 3), 40 if i % 2 else 200, np.uint8) + rng.integers(0, 20, (24, 24, 3), dtype=np.uint8) for i in range(16)]
     labels = [bool(i % 2) for i in range(16)]
-    head_cache = FeatureCache()  # a cache of the other features: the classifier must not use it
+    head_cache = FeatureCache(layers="head")  # a cache of the other features: the classifier must not use it
     clf = make_classifier("efficientnet-lite0-linear", "t:p", head_cache, layers="stages", augment=0, linear_epochs=30)
     clf.fit(crops, labels)
     assert clf.cache is not head_cache and clf.cache.layers == "stages"
@@ -261,6 +262,16 @@ def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
     again = load_classifier(tmp_path / "m.pt", FeatureCache())
     assert again.cfg.layers == "stages"
     assert np.allclose(again.predict_proba(crops), prob, atol=1e-5)
+    # a model saved before the field existed is a model of the last layer's features
+    head = make_classifier("efficientnet-lite0-linear", "t:p", layers="head", augment=0, linear_epochs=30)
+    head.fit(crops, labels)
+    head.save(tmp_path / "old.pt")
+    data = torch.load(tmp_path / "old.pt", weights_only=True)
+    del data["config"]["layers"]
+    torch.save(data, tmp_path / "old.pt")
+    old = load_classifier(tmp_path / "old.pt", FeatureCache())
+    assert old.cfg.layers == "head" and old.head["weight"].shape[1] == 1280
+    assert np.allclose(old.predict_proba(crops), head.predict_proba(crops), atol=1e-5)
 
 
 def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():

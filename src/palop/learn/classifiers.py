@@ -51,6 +51,9 @@ LAYERS = {
     "stages": "those and the average of each stage's output from 40 channels up (1280 + 744)",
 }
 LAYER_DIMS = {"head": 1280, "stages": 2024}
+# chosen on the validation cells (benchmarks/recipes.py --features multi, experiments/stage-layers.toml);
+# a model saved without the field is a "head" model (palop's only features before)
+DEFAULT_LAYERS = "stages"
 KINDS = {
     "resnet18": "ResNet-18 + linear head, fine-tuned (the paper's); from scratch unless ImageNet weights are cached",
     "efficientnet-lite0": "EfficientNet-Lite0, ImageNet weights from PyPI, fine-tuned",
@@ -87,7 +90,7 @@ class ClassifierConfig:
     distinct: bool = False
     # the linear kind's features (LAYERS): "head" (the network's last layer, pooled) or "stages"
     # (with each stage's pooled output too: lower-level cues such as colour, texture, light)
-    layers: str = "head"
+    layers: str = DEFAULT_LAYERS
 
     @classmethod
     def from_spec(cls, spec: str) -> ClassifierConfig:
@@ -268,7 +271,7 @@ class FeatureCache:
     """Pooled EfficientNet-Lite0 features of crops, keyed by the crop's file: one pass per crop, shared
     by every property of its type. ``layers`` is ``ClassifierConfig.layers``."""
 
-    def __init__(self, input_size: int = 96, threads: int = 1, layers: str = "head") -> None:
+    def __init__(self, input_size: int = 96, threads: int = 1, layers: str = DEFAULT_LAYERS) -> None:
         if layers not in LAYERS:
             raise ConfigError(f"layers must be one of {', '.join(LAYERS)}, got {layers!r}")
         self.size, self.threads, self.layers = input_size, threads, layers
@@ -552,7 +555,8 @@ class PropertyClassifier:
             raise ConfigError(
                 f"{path} is not a readable palop weights file ({type(e).__name__}); retrain it with palop train"
             ) from e
-        c = cls(ClassifierConfig(**data["config"]), data["pair"], features)
+        config = {"layers": "head"} | dict(data["config"])  # saved before the field: the last layer's features
+        c = cls(ClassifierConfig(**config), data["pair"], features)
         c.history, c.pretrained = data["history"], data["pretrained"]
         if "head" in data:
             c.head = data["head"]
