@@ -555,8 +555,8 @@ class PropertyClassifier:
             raise ConfigError(
                 f"{path} is not a readable palop weights file ({type(e).__name__}); retrain it with palop train"
             ) from e
-        config = {"layers": "head"} | dict(data["config"])  # saved before the field: the last layer's features
-        c = cls(ClassifierConfig(**config), data["pair"], features)
+        config: dict[str, object] = {"layers": "head", **data["config"]}  # saved before the field: the last layer's
+        c = cls(ClassifierConfig(**config), data["pair"], features)  # type: ignore[arg-type]
         c.history, c.pretrained = data["history"], data["pretrained"]
         if "head" in data:
             c.head = data["head"]
