@@ -327,3 +327,37 @@ def test_the_translator_runs_with_the_callers_objects_frozen_out_of_the_collecto
     monkeypatch.setattr(fdm, "_translate", slow)
     assert isinstance(make_planner("fd-translate").plan(d, p, 0.2), Timeout)
     assert seen[-1] > 0 and gc.get_freeze_count() == 0
+
+
+def test_palops_fast_path_plans_with_the_callers_objects_frozen_out_of_the_collector(monkeypatch):
+    """The same for palop's own grounding and search, which keep the limit between steps: a full
+    collection there (measured: over a second in a process with torch and 2 M objects) is what
+    overran a 0.3 s limit; the caller's objects are frozen while it plans, and unfrozen after."""
+    import gc
+
+    from helpers import compiled, random_state
+
+    import palop.planning.incremental as inc
+
+    c = compiled("fast")
+    objs, facts = random_state(c, 40, seed=3)
+    seen = []
+    task = inc.IncrementalPlanner.task
+
+    def spy(self, *a, **kw):
+        seen.append(gc.get_freeze_count())
+        return task(self, *a, **kw)
+
+    monkeypatch.setattr(inc.IncrementalPlanner, "task", spy)
+    assert gc.get_freeze_count() == 0
+    pl = make_planner("palop")
+    pl.plan(c.domain, c.problem(objs, facts), 30.0)
+    assert seen and seen[-1] > 0 and gc.get_freeze_count() == 0
+    gc.freeze()  # a caller's own freeze is left alone
+    try:
+        before = gc.get_freeze_count()
+        pl.plan(c.domain, c.problem(objs, facts), 30.0)
+        assert gc.get_freeze_count() == before
+    finally:
+        gc.unfreeze()
+    pl.close()

@@ -1,6 +1,6 @@
 """Planners behind one interface, and plan validation."""
 
-from .base import Plan, Planner, PlanResult, Timeout, Unsolvable, make_planner, planner_names
+from .base import Plan, Planner, PlanResult, Timeout, Unsolvable, collector_frozen, make_planner, planner_names
 from .validate import simulate, validate_plan
 
 __all__ = [
@@ -9,6 +9,7 @@ __all__ = [
     "Planner",
     "Timeout",
     "Unsolvable",
+    "collector_frozen",
     "make_planner",
     "planner_names",
     "simulate",

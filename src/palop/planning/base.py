@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import gc
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from ..pddl.ast import Domain, Problem
@@ -19,9 +22,29 @@ __all__ = [
     "planner_names",
     "Step",
     "PLANNERS",
+    "collector_frozen",
 ]
 
 Step = tuple[str, tuple[str, ...]]
+
+
+@contextmanager
+def collector_frozen() -> Iterator[None]:
+    """The objects that exist now kept out of the garbage collector while the block runs.
+
+    A planner keeps its time limit by looking at the clock between steps; a full collection of a
+    big process (torch loaded, a test session's objects) cannot be interrupted and, triggered by
+    the many objects grounding makes, has taken over a second. Frozen, a collection walks only
+    what the block made. A caller's own freeze is left alone.
+    """
+    frozen = gc.isenabled() and gc.get_freeze_count() == 0
+    if frozen:
+        gc.freeze()
+    try:
+        yield
+    finally:
+        if frozen:
+            gc.unfreeze()
 
 
 @dataclass(frozen=True)

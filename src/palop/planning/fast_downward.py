@@ -17,7 +17,7 @@ from ..errors import MissingDependencyError, PlannerError
 from ..pddl.ast import Domain, Problem
 from ..pddl.normalize import base_action_name, expand_either
 from ..pddl.writer import write_domain, write_problem
-from .base import Plan, Planner, PlanResult, Step, Timeout, Unsolvable
+from .base import Plan, Planner, PlanResult, Step, Timeout, Unsolvable, collector_frozen
 
 __all__ = [
     "fd_root",
@@ -181,7 +181,6 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
     are frozen out of the garbage collector while it runs: a full collection of a big process (a
     test session, an agent with torch loaded) cannot be interrupted and would overrun the limit.
     """
-    import gc
     import threading
 
     t0 = time.perf_counter()
@@ -210,11 +209,9 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
 
         old = signal.signal(signal.SIGALRM, _alarm)
         signal.setitimer(signal.ITIMER_REAL, max(timeout, 0.001))
-    frozen = gc.isenabled() and gc.get_freeze_count() == 0  # a caller's own freeze is left alone
-    if frozen:
-        gc.freeze()
     try:
-        return _translate(domain_file, problem_file)
+        with collector_frozen():
+            return _translate(domain_file, problem_file)
     except _TranslateTimeout:
         return None
     finally:
@@ -222,8 +219,6 @@ def _translate_in_process(domain_file: str, problem_file: str, timeout: float) -
         if main:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
-        if frozen:
-            gc.unfreeze()
 
 
 def _in_translator(frame) -> bool:

@@ -17,7 +17,7 @@ from ..errors import ConfigError, UnsupportedFeatureError
 from ..pddl.ast import Domain, Fact, Problem
 from ..pddl.semantics import Universe
 from .agenda import AgendaPlanner
-from .base import Plan, Planner, PlanResult, Timeout, Unsolvable
+from .base import Plan, Planner, PlanResult, Timeout, Unsolvable, collector_frozen
 from .fast_downward import FF_LAZY, FastDownwardTranslate, run_search
 from .grounding import (
     GroundAction,
@@ -140,6 +140,11 @@ class IncrementalPlanner(Planner):
         if self.fast_path == "never" or (self.fast_path == "auto" and not _learning_shaped(domain)):
             self.stats["handed_to_fd"] += 1
             return self._fd(domain, problem, timeout)
+        with collector_frozen():  # the limit is kept between steps: no full collection may come between
+            return self._fast(domain, problem, timeout, t0)
+
+    def _fast(self, domain: Domain, problem: Problem, timeout: float, t0: float) -> PlanResult:
+        """The fast path: the cached grounding, the goal agenda, then the full search."""
         try:
             task = self.task(domain, problem, deadline=t0 + timeout)
         except GroundingTimeout:
