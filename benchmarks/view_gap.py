@@ -12,7 +12,10 @@ the crops are binned by
 * the crop's box: its share of the frame's area, and whether it touches the frame's edge (a
   partial view); T's share of each bin beside G's, and
 * what T holds of the G crop's object: both values, only the crop's value, only the other value,
-  or nothing (does the classifier learn the object rather than the property?).
+  or nothing (does the classifier learn the object rather than the property?), and
+* how many other objects of the set (any type) lie mostly inside the crop's box in the same frame
+  (half of the other's box or more; G's own and, for T, the objects T labelled in that frame: T
+  holds only the objects whose value the agent knew, so its share of crops with others is a floor).
 
 Each bin reports its share of G, its positive rate, precision, recall and false positives. If the
 G views near T's are predicted no better than the far ones, observing from new viewpoints cannot
@@ -51,16 +54,41 @@ def box_traits(box) -> tuple[float, bool]:
     return (x1 - x0) * (y1 - y0) / FRAME**2, min(x0, y0) <= 0 or max(x1, y1) >= FRAME
 
 
+OTHERS_BINS = [(0, 0), (1, 1), (2, 10**6)]  # other objects in a crop: none, one, two or more
+
+
+def others_in_crops(samples) -> dict[int, int]:
+    """sample id -> how many other objects (of the set's, any type) lie mostly inside its box in the
+    same frame: at least half of the other object's box within this crop's box."""
+    frames: dict[tuple, dict[str, tuple]] = {}
+    for s in samples:
+        frames.setdefault((s.segment, s.step, s.pose), {})[s.const] = s.box
+    out = {}
+    for s in samples:
+        x0, y0, x1, y1 = s.box
+        n = 0
+        for const, (a0, b0, a1, b1) in frames[(s.segment, s.step, s.pose)].items():
+            if const == s.const:
+                continue
+            inter = max(0, min(x1, a1) - max(x0, a0)) * max(0, min(y1, b1) - max(y0, b0))
+            n += inter >= 0.5 * max(1, (a1 - a0) * (b1 - b0))
+        out[s.id] = n
+    return out
+
+
 def t_views(run: Path) -> list[dict]:
-    """The camera's horizon (degrees down) and the box's traits in every view of T."""
+    """The camera's horizon (degrees down), the box's traits and the other objects in the crop in
+    every view of T."""
     from palop.learn import Dataset
 
     T = Dataset(run)
     try:
         out = []
-        for s in T.samples():
+        samples = T.samples()
+        others = others_in_crops(samples)
+        for s in samples:
             area, edge = box_traits(s.box)
-            out.append({"horizon": float(s.pose[3]), "area": area, "edge": edge})
+            out.append({"horizon": float(s.pose[3]), "area": area, "edge": edge, "others": others[s.id]})
         return out
     finally:
         T.close()
@@ -78,6 +106,7 @@ def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
         tc, gc = T.counts(), G.counts()
         pairs = sorted({(t, p) for t, p, _ in gc if tc.get((t, p, True)) and tc.get((t, p, False))})
         out = []
+        others = others_in_crops(G.samples())
         for t, p in pairs:
             ts, gs = T.samples(t, p), G.samples(t, p)
             xt = np.stack([ft[s.file] for s in ts])
@@ -105,7 +134,8 @@ def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
                 area, edge = box_traits(s.box)
                 out.append({"pair": f"{t}:{p}", "truth": bool(s.positive), "pred": bool(pr > cfg.threshold),
                             "dist": d, "sim": float(sm), "horizon": float(s.pose[3]), "area": area, "edge": edge,
-                            "object_in_t": object_in_t(values.get(s.const, set()), bool(s.positive))})
+                            "object_in_t": object_in_t(values.get(s.const, set()), bool(s.positive)),
+                            "others": others[s.id], "step": s.step, "const": s.const})
         return out
     finally:
         T.close()
@@ -189,6 +219,11 @@ def main() -> None:
         b = scores([r for r in rows if r["edge"] == edge])
         t_share = sum(v["edge"] == edge for v in tviews) / max(1, len(tviews))
         by_edge.append({"touches_edge": edge, **b, "share": b["crops"] / max(1, len(rows)), "t_share": t_share})
+    by_others = []
+    for lo, hi in OTHERS_BINS:
+        b = scores([r for r in rows if lo <= r["others"] <= hi])
+        t_share = sum(lo <= v["others"] <= hi for v in tviews) / max(1, len(tviews))
+        by_others.append({"from": lo, "to": hi, **b, "share": b["crops"] / max(1, len(rows)), "t_share": t_share})
     by_object = []
     for kind in OBJECT_IN_T:
         b = scores([r for r in rows if r["object_in_t"] == kind])
@@ -214,6 +249,8 @@ def main() -> None:
     print_bins("box's share of the frame", by_area, lambda b: f"{b['from']:.2f}-{min(b['to'], 1.0):.2f}", with_t=True)
     print_bins("box touches the frame's edge", by_edge, lambda b: "yes" if b["touches_edge"] else "no", with_t=True)
     print_bins("what T holds of the crop's object", by_object, lambda b: b["object_in_t"])
+    print_bins("other objects mostly inside the crop", by_others,
+               lambda b: str(b["from"]) if b["from"] == b["to"] else f"{b['from']}+", with_t=True)
     print("accuracy: " + ", ".join(f"{b['object_in_t']} {b['accuracy']:.3f}" for b in by_object))
     horizons = [v["horizon"] for v in tviews]
     t_h = [h for h in horizons if h is not None]
@@ -223,12 +260,13 @@ def main() -> None:
           f"(now {whole['precision']:.3f})")
     out = a.out.with_name("view_gap-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": len(cells), "recipe": recipes()["default"],
-                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge, "by_object_in_t": by_object,
+                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge, "by_object_in_t": by_object, "by_others_in_crop": by_others,
                      "t_share_horizon_27_33": float(np.mean([(27 <= h < 33) for h in horizons])) if horizons else None, "ceiling_precision": ceiling})
     print(result_line(cells=len(cells), precision=whole["precision"], precision_near=near["precision"],
                       share_near=near["share"], precision_far=by_dist[3]["precision"],
                       precision_least_similar=by_sim[0]["precision"], precision_most_similar=by_sim[3]["precision"],
-                      precision_edge=by_edge[1]["precision"], precision_inside=by_edge[0]["precision"]))
+                      precision_edge=by_edge[1]["precision"], precision_inside=by_edge[0]["precision"],
+                      precision_no_others=by_others[0]["precision"], precision_others=scores([r for r in rows if r["others"]])["precision"]))
     if work is not None:
         import shutil
 
