@@ -15,7 +15,12 @@ the crops are binned by
   or nothing (does the classifier learn the object rather than the property?), and
 * how many other objects of the set (any type) lie mostly inside the crop's box in the same frame
   (half of the other's box or more; G's own and, for T, the objects T labelled in that frame: T
-  holds only the objects whose value the agent knew, so its share of crops with others is a floor).
+  holds only the objects whose value the agent knew, so its share of crops with others is a floor),
+  and
+* the light of the other lamps that were on in the G frame, at the crop's object (each lamp 1 /
+  (1 + 0.3 d + 0.6 d^2) at d metres, as the simulator attenuates it): G draws every object's
+  values again every 5 poses, so in G an object is lit by a random set of lamps (the frame's
+  values are replayed from G's seed, ``palop.evaluate.groundtruth.replay_gt``).
 
 Each bin reports its share of G, its positive rate, precision, recall and false positives. If the
 G views near T's are predicted no better than the far ones, observing from new viewpoints cannot
@@ -55,6 +60,38 @@ def box_traits(box) -> tuple[float, bool]:
 
 
 OTHERS_BINS = [(0, 0), (1, 1), (2, 10**6)]  # other objects in a crop: none, one, two or more
+LAMP_BINS = [(0.0, 0.0), (1e-9, 0.15), (0.15, 0.4), (0.4, float("inf"))]  # other lamps' light on the object
+LIGHT_TYPES = ("candle", "desklamp", "floorlamp")  # the types with a light (palop/sim/models.py)
+
+
+def g_lamp_light(g: Path, folder: Path) -> dict[int, float] | None:
+    """G sample id -> the light of the other lamps on in its frame at its object, from G's replayed
+    draws (the experiment's gt_seed and gt_poses in ``folder/config.json``); None when the replay
+    does not give G's poses (G made otherwise)."""
+    import json
+    import math
+
+    from palop.evaluate.groundtruth import replay_gt
+    from palop.learn import Dataset
+
+    cfg = json.loads((folder / "config.json").read_text()) if (folder / "config.json").exists() else {}
+    G = Dataset(g)
+    try:
+        samples = G.samples()
+        if not samples:
+            return {}
+        r = replay_gt(samples[0].scene, int(cfg.get("gt_poses", 600)), int(cfg.get("gt_seed", 7)))
+        if any(s.step >= len(r["poses"]) or math.dist(s.pose[:2], r["poses"][s.step]) > 1e-3 for s in samples):
+            return None
+        pos = {o["objectId"]: o["position"] for o in r["objects"]}
+        lamps = [o["objectId"] for o in r["objects"] if o["objectType"] in LIGHT_TYPES]
+        out = {}
+        for s in samples:
+            on = [lp for lp in lamps if lp != s.const and r["values"][s.step][lp].get("toggled")]
+            out[s.id] = sum(1 / (1 + 0.3 * d + 0.6 * d * d) for d in (math.dist(pos[lp], pos[s.const]) for lp in on))
+        return out
+    finally:
+        G.close()
 
 
 def others_in_crops(samples) -> dict[int, int]:
@@ -94,7 +131,7 @@ def t_views(run: Path) -> list[dict]:
         T.close()
 
 
-def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
+def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc, lamps: dict[int, float] | None = None) -> list[dict]:
     """One row a G crop: truth, prediction, distance to T's nearest view of the object, similarity."""
     from palop.learn import Dataset
     from palop.learn.classifiers import PropertyClassifier, sample_weights
@@ -135,7 +172,7 @@ def cell_rows(run: Path, g: Path, cfg, cache_dir: Path, fc) -> list[dict]:
                 out.append({"pair": f"{t}:{p}", "truth": bool(s.positive), "pred": bool(pr > cfg.threshold),
                             "dist": d, "sim": float(sm), "horizon": float(s.pose[3]), "area": area, "edge": edge,
                             "object_in_t": object_in_t(values.get(s.const, set()), bool(s.positive)),
-                            "others": others[s.id], "step": s.step, "const": s.const})
+                            "others": others[s.id], "lamp": None if lamps is None else lamps[s.id]})
         return out
     finally:
         T.close()
@@ -169,6 +206,9 @@ def print_bins(title: str, bins: list[dict], label, with_t: bool = False) -> Non
     print("|---|---:|" + ("---:|" if with_t else "") + "---:|---:|---:|---:|")
     for b in bins:
         t_val = f" {b['t_share']:.2f} |" if with_t else ""
+        if not b["crops"]:  # an empty bin: no rate to give
+            print(f"| {label(b)} | 0.00 |{t_val} - | - | - | 0 |")
+            continue
         print(f"| {label(b)} | {b['share']:.2f} |{t_val} {b['positive_rate']:.2f} | {b['precision']:.3f} | "
               f"{b['recall']:.3f} | {b['false_positives']} |")
 
@@ -190,8 +230,11 @@ def main() -> None:
     rows: list[dict] = []
     tviews: list[dict] = []
     t0 = time.perf_counter()
+    lamps: dict[Path, dict[int, float] | None] = {}
     for i, (name, run, g) in enumerate(cells, 1):
-        got = cell_rows(run, g, cfg, a.cache if work is None else work / "features", fc)
+        if g not in lamps:
+            lamps[g] = g_lamp_light(g, folder)
+        got = cell_rows(run, g, cfg, a.cache if work is None else work / "features", fc, lamps[g])
         rows += got
         tviews += t_views(run)
         print(f"[{i}/{len(cells)}] {name}: {len(got)} G crops ({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -224,6 +267,11 @@ def main() -> None:
         b = scores([r for r in rows if lo <= r["others"] <= hi])
         t_share = sum(lo <= v["others"] <= hi for v in tviews) / max(1, len(tviews))
         by_others.append({"from": lo, "to": hi, **b, "share": b["crops"] / max(1, len(rows)), "t_share": t_share})
+    lit = [r for r in rows if r["lamp"] is not None]
+    by_lamp = []
+    for lo, hi in LAMP_BINS:
+        b = scores([r for r in lit if lo <= r["lamp"] <= hi])
+        by_lamp.append({"from": lo, "to": hi, **b, "share": b["crops"] / max(1, len(rows))})
     by_object = []
     for kind in OBJECT_IN_T:
         b = scores([r for r in rows if r["object_in_t"] == kind])
@@ -251,6 +299,9 @@ def main() -> None:
     print_bins("what T holds of the crop's object", by_object, lambda b: b["object_in_t"])
     print_bins("other objects mostly inside the crop", by_others,
                lambda b: str(b["from"]) if b["from"] == b["to"] else f"{b['from']}+", with_t=True)
+    if lit:
+        print_bins("other lamps' light on the object in the G frame", by_lamp,
+                   lambda b: "none" if b["to"] == 0 else f"{b['from']:.2f}-{b['to']:.2f}".replace("-inf", " and up"))
     print("accuracy: " + ", ".join(f"{b['object_in_t']} {b['accuracy']:.3f}" for b in by_object))
     horizons = [v["horizon"] for v in tviews]
     t_h = [h for h in horizons if h is not None]
@@ -260,7 +311,7 @@ def main() -> None:
           f"(now {whole['precision']:.3f})")
     out = a.out.with_name("view_gap-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": len(cells), "recipe": recipes()["default"],
-                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge, "by_object_in_t": by_object, "by_others_in_crop": by_others,
+                     "whole": whole, "by_distance": by_dist, "by_similarity": by_sim, "by_horizon": by_horizon, "by_area": by_area, "by_edge": by_edge, "by_object_in_t": by_object, "by_others_in_crop": by_others, "by_lamp_light": by_lamp,
                      "t_share_horizon_27_33": float(np.mean([(27 <= h < 33) for h in horizons])) if horizons else None, "ceiling_precision": ceiling})
     print(result_line(cells=len(cells), precision=whole["precision"], precision_near=near["precision"],
                       share_near=near["share"], precision_far=by_dist[3]["precision"],

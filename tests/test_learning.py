@@ -384,6 +384,29 @@ def test_train_evaluate_table_report(learned_run, tmp_path):
     T.close(), G.close()
 
 
+def test_replaying_a_ground_truth_set_gives_its_poses_and_every_objects_values(learned_run):
+    """replay_gt draws what collect_gt drew (the shared gt_views), without rendering: each G sample's
+    position and label, and the values of the objects no crop of the frame shows."""
+    from palop.evaluate.groundtruth import replay_gt
+    from palop.learn import Dataset
+
+    _, gt, _ = learned_run
+    r = replay_gt("bathroom_25", poses=300, seed=11)
+    assert len(r["values"]) == len(r["poses"]) == 300
+    G = Dataset(gt)
+    samples = G.samples()
+    G.close()
+    assert samples
+    for s in samples:
+        assert abs(s.pose[0] - r["poses"][s.step][0]) < 1e-3 and abs(s.pose[1] - r["poses"][s.step][1]) < 1e-3
+        assert r["values"][s.step][s.const][s.prop] == s.positive
+    ids = {o["objectId"] for o in r["objects"]}
+    assert set(r["values"][0]) == ids and len({s.const for s in samples}) <= len(ids)
+    assert r["values"][0] != r["values"][5] or r["values"][5] != r["values"][10]  # drawn again every 5 poses
+    other = replay_gt("bathroom_25", poses=300, seed=12)
+    assert other["poses"] != r["poses"]
+
+
 def test_report_renders_in_a_browser(learned_run, tmp_path):
     import shutil
 

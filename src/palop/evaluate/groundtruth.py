@@ -21,7 +21,7 @@ from ..learn.datasets import Dataset
 from ..perception import GroundTruthDetector
 from ..rundir import RunDir
 
-__all__ = ["collect_gt", "check_disjoint", "SharedFrameError"]
+__all__ = ["collect_gt", "gt_views", "replay_gt", "check_disjoint", "SharedFrameError"]
 
 
 class SharedFrameError(PalopError):
@@ -60,7 +60,7 @@ def collect_gt(
     out = Path(out)
     if RunDir(out).dataset.exists():
         raise ConfigError(f"{out} already holds a dataset; choose another --out")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed)  # gt_views draws everything from it: replay_gt replays it
     size = {k: v for k, v in (("width", width), ("height", height), ("fieldOfView", fov)) if v is not None}
     sim = make(env, scene=scene, **size, **(settings or {}))
     if not isinstance(sim, SimulatorEnv):
@@ -71,27 +71,7 @@ def collect_gt(
     try:
         sim.reset(seed=seed)
         objs = sim.ground_truth()
-        x0, y0, x1, y1 = sim.bounds()
-        for k in range(poses):
-            if k % reshuffle == 0:
-                for o in objs:
-                    sim.set_properties(o["objectId"], {p: bool(rng.random() < 0.5) for p in o["properties"]})
-            aim = bool(rng.random() < aim_fraction)
-            tgt = objs[int(rng.integers(len(objs)))]["position"]
-            for _ in range(200):
-                if aim:  # a pose that looks at some object from 0.5-2 m, give or take 30 degrees
-                    r, a = rng.uniform(0.5, 2.0), rng.uniform(0, 2 * math.pi)
-                    x, y = tgt[0] + r * math.cos(a), tgt[1] + r * math.sin(a)
-                else:
-                    x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
-                if sim.is_free(x, y):
-                    break
-            if aim:
-                yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-30, 30)
-                hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
-                hor = float(np.clip(hor + rng.uniform(-10, 10), -30, 60))
-            else:
-                yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
+        for k, _, (x, y, yaw, hor) in gt_views(sim, objs, rng, poses, reshuffle, aim_fraction):
             obs = sim.step(
                 {
                     "action": "Teleport",
@@ -139,6 +119,70 @@ def collect_gt(
         return {f"{t}:{p}:{'+' if v else '-'}": n for (t, p, v), n in sorted(ds.counts().items())}
     finally:
         ds.close()
+        sim.close()
+
+
+def gt_views(sim, objs: list[dict], rng, poses: int, reshuffle: int = 5, aim_fraction: float = 0.7):
+    """G's random navigation, drawn from ``rng`` and nothing else: for each pose ``k``, (k, the new
+    property values of every object when they are drawn again (every ``reshuffle`` poses; set on
+    ``sim`` at once) or None, (x, y, heading, horizon)). Nothing is rendered here (``sim`` answers
+    ``bounds``, ``is_free``, ``camera_height`` and ``set_properties``), so :func:`replay_gt` gets
+    the same poses and values without rendering."""
+    x0, y0, x1, y1 = sim.bounds()
+    for k in range(poses):
+        values = None
+        if k % reshuffle == 0:
+            values = {}
+            for o in objs:
+                values[o["objectId"]] = {p: bool(rng.random() < 0.5) for p in o["properties"]}
+                sim.set_properties(o["objectId"], values[o["objectId"]])
+        aim = bool(rng.random() < aim_fraction)
+        tgt = objs[int(rng.integers(len(objs)))]["position"]
+        for _ in range(200):
+            if aim:  # a pose that looks at some object from 0.5-2 m, give or take 30 degrees
+                r, a = rng.uniform(0.5, 2.0), rng.uniform(0, 2 * math.pi)
+                x, y = tgt[0] + r * math.cos(a), tgt[1] + r * math.sin(a)
+            else:
+                x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+            if sim.is_free(x, y):
+                break
+        if aim:
+            yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-30, 30)
+            hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
+            hor = float(np.clip(hor + rng.uniform(-10, 10), -30, 60))
+        else:
+            yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
+        yield k, values, (float(x), float(y), float(yaw), float(hor))
+
+
+def replay_gt(
+    scene: str,
+    poses: int = 600,
+    seed: int = 7,
+    reshuffle: int = 5,
+    aim_fraction: float = 0.7,
+    env: str = "household",
+    settings: dict | None = None,
+) -> dict:
+    """What :func:`collect_gt` with these arguments did, without rendering: ``objects`` (each object's
+    metadata after the reset: id, type, position), ``values`` (per pose, every object's property
+    values while it was taken) and ``poses`` (per pose, (x, y) drawn; the stored pose is the
+    simulator's after the teleport). For analyses of G (what else held in a G frame)."""
+    from ..envs import make
+
+    rng = np.random.default_rng(seed)
+    sim = make(env, scene=scene, **(settings or {}))
+    try:
+        sim.reset(seed=seed)
+        objs = sim.ground_truth()
+        cur = {o["objectId"]: dict(o["properties"]) for o in objs}
+        values, where = [], []
+        for _, new, pose in gt_views(sim, objs, rng, poses, reshuffle, aim_fraction):
+            cur = new if new is not None else cur
+            values.append(cur)
+            where.append(pose[:2])
+        return {"objects": objs, "values": values, "poses": where}
+    finally:
         sim.close()
 
 
