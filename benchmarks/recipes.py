@@ -81,6 +81,9 @@ def recipes() -> dict[str, dict]:
         **{f"default+{k}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": k} for k in MULTI_COLS},
         "default+mean+stages+wd3e-2": {"balance": "objects", "augment": 1, "linear_weight_decay": 3e-2, "_cols": "mean+stages"},
         "default+mean+stages+wd3e-1": {"balance": "objects", "augment": 1, "linear_weight_decay": 3e-1, "_cols": "mean+stages"},
+        # palop's default (stages) with a higher decision threshold: what precision costs in recall
+        **{f"default+mean+stages+t{t}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": "mean+stages",
+                                         "threshold": t} for t in (0.6, 0.7, 0.8)},
     }
 
 
