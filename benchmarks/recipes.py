@@ -84,6 +84,21 @@ def recipes() -> dict[str, dict]:
         # palop's default (stages) with a higher decision threshold: what precision costs in recall
         **{f"default+mean+stages+t{t}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": "mean+stages",
                                          "threshold": t} for t in (0.6, 0.7, 0.8)},
+        # with a scene's second ground-truth set (SCENE/G-train, the offline baseline's data): T plus a
+        # random share of its crops of the pair (seeded), or G-train alone; what set-level diversity
+        # (random views under random states of the whole scene) is worth beside T
+        **{f"default+mean+stages+gtrain{x}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": "mean+stages",
+                                              "_extra": f"gtrain:{x}"} for x in (0.05, 0.1, 0.25)},
+        "default+mean+stages+gtrain-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": "mean+stages",
+                                            "_extra": "gtrain-only"},
+        **{f"default+mean+stages+gtrain{x}-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                   "_cols": "mean+stages", "_extra": f"gtrain-only:{x}"} for x in (0.1, 0.25)},
+        # G-train's crops seen from near a view T holds of the same object (25 cm, 30 degrees of
+        # heading), alone; and, the control, as many of G-train's crops drawn at random (seeded)
+        "default+mean+stages+gtrain-near-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                 "_cols": "mean+stages", "_extra": "gtrain-near"},
+        "default+mean+stages+gtrain-near-size-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                      "_cols": "mean+stages", "_extra": "gtrain-near-size"},
     }
 
 
@@ -106,6 +121,24 @@ def paired_views(samples) -> np.ndarray:
         )
         out[pos] = close.any(1)
         out[neg] = close.any(0)
+    return out
+
+
+def near_views(samples, ref, metres: float = 0.25, degrees: float = 30.0) -> np.ndarray:
+    """True for a sample seen from within ``metres`` and ``degrees`` of heading of a view ``ref``
+    holds of the same object."""
+    poses: dict[str, list] = {}
+    for s in ref:
+        poses.setdefault(s.const, []).append(s.pose[:3])
+    by = {k: np.asarray(v, float) for k, v in poses.items()}
+    out = np.zeros(len(samples), bool)
+    for i, s in enumerate(samples):
+        r = by.get(s.const)
+        if r is None:
+            continue
+        d = np.hypot(r[:, 0] - s.pose[0], r[:, 1] - s.pose[1])
+        h = np.abs((r[:, 2] - s.pose[2] + 180) % 360 - 180)
+        out[i] = bool(((d < metres) & (h < degrees)).any())
     return out
 
 
@@ -285,10 +318,16 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
     from palop.learn.classifiers import PropertyClassifier, sample_weights
 
     T, G = Dataset(run), Dataset(g)
+    extra = any(recipes()[n].get("_extra") for n in configs)
+    if extra and not (g.parent / "G-train" / "dataset.sqlite").exists():
+        raise SystemExit(f"{g.parent}/G-train: no second ground-truth set for the _extra recipes")
+    X = Dataset(g.parent / "G-train") if extra else None
     try:
         ft, fg = features_of(T, cache_dir, fc), features_of(G, cache_dir, fc)
         copies = max(c.augment for c in configs.values())
         fa = augmented_features_of(T, cache_dir, fc, copies) if copies else {}
+        fx = features_of(X, cache_dir, fc) if X is not None else {}
+        fxa = augmented_features_of(X, cache_dir, fc, copies) if X is not None and copies else {}
         tc, gc = T.counts(), G.counts()
         pairs = sorted({(t, p) for t, p, _ in gc if tc.get((t, p, True)) and tc.get((t, p, False))})
         out: dict[str, dict] = {name: {} for name in configs}
@@ -300,8 +339,28 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
             firsts = [s for s in all_ts if (k := (digest.get(s.file), s.const, s.positive)) not in seen and not seen.add(k)]
             for name, cfg in configs.items():
                 ts = kept(firsts if cfg.distinct else all_ts, recipes()[name].get("_keep"))
+                how_extra = recipes()[name].get("_extra")
+                if how_extra:
+                    xs = X.samples(t, p)
+                    if how_extra.startswith("gtrain:"):
+                        n = int(round(float(how_extra[7:]) * len(xs)))
+                        pick = np.random.default_rng(0).choice(len(xs), min(n, len(xs)), replace=False)
+                        ts = list(ts) + [xs[i] for i in sorted(pick)]
+                    else:  # G-train alone, all of it, a random share (seeded) or the views near T's
+                        if how_extra.startswith("gtrain-near"):
+                            near = near_views(xs, all_ts)
+                            if how_extra == "gtrain-near-size":
+                                pick = np.random.default_rng(0).choice(len(xs), int(near.sum()), replace=False)
+                                near = np.zeros(len(xs), bool)
+                                near[pick] = True
+                            xs = [x for x, m in zip(xs, near) if m]
+                        if how_extra.startswith("gtrain-only:"):
+                            n = int(round(float(how_extra[12:]) * len(xs)))
+                            xs = [xs[i] for i in sorted(np.random.default_rng(0).choice(len(xs), min(n, len(xs)), replace=False))]
+                        if {s.positive for s in xs} == {True, False}:
+                            ts = xs
                 cols = MULTI_COLS.get(recipes()[name].get("_cols", ""))
-                xt = columns(np.stack([ft[s.file] for s in ts]), cols)
+                xt = columns(np.stack([fx[s.file] if s.source == "gt" else ft[s.file] for s in ts]), cols)
                 yt = [s.positive for s in ts]
                 clf = PropertyClassifier(cfg, f"{t}:{p}")
                 how = recipes()[name].get("_weights")
@@ -309,7 +368,8 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
                 w = view_weights(ts, yt, "objects" in how) if how else sample_weights(yt, groups, cfg.balance)
                 x, y = xt, list(yt)
                 for j in range(cfg.augment):  # as fit makes them: each copy weighs as its crop
-                    x = np.concatenate([x, columns(np.stack([fa[f"{s.file}#aug{j}"] for s in ts]), cols)])
+                    aug = [fxa[f"{s.file}#aug{j}"] if s.source == "gt" else fa[f"{s.file}#aug{j}"] for s in ts]
+                    x = np.concatenate([x, columns(np.stack(aug), cols)])
                 y, w = y * (cfg.augment + 1), np.concatenate([w] * (cfg.augment + 1))
                 clf.fit_features(x, y, weights=w)
                 prob = clf.predict_features(columns(xg, cols))
@@ -320,6 +380,8 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
     finally:
         T.close()
         G.close()
+        if X is not None:
+            X.close()
 
 
 def quick_runs(work: Path) -> Path:
