@@ -99,6 +99,11 @@ def recipes() -> dict[str, dict]:
                                                  "_cols": "mean+stages", "_extra": "gtrain-near"},
         "default+mean+stages+gtrain-near-size-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
                                                       "_cols": "mean+stages", "_extra": "gtrain-near-size"},
+        # the same, near in the camera's pitch too (5 degrees of horizon), and its control
+        "default+mean+stages+gtrain-near-pitch-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                       "_cols": "mean+stages", "_extra": "gtrain-near-pitch"},
+        "default+mean+stages+gtrain-near-pitch-size-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                            "_cols": "mean+stages", "_extra": "gtrain-near-pitch-size"},
     }
 
 
@@ -124,12 +129,12 @@ def paired_views(samples) -> np.ndarray:
     return out
 
 
-def near_views(samples, ref, metres: float = 0.25, degrees: float = 30.0) -> np.ndarray:
-    """True for a sample seen from within ``metres`` and ``degrees`` of heading of a view ``ref``
-    holds of the same object."""
+def near_views(samples, ref, metres: float = 0.25, degrees: float = 30.0, pitch: float | None = None) -> np.ndarray:
+    """True for a sample seen from within ``metres`` and ``degrees`` of heading (and ``pitch``
+    degrees of horizon, when given) of a view ``ref`` holds of the same object."""
     poses: dict[str, list] = {}
     for s in ref:
-        poses.setdefault(s.const, []).append(s.pose[:3])
+        poses.setdefault(s.const, []).append(s.pose[:4])
     by = {k: np.asarray(v, float) for k, v in poses.items()}
     out = np.zeros(len(samples), bool)
     for i, s in enumerate(samples):
@@ -138,7 +143,10 @@ def near_views(samples, ref, metres: float = 0.25, degrees: float = 30.0) -> np.
             continue
         d = np.hypot(r[:, 0] - s.pose[0], r[:, 1] - s.pose[1])
         h = np.abs((r[:, 2] - s.pose[2] + 180) % 360 - 180)
-        out[i] = bool(((d < metres) & (h < degrees)).any())
+        close = (d < metres) & (h < degrees)
+        if pitch is not None:
+            close &= np.abs(r[:, 3] - s.pose[3]) < pitch
+        out[i] = bool(close.any())
     return out
 
 
@@ -348,8 +356,8 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
                         ts = list(ts) + [xs[i] for i in sorted(pick)]
                     else:  # G-train alone, all of it, a random share (seeded) or the views near T's
                         if how_extra.startswith("gtrain-near"):
-                            near = near_views(xs, all_ts)
-                            if how_extra == "gtrain-near-size":
+                            near = near_views(xs, all_ts, pitch=5.0 if "pitch" in how_extra else None)
+                            if how_extra.endswith("-size"):
                                 pick = np.random.default_rng(0).choice(len(xs), int(near.sum()), replace=False)
                                 near = np.zeros(len(xs), bool)
                                 near[pick] = True
