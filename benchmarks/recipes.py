@@ -102,6 +102,10 @@ def recipes() -> dict[str, dict]:
         # the same, near in the camera's pitch too (5 degrees of horizon), and its control
         "default+mean+stages+gtrain-near-pitch-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
                                                        "_cols": "mean+stages", "_extra": "gtrain-near-pitch"},
+        "default+mean+stages+viewpoint-one": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                              "_cols": "mean+stages", "_keep": "viewpoint-one"},
+        "default+mean+stages+viewpoint-one-size": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                   "_cols": "mean+stages", "_keep": "viewpoint-one-size"},
         "default+mean+stages+gtrain-near-pitch-size-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
                                                             "_cols": "mean+stages", "_extra": "gtrain-near-pitch-size"},
     }
@@ -150,11 +154,31 @@ def near_views(samples, ref, metres: float = 0.25, degrees: float = 30.0, pitch:
     return out
 
 
+def one_per_viewpoint(samples) -> np.ndarray:
+    """True for the first view of each object and value from each place (x, y within 5 cm): the
+    agent's frames turned left and right at a viewpoint, and views seen again there, are left out."""
+    seen: set = set()
+    out = np.zeros(len(samples), bool)
+    for i, s in enumerate(samples):
+        key = (s.const, s.positive) if s.pose[0] is None else (s.const, s.positive, round(s.pose[0] / 0.05), round(s.pose[1] / 0.05))
+        if key not in seen:
+            seen.add(key)
+            out[i] = True
+    return out
+
+
 def kept(samples, how: str | None, seed: int = 0):
-    """The training views a recipe keeps: all, the paired ones, as many drawn at random, or a random share."""
+    """The training views a recipe keeps: all, the paired ones, one a viewpoint, as many drawn at
+    random, or a random share."""
     if how is None:
         return samples
-    if how.startswith("share:"):
+    if how.startswith("viewpoint-one"):
+        mask = one_per_viewpoint(samples)
+        if how.endswith("-size"):
+            pick = np.zeros(len(samples), bool)
+            pick[np.random.default_rng(seed).choice(len(samples), int(mask.sum()), replace=False)] = True
+            mask = pick
+    elif how.startswith("share:"):
         n = max(2, int(round(float(how[6:]) * len(samples))))
         mask = np.zeros(len(samples), bool)
         mask[np.random.default_rng(seed).choice(len(samples), min(n, len(samples)), replace=False)] = True

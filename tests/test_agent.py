@@ -236,3 +236,80 @@ def test_an_object_action_out_of_reach_goes_nearer_once_and_tries_again():
     assert ex.object_action("dirty", "bed_0") == "done, after going nearer"  # counted by `palop trace`
     assert calls[1] == (0.3, 0.8) and calls[0]["action"] == calls[2]["action"] == "DirtyObject"
     assert 0 < calls[0]["x"] < 1 and known == {("bed_0", "dirty"): True} and ex.fail_count == {}
+
+
+def _fake_looker(frames: int, look: str, horizon: float = 30.0, tilt: float = 15.0):
+    """An executor over a body whose operations move a pose as the simulator does (palop.sim.motion)."""
+    import types
+
+    import numpy as np
+
+    from palop.sim.motion import move
+
+    pose = np.array([0.5, -1.0, 60.0, horizon])
+    ops: list = []
+    grid = types.SimpleNamespace(gridSize=0.25, rotateStepDegrees=30.0, horizonStepDegrees=30.0)
+
+    def op(action):
+        name, kw = (action, {}) if isinstance(action, str) else (action["action"], action)
+        ok, _ = move(pose, name, kw, grid, lambda x, y: True)
+        assert ok, (name, kw, pose)
+        ops.append(name)
+        agent.obs = types.SimpleNamespace(pose=tuple(pose))
+
+    cfg = types.SimpleNamespace(observe_frames=frames, observe_look=look, observe_tilt=tilt, seed=3)
+    agent = types.SimpleNamespace(cfg=cfg, iteration=17, op=op, sensed=lambda c: tuple(pose))
+    agent.obs = types.SimpleNamespace(pose=tuple(pose))
+    ex = Executor.__new__(Executor)
+    ex.a = agent
+    return ex, pose, ops
+
+
+def test_observe_jitter_turns_and_tilts_at_random_and_comes_back_to_the_centred_pose_exactly():
+    ex, pose, ops = _fake_looker(5, "jitter")
+    seen = list(ex.look("faucet_0"))
+    assert len(seen) == 5 and seen[0] == (0.5, -1.0, 60.0, 30.0)
+    turns = [((s[2] - 60.0 + 180) % 360) - 180 for s in seen[1:]]
+    assert all(10 <= abs(t) <= 30 for t in turns) and [t > 0 for t in turns] == [True, False, True, False]
+    assert all(15 <= s[3] <= 45 for s in seen) and len({s[3] for s in seen}) > 2  # tilted, not all alike
+    assert tuple(pose) == (0.5, -1.0, 60.0, 30.0)  # exactly: the lattice's heading, so moves stay on it
+    again, _, _ = _fake_looker(5, "jitter")
+    assert list(again.look("faucet_0")) == seen  # seeded by the run's seed and the iteration
+    ex, pose, ops = _fake_looker(3, "jitter", horizon=55.0)
+    assert all(-30 <= s[3] <= 60 for s in ex.look("x"))  # tilts kept within the camera's range
+    ex, pose, ops = _fake_looker(3, "jitter")
+    assert len(list(ex.look("x", stop=lambda: len(ops) >= 1))) == 2 and tuple(pose) == (0.5, -1.0, 60.0, 30.0)
+    ex, pose, ops = _fake_looker(3, "turn")  # the paper's rule: 30 degrees left, then right, no tilt
+    assert [s[2] for s in ex.look("x")] == [60.0, 90.0, 30.0] and ops == ["RotateLeft", "RotateRight", "RotateRight"]
+
+
+def test_observe_goes_to_its_viewpoints_on_the_lattice_of_the_moment():
+    """An escape on the way to one viewpoint lays a new lattice (another origin): the viewpoints left
+    are the same places on the new lattice, not the old lattice's node numbers (which lie elsewhere)."""
+    import types
+
+    from palop.agent.mapping import Lattice
+
+    old = Lattice((0.0, 0.0), 0.0)
+    nav = types.SimpleNamespace(lattice=old, went=[])
+    picks = [(2, 0), (0, 3), (-2, 1)]
+    nav.viewpoints = lambda const, k, near, far: picks
+
+    def navigate(goals, budget, stop=None):
+        (node,) = goals
+        nav.went.append(nav.lattice.world(node))
+        nav.lattice = Lattice((0.4, -0.3), 0.0)  # an escape moved the agent off the old lattice
+        return False
+
+    nav.navigate = navigate
+    cfg = types.SimpleNamespace(observe_budget=100, observe_viewpoints="spread", observe_views=3, observe_near=0.45,
+                                observe_far=1.4, mix_others=False, nav_budget=80)
+    ds = types.SimpleNamespace(count=lambda *a: 0)
+    k = types.SimpleNamespace(clear_near=lambda: None, resolve=lambda c: c, objects={})
+    agent = types.SimpleNamespace(cfg=cfg, k=k, nav=nav, ds=ds, iteration=0, sufficient=30)
+    ex = Executor.__new__(Executor)
+    ex.a = agent
+    assert ex.observe("faucet_0", "faucet", "toggled") == "0 views"
+    want = [old.world(p) for p in picks]
+    assert len(nav.went) == 3  # each the new lattice's node nearest the place: within half a step
+    assert all(max(abs(a - b) for a, b in zip(w, g)) <= 0.125 + 1e-9 for w, g in zip(want, nav.went)), nav.went

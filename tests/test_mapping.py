@@ -167,3 +167,22 @@ def test_close_to_holds_at_every_node_approach_picks_for_a_large_object():
     assert sum(c > close for c in centre) > len(goals) / 3
     nav.body.obs = types.SimpleNamespace(pose=(0.2, 0.0, 0.0, 30.0))  # standing over it: zero, not negative
     assert nav.side_distance("bed_0") == 0.0
+
+
+def test_navigate_to_goals_that_lie_in_obstacles_gives_up_without_moving():
+    """Every goal node inside an obstacle on the map: no path and no escape can reach one, so the
+    navigation ends at once (before: it escaped, moving the agent away, up to four times a goal)."""
+    from palop.agent.mapping import FREE
+    from palop.agent.navigation import Navigator
+
+    body = _Pocket(0.0)
+    nav = Navigator(body, (0.0, 0.0), 0.0, 80)
+    nav.map.grid[:] = FREE
+    goal = (4, 0)
+    nav.map.mark_occupied(*nav.lattice.world(goal))
+    assert not nav.lattice.passable(nav.map, goal)
+    assert not nav.navigate({goal}, 80)
+    assert body.iteration == 0 and body.events == []
+    nav.map.grid[:] = FREE
+    nav.map._blocked = None
+    assert nav.navigate({(3, 0)}, 80) and body.obs.pose[0] == pytest.approx(0.75)  # a free one is reached

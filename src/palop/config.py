@@ -50,6 +50,13 @@ class AgentConfig:
     # around the object) or "novel" (those farthest, in distance and bearing, from the views T[t,v]
     # already holds: what the data lack)
     observe_viewpoints: str = "spread"
+    # how observe takes its frames at a viewpoint after the centred one: "turn" (turned 30 degrees
+    # left, then right: the lattice's headings, the camera's tilt unchanged) or "jitter" (turned by
+    # 10-30 degrees to alternate sides and tilted by up to observe_tilt degrees, both drawn at random
+    # (seeded by the run's seed and the iteration), as G's random poses vary; back to the centred
+    # pose after the last frame)
+    observe_look: str = "turn"
+    observe_tilt: float = 15.0  # with observe_look = "jitter": the largest tilt, degrees
     # after the goal holds, what is left of the budget: "none" (the paper's: the episode ends),
     # "unsure" (revisit objects of known value the learned classifiers are most wrong or unsure
     # about, from viewpoints the data lack, up to refine_far away, and retrain) or "cycle" (the same
@@ -120,6 +127,10 @@ class AgentConfig:
             raise ConfigError(
                 f"[run.agent] observe_near must be >= 0 and below observe_far, got {self.observe_near}, {self.observe_far}"
             )
+        if self.observe_look not in ("turn", "jitter"):
+            raise ConfigError(f"[run.agent] observe_look must be 'turn' or 'jitter', got {self.observe_look!r}")
+        if not 0 <= self.observe_tilt <= 45:
+            raise ConfigError(f"[run.agent] observe_tilt must be within 0-45 degrees, got {self.observe_tilt}")
         if self.observe_viewpoints not in ("spread", "novel"):
             raise ConfigError(
                 f"[run.agent] observe_viewpoints must be 'spread' or 'novel', got {self.observe_viewpoints!r}"

@@ -13,6 +13,7 @@ Routines return an outcome string for the trace; the loop (``loop.py``) decides 
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING
 
@@ -159,7 +160,9 @@ class Executor:
         def halfway() -> bool:
             return mix and a.ds.count(type_name, prop, positive) >= half
 
-        for node in picks:
+        spots = [nav.lattice.world(n) for n in picks]  # world points: an escape on the way re-lays the lattice
+        for spot in spots:
+            node = nav.lattice.node(*spot)
             if a.iteration >= end or enough():  # passive labels may have made T[t,v] sufficient on the way
                 break
             if halfway():
@@ -221,18 +224,41 @@ class Executor:
 
     def look(self, const: str, stop=lambda: False):
         """The object's sightings in ``observe_frames`` frames from here: centred (the agent faces it
-        already), then turned to either side (partial views); ``stop()`` ends it between frames."""
+        already), then turned to either side (partial views; with ``observe_look = "jitter"`` by
+        random turns and tilts, and back to the centred pose at the end); ``stop()`` ends it between
+        frames."""
         a = self.a
+        jitter = a.cfg.observe_look == "jitter"
+        rng = np.random.default_rng([a.cfg.seed, a.iteration]) if jitter else None
+        turned = tilted = 0.0  # the jitter's offsets from the centred pose now, degrees
+        base = float(a.obs.pose[3])
         for j in range(a.cfg.observe_frames):
             if j:
                 if stop():
-                    return
-                a.op("RotateLeft" if j % 2 else "RotateRight")
-                if j % 2 == 0:  # back past the centre to the other side
-                    a.op("RotateRight")
+                    break
+                if rng is not None:
+                    # whole degrees: the turns back add up to the centred pose exactly (the lattice's heading)
+                    yaw = float(rng.integers(10, 31)) * (1 if j % 2 else -1)
+                    lo, hi = max(-a.cfg.observe_tilt, -30.0 - base), min(a.cfg.observe_tilt, 60.0 - base)
+                    tilt = float(rng.integers(math.ceil(lo), math.floor(hi) + 1)) if hi > lo else 0.0
+                    self._turn(yaw - turned, tilt - tilted)
+                    turned, tilted = yaw, tilt
+                else:
+                    a.op("RotateLeft" if j % 2 else "RotateRight")
+                    if j % 2 == 0:  # back past the centre to the other side
+                        a.op("RotateRight")
             s = a.sensed(const)
             if s is not None:
                 yield s
+        if turned or tilted:
+            self._turn(-turned, -tilted)
+
+    def _turn(self, yaw: float, tilt: float) -> None:
+        """Turn by ``yaw`` degrees (left positive) and tilt by ``tilt`` (down positive): an operation each."""
+        if abs(yaw) > 1e-6:
+            self.a.op({"action": "RotateLeft" if yaw > 0 else "RotateRight", "degrees": abs(yaw)})
+        if abs(tilt) > 1e-6:
+            self.a.op({"action": "LookDown" if tilt > 0 else "LookUp", "degrees": abs(tilt)})
 
     def views_held(
         self, const: str, type_name: str, prop: str, positive: bool

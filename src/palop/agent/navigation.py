@@ -126,6 +126,8 @@ class Navigator:
             if here in goals:
                 return True
             goals = {g for g in goals if self.lattice.passable(self.map, g)}
+            if not goals:  # every goal lies in an obstacle on the map: no escape would reach one
+                return False
             path = self.lattice.astar(self.map, here, goals)
             if path is None:
                 # no way on this lattice (the start heading's lattice can be boxed in by furniture):

@@ -180,7 +180,9 @@ class Refiner:
         losses: list[float] = []
         end = a.iteration + cfg.observe_budget
         mix = cfg.mix_others and bool(x.others(pair.type, pair.prop))
-        for i, node in enumerate(picks):
+        spots = [nav.lattice.world(n) for n in picks]  # world points: an escape on the way re-lays the lattice
+        for i, spot in enumerate(spots):
+            node = nav.lattice.node(*spot)
             if a.iteration >= end:
                 break
             if mix and i and i >= len(picks) // 2:  # halfway: the other properties' other values
