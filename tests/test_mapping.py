@@ -186,3 +186,25 @@ def test_navigate_to_goals_that_lie_in_obstacles_gives_up_without_moving():
     nav.map.grid[:] = FREE
     nav.map._blocked = None
     assert nav.navigate({(3, 0)}, 80) and body.obs.pose[0] == pytest.approx(0.75)  # a free one is reached
+
+
+def test_a_frontier_found_unreachable_stays_skipped_on_the_lattice_an_escape_lays():
+    """explore_for blocks a frontier it could not reach; an escape then lays a new lattice (another
+    origin, its own blocked edges): the frontier must stay skipped there too (before: it came back,
+    and the agent escaped back and forth in a corner for hundreds of operations)."""
+    import math
+    import types
+
+    from palop.agent.mapping import UNKNOWN, Lattice
+
+    nav = _open_navigator()
+    nav.body.obs = types.SimpleNamespace(pose=(0.0, 0.0, 0.0, 30.0))
+    i, j = nav.map.cell(1.5, 0.0)
+    nav.map.grid[i:, :] = UNKNOWN  # the map unknown beyond x = 1.5 m: a frontier along it
+    first = nav.frontier_goals()
+    assert first and all(abs(nav.lattice.world(n)[0] - 1.5) < 0.2 for n in first)
+    nav.block(first)
+    nav.lattice = Lattice((0.1, 0.07), 0.0)  # an escape moved the agent and laid a new lattice
+    later = nav.frontier_goals()
+    blocked = [Lattice((0.0, 0.0), 0.0).world(n) for n in first]
+    assert later and all(min(math.hypot(x - bx, y - by) for bx, by in blocked) > 0.2 for x, y in map(nav.lattice.world, later))

@@ -75,6 +75,8 @@ def agent_state(agent) -> dict:
             "lattice": nav.lattice,
             "last_lattice": nav._last_lattice,
             "visited": nav.visited,
+            "unreachable": nav.unreachable,
+            "frontier_lattice": nav._frontier_lattice,
             "path": nav.path,
         },
         "agent": {
@@ -128,6 +130,8 @@ def restore_agent(agent, state: dict) -> None:
     nav.body, nav.nav_budget = agent, agent.cfg.nav_budget
     nav.map, nav.lattice, nav._last_lattice = state["nav"]["map"], state["nav"]["lattice"], state["nav"]["last_lattice"]
     nav.visited, nav.path = state["nav"]["visited"], state["nav"]["path"]
+    nav.unreachable = state["nav"].get("unreachable", [])
+    nav._frontier_lattice = state["nav"].get("frontier_lattice")
     agent.nav = nav
     a = state["agent"]
     agent.repeat, agent.last_label_pose, agent.map_explored = a["repeat"], a["last_label_pose"], a["map_explored"]

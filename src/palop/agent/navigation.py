@@ -65,6 +65,10 @@ class Navigator:
         self.lattice = Lattice(origin, yaw % 90, step=0.25)
         self._last_lattice: Lattice | None = None
         self.visited: set[tuple[float, float]] = set()
+        # frontier places found unreachable (world points: an escape lays a new lattice, and the
+        # old lattice's blocked edges go with it)
+        self.unreachable: list[tuple[float, float]] = []
+        self._frontier_lattice: Lattice | None = None
         self.path: list[tuple[float, float]] = []
 
     @property
@@ -315,6 +319,7 @@ class Navigator:
         # frontiers near a place already visited and scanned are ones that looking does not resolve
         # (under furniture, behind a wall): skip them
         vis = np.array(sorted(self.visited)) if self.visited else np.zeros((0, 2))
+        bad = np.array(self.unreachable) if self.unreachable else np.zeros((0, 2))
         ok = {
             n
             for n in nodes
@@ -322,14 +327,17 @@ class Navigator:
             and n != here
             and ((n[0] + 1, n[1]), n) not in self.lattice.blocked_edges
             and (len(vis) == 0 or np.hypot(*(vis - self.lattice.world(n)).T).min() > 0.55)
+            and (len(bad) == 0 or np.hypot(*(bad - self.lattice.world(n)).T).min() > 0.2)
         }
+        self._frontier_lattice = self.lattice
         if not ok:
             return set()
         return set(sorted(ok, key=lambda n: abs(n[0] - here[0]) + abs(n[1] - here[1]))[:12])
 
     def block(self, goals: set) -> None:
-        """Unreachable frontier nodes: do not try them again."""
+        """Unreachable frontier nodes (of the lattice :meth:`frontier_goals` gave them on): do not
+        try them again, on this lattice or any later one."""
+        lat = self._frontier_lattice or self.lattice
         for g in goals:
-            self.lattice.blocked_edges.update(
-                {((g[0] + d[0], g[1] + d[1]), g) for d in ((1, 0), (-1, 0), (0, 1), (0, -1))}
-            )
+            lat.blocked_edges.update({((g[0] + d[0], g[1] + d[1]), g) for d in ((1, 0), (-1, 0), (0, 1), (0, -1))})
+            self.unreachable.append(lat.world(g))
