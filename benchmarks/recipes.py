@@ -106,6 +106,9 @@ def recipes() -> dict[str, dict]:
                                               "_cols": "mean+stages", "_keep": "viewpoint-one"},
         "default+mean+stages+viewpoint-one-size": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
                                                    "_cols": "mean+stages", "_keep": "viewpoint-one-size"},
+        **{f"default+mean+stages+gtrain-blocks{x}{z}-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                                            "_cols": "mean+stages", "_extra": f"gtrain-blocks{z}:{x}"}
+           for x in (0.1, 0.25) for z in ("", "-size")},
         "default+mean+stages+gtrain-near-pitch-size-only": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
                                                             "_cols": "mean+stages", "_extra": "gtrain-near-pitch-size"},
     }
@@ -386,6 +389,15 @@ def score_cell(run: Path, g: Path, configs: dict, cache_dir: Path, fc) -> dict[s
                                 near = np.zeros(len(xs), bool)
                                 near[pick] = True
                             xs = [x for x, m in zip(xs, near) if m]
+                        if how_extra.startswith("gtrain-blocks"):  # the crops of a share of G's joint states
+                            blocks = sorted({x.step // 5 for x in xs})  # G redraws every value every 5 poses
+                            share = float(how_extra.split(":")[1])
+                            keep = set(np.random.default_rng(0).choice(blocks, max(1, int(round(share * len(blocks)))), replace=False))
+                            inside = [x for x in xs if x.step // 5 in keep]
+                            if how_extra.startswith("gtrain-blocks-size"):  # the control: as many crops from any state
+                                pick = np.random.default_rng(0).choice(len(xs), len(inside), replace=False)
+                                inside = [xs[i] for i in sorted(pick)]
+                            xs = inside
                         if how_extra.startswith("gtrain-only:"):
                             n = int(round(float(how_extra[12:]) * len(xs)))
                             xs = [xs[i] for i in sorted(np.random.default_rng(0).choice(len(xs), min(n, len(xs)), replace=False))]
