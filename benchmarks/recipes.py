@@ -519,10 +519,12 @@ def main() -> None:
     out = a.out.with_name("recipes-quick.json") if a.quick and a.runs is None else a.out
     write_json(out, {"machine": machine(), "runs": str(folder), "cells": per_cell, "rows": rows})
     best = max(rows, key=lambda r: r["f1"])
-    now = next((r for r in rows if r["recipe"] == "default"), rows[0])
+    now = next((r for r in rows if r["recipe"] == "default"), None)
+    # default_* only when --only ran the default recipe (they would otherwise repeat before_*)
+    default = {} if now is None else {"default_f1": now["f1"], "default_precision": now["precision"],
+                                      "default_f1_cells_higher": now["f1_cells_higher"]}
     print(result_line(cells=len(cells), before_f1=rows[0]["f1"], before_precision=rows[0]["precision"],
-                      default_f1=now["f1"], default_precision=now["precision"], default_f1_cells_higher=now["f1_cells_higher"],
-                      best_recipe=best["recipe"], best_f1=best["f1"]))
+                      **default, best_recipe=best["recipe"], best_f1=best["f1"]))
     if work is not None:
         import shutil
 
