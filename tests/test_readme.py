@@ -209,6 +209,20 @@ def test_the_results_tables_are_generated_from_the_shipped_summary():
     assert replace_readme_block(text, render_results(summary, paper_table())) == text
 
 
+def test_the_runs_table_is_generated_from_the_shipped_summaries():
+    """The README's table of protocol runs side by side is what `palop experiment runs --readme` makes
+    of the shipped summaries its marker line names, in that order."""
+    from palop.experiments.summary import RUNS_BEGIN, RUNS_END, render_runs, replace_readme_block
+
+    text = README.read_text()
+    assert text.count(RUNS_BEGIN) == 1 and text.count(RUNS_END) == 1
+    marker = next(s for s in text.splitlines() if s.startswith(RUNS_BEGIN))
+    shipped = re.findall(r"(docs/results/[\w.-]+)/summary\.json", marker)
+    assert shipped, f"the runs-table marker names no docs/results/NAME/summary.json: {marker}"
+    named = [(Path(p).name, json.loads((ROOT / p / "summary.json").read_text())) for p in shipped]
+    assert replace_readme_block(text, render_runs(named), "README.md", RUNS_BEGIN, RUNS_END) == text
+
+
 @pytest.mark.slow
 def test_the_readme_runs_top_to_bottom(tmp_path):
     work = tmp_path / "clone"

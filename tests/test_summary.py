@@ -12,6 +12,8 @@ from palop.errors import ConfigError
 from palop.experiments.summary import (
     README_BEGIN,
     README_END,
+    RUNS_BEGIN,
+    RUNS_END,
     cell_scores,
     compare,
     load_cells,
@@ -119,6 +121,40 @@ def test_experiment_summary_command_rescores_a_folder(tmp_path):
     assert "| GTD (ground-truth detector) | 2 x 2 |" in readme.read_text() and "updated" in r.output
     r = CliRunner().invoke(app, ["experiment", "summary", str(tmp_path / "none")])
     assert r.exit_code == 1 and "not an experiment folder" in r.output
+
+
+def test_the_runs_table_puts_protocol_runs_side_by_side_from_their_summaries(tmp_path):
+    """`palop experiment runs`: one row a run, named by its folder, each figure its summary's; a run
+    without ND shows dashes; the README block between the runs-table markers is rewritten, and a
+    missing file or one that is not JSON is a clear error."""
+    a, b = tmp_path / "run-a", tmp_path / "run-b"
+    _write_folder(a, _cells([0.8, 0.6], [0.9, 0.5]))
+    _write_folder(b, _cells([0.7, 0.7], [0.9, 0.5]))
+    for root in (a, b):
+        write_summary(root, load_cells(root))
+    sa = json.loads((a / "summary.json").read_text())
+    readme = tmp_path / "R.md"
+    readme.write_text(f"before\n{RUNS_BEGIN} x` -->\nold\n{RUNS_END}\nafter\n")
+    r = CliRunner().invoke(app, ["experiment", "runs", str(a / "summary.json"), str(b), "--readme", str(readme)])
+    assert r.exit_code == 0, r.output
+    text = readme.read_text()
+    assert "old" not in text and text.startswith("before\n") and text.endswith(f"{RUNS_END}\nafter\n")
+    rows = [ln for ln in text.splitlines() if ln.startswith("| run-")]
+    assert [ln.split(" | ")[0] for ln in rows] == ["| run-a", "| run-b"]
+    g, o = sa["variants"]["gtd"], sa["variants"]["offline"]
+    d = sa["against_offline"]["gtd"]["f1_all_present_pairs"]
+    assert rows[0] == (
+        f"| run-a | 2 x 2 | {g['coverage']:.2f} | {g['f1_all_present_pairs']:.2f} | {g['precision']:.2f} | "
+        f"{g['recall']:.2f} | {d:+.2f} | - | - | - | {o['f1_all_present_pairs']:.2f} |"
+    )
+    assert rows[0] != rows[1]
+    r = CliRunner().invoke(app, ["experiment", "runs", str(tmp_path / "none.json")])
+    assert r.exit_code == 1 and "none.json: no such file" in r.output
+    (tmp_path / "bad.json").write_text("{")
+    r = CliRunner().invoke(app, ["experiment", "runs", str(tmp_path / "bad.json")])
+    assert r.exit_code == 1 and "bad.json: not JSON" in r.output
+    with pytest.raises(ConfigError, match="no runs-table block"):
+        replace_readme_block("# none\n", "x", "R.md", RUNS_BEGIN, RUNS_END)
 
 
 def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):

@@ -1026,6 +1026,44 @@ def experiment_compare(
         typer.echo(f"wrote {json_out}")
 
 
+@experiment_app.command("runs")
+def experiment_runs(
+    summaries: list[Path] = typer.Argument(
+        ..., help="summary.json files of protocol runs, in the table's order, e.g. docs/results/*/summary.json"
+    ),
+    readme: Path | None = typer.Option(
+        None, "--readme", help="also rewrite this file's runs-table block (between its two marker lines)"
+    ),
+) -> None:
+    """Protocol runs side by side, one row each (named by the folder their summary.json is in): GTD's
+    coverage, F1, precision and recall, its F1 against the baseline's, ND's, the baseline's F1."""
+    import json as _json
+
+    from .experiments.summary import RUNS_BEGIN, RUNS_END, render_runs, replace_readme_block
+
+    try:
+        named = []
+        for p in summaries:
+            if p.is_dir():
+                p = p / "summary.json"
+            if not p.is_file():
+                raise ConfigError(f"{p}: no such file (give summary.json files, or the folders they are in)")
+            try:
+                named.append((p.parent.name, _json.loads(p.read_text())))
+            except ValueError as e:
+                raise ConfigError(f"{p}: not JSON ({e})") from e
+        md = render_runs(named)
+        if readme is not None:
+            if not readme.exists():
+                raise ConfigError(f"--readme {readme}: no such file")
+            readme.write_text(replace_readme_block(readme.read_text(), md, str(readme), RUNS_BEGIN, RUNS_END))
+    except PalopError as e:
+        _fail(e)
+    typer.echo(md, nl=False)
+    if readme is not None:
+        typer.echo(f"updated {readme}")
+
+
 @experiment_app.command("noise-sweep")
 def experiment_noise_sweep(
     scene: str = typer.Option("bathroom_25", "--scene", help="the scene swept"),
