@@ -141,6 +141,33 @@ def test_mix_others_shows_each_value_beside_both_values_of_the_other_property(tm
         assert seen >= {(True, True), (True, False), (False, True), (False, False)}, (prop, seen)
 
 
+def test_rebalance_sets_a_done_pair_within_reach_to_the_value_t_lacks(tmp_path):
+    """bathroom_20: the plans leave the bottle and the houseplant empty, so passive labels pile up
+    empty views; with ``rebalance = 2`` the agent, passing within reach, fills one, and the labels
+    that follow are of the value T lacked (and right)."""
+    out = tmp_path / "r"
+    s = run_agent(run_config("bathroom_20", 450, "all", sufficient=30, pair_order="nearest", rebalance=2.0), out)
+    assert s["label_accuracy"] == 1.0 and s["failures"].get("rebalance: set", 0) >= 1
+    lines = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines()]
+    done = [x for x in lines if x["event"] == "action" and "rebalanced" in x["outcome"]]
+    assert done
+    samples = Dataset(out).samples()
+    for x in done:
+        action, const = x["outcome"].split("rebalanced (", 1)[1].rstrip(")").split()
+        prop = {"fill": "filled", "empty": "filled", "dirty": "dirty", "clean": "dirty"}.get(action)
+        if prop is None:
+            continue
+        positive = action in ("fill", "dirty")
+        before = [y for y in samples if y.const == const and y.prop == prop and y.step <= x["iteration"]]
+        after = [y for y in samples if y.const == const and y.prop == prop and y.step > x["iteration"]]
+        assert before and after and {y.positive for y in after[:5]} == {positive}
+        t = before[0].type
+        counts = [sum(1 for y in samples if y.type == t and y.prop == prop and y.positive == v and y.step <= x["iteration"])
+                  for v in (positive, not positive)]
+        assert counts[1] >= 2 * max(1, counts[0])  # it was the lopsided value that was left
+    assert s["config"]["agent"]["rebalance"] == 2.0
+
+
 def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp_path):
     out = tmp_path / "r"
     cfg = run_config("bathroom_20", 400, "faucet:toggled", classifier="efficientnet-lite0-linear", sufficient=10,

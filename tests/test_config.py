@@ -85,3 +85,13 @@ def test_refine_names_its_choices():
         AgentConfig(refine="more").validate()
     with pytest.raises(ConfigError, match="refine_far above observe_near"):
         AgentConfig(refine_far=0.2).validate()
+
+
+def test_rebalance_is_off_or_a_ratio_of_at_least_one():
+    from palop.config import AgentConfig
+    from palop.errors import ConfigError
+
+    AgentConfig(rebalance=0).validate()
+    AgentConfig(rebalance=2.5).validate()
+    with pytest.raises(ConfigError, match=r"rebalance must be 0 \(off\) or at least 1 \(a ratio of views\), got 0.5"):
+        AgentConfig(rebalance=0.5).validate()

@@ -67,6 +67,12 @@ class AgentConfig:
     # object whose type has other learned properties, set each of them to its other value by acting,
     # so T[t,p] holds both values of p beside both values of the others (off: the paper's)
     mix_others: bool = False
+    # the agent's plans leave each object in one value for the rest of the run, so passive labels pile
+    # that value up while the other has the sufficient few views of one observe: after each plan
+    # step, an object within reach whose pair is done and whose current value has at least
+    # `rebalance` times the other's views in T[t,p] is set to the other value by acting (at most one
+    # an action; 0: off, the paper's)
+    rebalance: float = 0.0
     refine_views: int = 3  # viewpoints a refine visit goes to
     refine_far: float = 2.5  # ... at most this far from the object's side, metres
     # which pairs a plan is for: "plan" (the paper's: every pair's goal at once, in whatever order the
@@ -129,6 +135,10 @@ class AgentConfig:
             )
         if self.observe_look not in ("turn", "jitter"):
             raise ConfigError(f"[run.agent] observe_look must be 'turn' or 'jitter', got {self.observe_look!r}")
+        if self.rebalance != 0 and self.rebalance < 1:
+            raise ConfigError(
+                f"[run.agent] rebalance must be 0 (off) or at least 1 (a ratio of views), got {self.rebalance}"
+            )
         if not 0 <= self.observe_tilt <= 45:
             raise ConfigError(f"[run.agent] observe_tilt must be within 0-45 degrees, got {self.observe_tilt}")
         if self.observe_viewpoints not in ("spread", "novel"):

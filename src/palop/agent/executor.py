@@ -222,6 +222,43 @@ class Executor:
             done += ok
         return done
 
+    def rebalance(self) -> str | None:
+        """``rebalance``: of the objects within reach (``close_distance`` of their side) whose pair is
+        done and whose known value has at least ``rebalance`` times the other value's views in
+        T[t,p], the most lopsided is set to the other value by acting, if it is in view once faced;
+        so passive labels go on to the value T lacks. Returns what was done, or None."""
+        a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
+        best: tuple[float, str, str, str, bool] | None = None
+        for const, type_name in k.objects.items():
+            if const in k.ignored:
+                continue
+            for prop in a.props_of.get(type_name, []):
+                have = k.known_value(const, prop)
+                if have is None or not k.pair_done(type_name, prop):
+                    continue
+                ratio = a.ds.count(type_name, prop, have) / max(1, a.ds.count(type_name, prop, not have))
+                if ratio < cfg.rebalance or (best is not None and ratio <= best[0]):
+                    continue
+                name = self.setter(type_name, prop, not have)
+                if name is not None and nav.side_distance(const) <= cfg.close_distance:
+                    best = (ratio, const, prop, name, not have)
+        if best is None:
+            return None
+        _, const, prop, name, value = best
+        if not nav.face(const) or (s := a.sensed(const)) is None:
+            return None
+        self.tentative = const  # frames before the environment confirms it are not labelled
+        try:
+            obs = a.op({**self.binding[name], **_aim(s.detection.mask)})
+        finally:
+            self.tentative = None
+        if obs.success or "already" in obs.error:
+            k.set_by_action(const, prop, value)
+            a.count("rebalance: set")
+            return f"({name} {const})"
+        a.count("rebalance: failed")
+        return None
+
     def look(self, const: str, stop=lambda: False):
         """The object's sightings in ``observe_frames`` frames from here: centred (the agent faces it
         already), then turned to either side (partial views; with ``observe_look = "jitter"`` by

@@ -340,6 +340,10 @@ class Agent:
         outcome = self.x.execute(step.name, step.args)
         self.n.actions[step.name] = self.n.actions.get(step.name, 0) + 1
         outcome = self._guard_loop(step, outcome, len(self.ds) - n0)
+        if self.cfg.rebalance:
+            done = self.x.rebalance()
+            if done is not None:
+                outcome += f"; rebalanced {done}"
         self._sense_symbolic()
         added, removed = sorted(k.state - before), sorted(before - k.state)
         self._trace(
