@@ -60,6 +60,10 @@ SHORTEN = {
         "palop experiment run experiments/paper-stages.toml --scenes bedroom_25 --iterations 150 --seeds 0 "
         "--variants gtd --no-baseline  "
     ),
+    "palop experiment run experiments/paper-rebalance.toml  ": (
+        "palop experiment run experiments/paper-rebalance.toml --scenes bedroom_25 --iterations 150 --seeds 0 "
+        "--variants gtd --no-baseline  "
+    ),
     "palop experiment run experiments/nd-check.toml --workers 2": (
         "palop experiment run experiments/nd-check.toml --workers 2 --scenes bathroom_25 --iterations 150"
     ),
