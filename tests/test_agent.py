@@ -168,6 +168,31 @@ def test_rebalance_sets_a_done_pair_within_reach_to_the_value_t_lacks(tmp_path):
     assert s["config"]["agent"]["rebalance"] == 2.0
 
 
+def test_other_objects_sets_a_second_object_of_a_done_pair_so_t_holds_both(tmp_path):
+    """kitchen_24 has two mugs: the plans learn the mug's pairs from one of them, and passive labels
+    never label the other (its value unknown); with ``other_objects`` the agent, passing within reach
+    of the second, sets it by acting, and its views enter T with the right labels."""
+    out = tmp_path / "o"
+    s = run_agent(run_config("kitchen_24", 600, "all", sufficient=30, pair_order="nearest", other_objects=True), out)
+    assert s["label_accuracy"] == 1.0 and s["failures"].get("other objects: set", 0) >= 1
+    lines = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines()]
+    done = [x for x in lines if x["event"] == "action" and "set another object (" in x["outcome"]]
+    assert done
+    samples = Dataset(out).samples()
+    setters = {"fill": ("filled", True), "empty": ("filled", False), "dirty": ("dirty", True),
+               "clean": ("dirty", False), "toggle_on": ("toggled", True), "toggle_off": ("toggled", False),
+               "open": ("is_open", True), "close": ("is_open", False)}
+    for x in done:
+        action, const = x["outcome"].split("set another object (", 1)[1].rstrip(")").split()
+        prop, positive = setters[action]
+        mine = [y for y in samples if y.const == const and y.prop == prop]
+        assert mine and all(y.step > x["iteration"] - x["ops"] for y in mine)  # unknown before: no label
+        assert mine[0].positive == positive
+        t = mine[0].type
+        assert len({y.const for y in samples if y.type == t and y.prop == prop}) >= 2  # T holds both objects
+    assert s["config"]["agent"]["other_objects"] is True
+
+
 def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp_path):
     out = tmp_path / "r"
     cfg = run_config("bathroom_20", 400, "faucet:toggled", classifier="efficientnet-lite0-linear", sufficient=10,

@@ -73,6 +73,12 @@ class AgentConfig:
     # `rebalance` times the other's views in T[t,p] is set to the other value by acting (at most one
     # an action; 0: off, the paper's)
     rebalance: float = 0.0
+    # the plans learn a pair from the first object of its type they reach, and passive labels only
+    # label objects of known value, so a second object of the type never enters T: after each plan
+    # step, an object within reach whose pair is done but whose value the agent does not know is set
+    # by acting to the value T[t,p] has fewer views of (once an object and property), and refine
+    # visits take such objects before the known ones (off: the paper's)
+    other_objects: bool = False
     refine_views: int = 3  # viewpoints a refine visit goes to
     refine_far: float = 2.5  # ... at most this far from the object's side, metres
     # which pairs a plan is for: "plan" (the paper's: every pair's goal at once, in whatever order the

@@ -87,6 +87,7 @@ def agent_state(agent) -> dict:
             "beliefs": agent.beliefs,
             "trained": agent.trained,
             "fail_count": agent.x.fail_count,
+            "others_tried": agent.x.others_tried,
             "refined": agent.refined,
         },
         "env": agent.env.get_state() if hasattr(agent.env, "get_state") else None,
@@ -137,5 +138,6 @@ def restore_agent(agent, state: dict) -> None:
     agent.repeat, agent.last_label_pose, agent.map_explored = a["repeat"], a["last_label_pose"], a["map_explored"]
     agent.beliefs, agent.trained, agent.x.fail_count = a["beliefs"], a["trained"], a["fail_count"]
     agent.labelled_views = a.get("labelled_views", set())  # checkpoints from before distinct_views: none
+    agent.x.others_tried = a.get("others_tried", set())  # checkpoints from before other_objects: none
     if "refined" in a:  # checkpoints from before the refine phase have none
         agent.refined = a["refined"]

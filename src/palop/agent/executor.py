@@ -41,6 +41,7 @@ class Executor:
         self.effects = agent.c.base_effects()
         self.binding = dict(getattr(agent.env, "binding", {}) or {})
         self.fail_count: dict[str, int] = {}
+        self.others_tried: set[tuple[str, str]] = set()  # (object, property) ``other_objects`` acted on
         self.tentative: str | None = None  # the object of an action whose effect is not yet confirmed
 
     def object_arg(self, name: str) -> bool:
@@ -223,28 +224,49 @@ class Executor:
         return done
 
     def rebalance(self) -> str | None:
-        """``rebalance``: of the objects within reach (``close_distance`` of their side) whose pair is
-        done and whose known value has at least ``rebalance`` times the other value's views in
-        T[t,p], the most lopsided is set to the other value by acting, if it is in view once faced;
-        so passive labels go on to the value T lacks. Returns what was done, or None."""
+        """After a plan step, one action on an object within reach (``close_distance`` of its side)
+        whose pair is done, if it is in view once faced:
+
+        * ``other_objects``: an object whose value the agent does not know (another object of a type
+          already learned: T holds only the objects the plans acted on) is set to the value T[t,p]
+          has fewer views of; tried once an object and property;
+        * ``rebalance``: else, of the objects whose known value has at least ``rebalance`` times the
+          other value's views in T[t,p], the most lopsided is set to the other value.
+
+        Passive labels then go on to the object and value T lacks. Returns what was done, or None."""
         a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
         best: tuple[float, str, str, str, bool] | None = None
         for const, type_name in k.objects.items():
             if const in k.ignored:
                 continue
             for prop in a.props_of.get(type_name, []):
+                if not k.pair_done(type_name, prop):
+                    continue
                 have = k.known_value(const, prop)
-                if have is None or not k.pair_done(type_name, prop):
+                if have is None:
+                    if not cfg.other_objects or (const, prop) in self.others_tried:
+                        continue
+                    ratio = math.inf
+                    value = a.ds.count(type_name, prop, True) <= a.ds.count(type_name, prop, False)
+                else:
+                    if not cfg.rebalance:
+                        continue
+                    ratio = a.ds.count(type_name, prop, have) / max(1, a.ds.count(type_name, prop, not have))
+                    if ratio < cfg.rebalance:
+                        continue
+                    value = not have
+                if best is not None and ratio <= best[0]:
                     continue
-                ratio = a.ds.count(type_name, prop, have) / max(1, a.ds.count(type_name, prop, not have))
-                if ratio < cfg.rebalance or (best is not None and ratio <= best[0]):
-                    continue
-                name = self.setter(type_name, prop, not have)
+                name = self.setter(type_name, prop, value)
                 if name is not None and nav.side_distance(const) <= cfg.close_distance:
-                    best = (ratio, const, prop, name, not have)
+                    best = (ratio, const, prop, name, value)
         if best is None:
             return None
-        _, const, prop, name, value = best
+        ratio, const, prop, name, value = best
+        other = ratio == math.inf
+        what = "set another object" if other else "rebalanced"
+        if other:
+            self.others_tried.add((const, prop))
         if not nav.face(const) or (s := a.sensed(const)) is None:
             return None
         self.tentative = const  # frames before the environment confirms it are not labelled
@@ -254,9 +276,9 @@ class Executor:
             self.tentative = None
         if obs.success or "already" in obs.error:
             k.set_by_action(const, prop, value)
-            a.count("rebalance: set")
-            return f"({name} {const})"
-        a.count("rebalance: failed")
+            a.count(f"{'other objects' if other else 'rebalance'}: set")
+            return f"{what} ({name} {const})"
+        a.count(f"{'other objects' if other else 'rebalance'}: failed")
         return None
 
     def look(self, const: str, stop=lambda: False):

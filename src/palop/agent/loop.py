@@ -340,10 +340,10 @@ class Agent:
         outcome = self.x.execute(step.name, step.args)
         self.n.actions[step.name] = self.n.actions.get(step.name, 0) + 1
         outcome = self._guard_loop(step, outcome, len(self.ds) - n0)
-        if self.cfg.rebalance:
+        if self.cfg.rebalance or self.cfg.other_objects:
             done = self.x.rebalance()
             if done is not None:
-                outcome += f"; rebalanced {done}"
+                outcome += f"; {done}"
         self._sense_symbolic()
         added, removed = sorted(k.state - before), sorted(before - k.state)
         self._trace(

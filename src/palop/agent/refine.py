@@ -19,7 +19,9 @@ Which (object, value) comes next:
   object takes the whole budget;
 * ``"cycle"``: the least visited (the control: the same visits, no classifier in the choice).
 
-Ties go to the object nearest the agent. A value the agent cannot set is not tried again. Every visit is one ``refine`` trace event and a checkpoint;
+With ``other_objects``, the objects of the pair's type whose value the agent does not know
+(T holds only the objects its plans acted on) are candidates too, with both values to set, and
+``"cycle"`` takes them before known ones of as many visits. Ties go to the object nearest the agent. A value the agent cannot set is not tried again. Every visit is one ``refine`` trace event and a checkpoint;
 a resumed run goes on with the same visit counts and scores.
 """
 
@@ -83,16 +85,18 @@ class Refiner:
 
     def candidates(self) -> list[tuple[str, Pair, str, bool]]:
         """(key, pair, object, value) for every learned pair with a model, every object of its type
-        whose value the agent knows (not given up), and both values: the one it has, and the other,
-        which the agent sets first by acting (a plan for ``known(o, v)``)."""
+        whose value the agent knows (not given up; with ``other_objects``, every object of the type),
+        and both values: the one it has, and the other, which the agent sets first by acting (a plan
+        for ``known(o, v)``)."""
         a, k = self.a, self.a.k
         models = getattr(a.trainer, "models", {})
+        others = a.cfg.other_objects
         out = []
         for p in a.pairs:
             if f"{p.type}:{p.prop}" not in models or not k.learned(p.type, p.prop):
                 continue
             for o, t in sorted(k.objects.items()):
-                if t != p.type or o in k.ignored or k.known_value(o, p.prop) is None:
+                if t != p.type or o in k.ignored or (k.known_value(o, p.prop) is None and not others):
                     continue
                 for v in (True, False):
                     key = f"{p}|{o}|{v}"
@@ -165,8 +169,9 @@ class Refiner:
 
         else:
 
-            def score(c) -> tuple:
-                return (st.visits.get(c[0], 0), self.distance(c[2]))
+            def score(c) -> tuple:  # objects of unknown value (``other_objects``) before known ones
+                known = self.a.k.known_value(c[2], c[1].prop) is not None
+                return (st.visits.get(c[0], 0), known, self.distance(c[2]))
 
         return min(cands, key=score)
 
