@@ -234,15 +234,24 @@ def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_sur
 
     pos = {"a": (3.0, 0.0, 0.0), "b": (1.0, 0.0, 0.0)}
     agent = SimpleNamespace(
-        cfg=SimpleNamespace(refine="cycle"),
+        cfg=SimpleNamespace(refine="cycle", other_objects=False),
         refined=RefineState(),
         anchorer=SimpleNamespace(by_name=lambda c: SimpleNamespace(position=pos[c])),
         obs=SimpleNamespace(pose=(0.0, 0.0, 0.0, 0.0)),
+        k=SimpleNamespace(known_value=lambda c, prop: None if c == "a" else True, objects={"a": "cup", "b": "cup"},
+                          ignored=set(), learned=lambda t, prop: True),
+        pairs=[Pair("cup", "dirty")],
+        trainer=SimpleNamespace(models={"cup:dirty": None}),
     )
     r = Refiner(agent)
     p = Pair("cup", "dirty")
     cands = [(f"{p}|{o}|{v}", p, o, v) for o in ("a", "b") for v in (True, False)]
     assert r.pick(cands)[0] == f"{p}|b|True"  # none visited: the nearest
+    assert {c[2] for c in r.candidates()} == {"b"}  # a's value is unknown: no candidate
+    agent.cfg.other_objects = True
+    assert sorted(c[0] for c in r.candidates()) == sorted(c[0] for c in cands)
+    assert r.pick(cands)[0] == f"{p}|a|True"  # other_objects: a, whose value is unknown, first
+    agent.cfg.other_objects = False
     agent.refined.visits = {f"{p}|b|True": 1, f"{p}|b|False": 1}
     assert r.pick(cands)[2] == "a"  # b visited: a, farther
     agent.refined.loss[f"{p}|a|True"] = 2.5

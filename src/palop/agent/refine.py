@@ -168,9 +168,10 @@ class Refiner:
                 return (-round(loss[c[0]] / (1 + n), 9), self.distance(c[2]))
 
         else:
+            others = self.a.cfg.other_objects
 
-            def score(c) -> tuple:  # objects of unknown value (``other_objects``) before known ones
-                known = self.a.k.known_value(c[2], c[1].prop) is not None
+            def score(c) -> tuple:  # with ``other_objects``: objects of unknown value before known ones
+                known = others and self.a.k.known_value(c[2], c[1].prop) is not None
                 return (st.visits.get(c[0], 0), known, self.distance(c[2]))
 
         return min(cands, key=score)
