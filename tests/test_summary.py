@@ -176,6 +176,11 @@ def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
             continue
         t, p = key.split(":")
         assert row["T_trained"] == counts.get((t, p, True), 0) + counts.get((t, p, False), 0), key
+    ds = Dataset(run)
+    for key, row in r["evaluation"]["pairs"].items():  # how many objects of the type each side is of
+        t, p = key.split(":")
+        assert row["T_objects"] == len({x.const for x in ds.samples(t, p)}) and row["G_objects"] >= 1, key
+    ds.close()
 
 
 def test_the_table_counts_the_t_the_scored_models_were_trained_on():
@@ -225,6 +230,11 @@ def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
     bad.write_text("\n".join(lines[:2] + [lines[2].replace(",0,gtd,", ",zero,gtd,", 1)] + lines[3:]) + "\n")
     with pytest.raises(ConfigError, match=r"bad\.csv:3: invalid literal"):
         load_cells(bad)
+    rows = list(csv.DictReader(open(root / "cells.csv")))
+    assert rows[0]["G_objects"] == "" and "T_objects" in rows[0]  # columns of later evaluations: empty here
+    old = tmp_path / "old.csv"  # a cells.csv from before those columns still reads
+    old.write_text("\n".join(",".join(x.split(",")[:11]) for x in lines) + "\n")
+    assert summarize([{**c, "scores": cell_scores(c["evaluation"])} for c in load_cells(old)]) == s["variants"]
     (tmp_path / "other.csv").write_text("a,b\n1,2\n")
     with pytest.raises(ConfigError, match=r"other\.csv:1: not a palop cells\.csv"):
         load_cells(tmp_path / "other.csv")

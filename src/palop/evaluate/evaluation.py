@@ -77,6 +77,9 @@ def evaluate_run(
                 "G_pos": sum(s.positive for s in gs),
                 "T": tcounts.get((t, p, True), 0) + tcounts.get((t, p, False), 0),
                 "T_pos": tcounts.get((t, p, True), 0),
+                # objects of the type the samples are of (distinct names): a pair learned from one of two
+                "G_objects": len({s.const for s in gs}),
+                "T_objects": len({s.const for s in T.samples(t, p)}),
                 "precision": None,
                 "recall": None,
                 "f1": None,

@@ -173,7 +173,7 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
     tmp.replace(root / "summary.json")
     with open(root / "cells.csv.tmp", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(CELLS_CSV_COLUMNS)
+        w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL)
         for c in cells:
             for pair, r in sorted(c["evaluation"]["pairs"].items()):
                 w.writerow(
@@ -189,6 +189,7 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
                         r.get("precision"),
                         r.get("recall"),
                         r.get("f1"),
+                        *(r.get(k) for k in CELLS_CSV_OPTIONAL),
                     ]
                 )
     (root / "cells.csv.tmp").replace(root / "cells.csv")
@@ -273,6 +274,8 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
 
 
 CELLS_CSV_COLUMNS = ("scene", "seed", "variant", "pair", "G", "G_pos", "T", "T_trained", "precision", "recall", "f1")
+# later columns (evaluations from before them leave them empty; a file without them still reads)
+CELLS_CSV_OPTIONAL = ("G_objects", "T_objects")
 
 
 def read_cells_csv(path: Path) -> list[dict]:
@@ -282,7 +285,7 @@ def read_cells_csv(path: Path) -> list[dict]:
     from ..errors import ConfigError
 
     path = Path(path)
-    ints, floats = ("G", "G_pos", "T", "T_trained"), ("precision", "recall", "f1")
+    floats = ("precision", "recall", "f1")
     cells: dict[tuple, dict] = {}
     try:
         fh = open(path, newline="")
@@ -293,6 +296,7 @@ def read_cells_csv(path: Path) -> list[dict]:
         missing = [c for c in CELLS_CSV_COLUMNS if c not in (reader.fieldnames or [])]
         if missing:
             raise ConfigError(f"{path}:1: not a palop cells.csv (no column {', '.join(missing)})")
+        ints = ("G", "G_pos", "T", "T_trained") + tuple(c for c in CELLS_CSV_OPTIONAL if c in (reader.fieldnames or []))
         for row in reader:
             line = reader.line_num
             try:
