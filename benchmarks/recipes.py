@@ -77,6 +77,10 @@ def recipes() -> dict[str, dict]:
         "default+quarter": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.25"},
         "default+half": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.5"},
         "default+three-quarters": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_keep": "share:0.75"},
+        # the default on T's crops of at least N pixels of box (G is collected with 40 visible pixels
+        # at least, the agent labels from 20: G's smallest box is about 65), and as many at random
+        **{f"default+min-area{n}{z}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1,
+                                       "_keep": f"min-area{z}:{n}"} for n in (70, 120) for z in ("", "-size")},
         # with --features multi: the default recipe on wider features (slices of MultiFeatures')
         **{f"default+{k}": {"balance": "objects", "augment": 1, "linear_weight_decay": 1e-1, "_cols": k} for k in MULTI_COLS},
         "default+mean+stages+wd3e-2": {"balance": "objects", "augment": 1, "linear_weight_decay": 3e-2, "_cols": "mean+stages"},
@@ -171,13 +175,20 @@ def one_per_viewpoint(samples) -> np.ndarray:
 
 
 def kept(samples, how: str | None, seed: int = 0):
-    """The training views a recipe keeps: all, the paired ones, one a viewpoint, as many drawn at
-    random, or a random share."""
+    """The training views a recipe keeps: all, the paired ones, one a viewpoint, those of a least box
+    area, as many drawn at random, or a random share."""
     if how is None:
         return samples
     if how.startswith("viewpoint-one"):
         mask = one_per_viewpoint(samples)
         if how.endswith("-size"):
+            pick = np.zeros(len(samples), bool)
+            pick[np.random.default_rng(seed).choice(len(samples), int(mask.sum()), replace=False)] = True
+            mask = pick
+    elif how.startswith("min-area"):  # crops of at least N pixels of box (G's smallest: about 65)
+        area = np.array([(s.box[2] - s.box[0]) * (s.box[3] - s.box[1]) for s in samples])
+        mask = area >= float(how.split(":")[1])
+        if how.startswith("min-area-size"):  # the control: as many crops drawn at random (seeded)
             pick = np.zeros(len(samples), bool)
             pick[np.random.default_rng(seed).choice(len(samples), int(mask.sum()), replace=False)] = True
             mask = pick
