@@ -17,6 +17,7 @@ from palop.experiments.summary import (
     cell_scores,
     compare,
     load_cells,
+    pair_gap,
     render_results,
     replace_readme_block,
     summarize,
@@ -94,6 +95,41 @@ def test_the_results_tables_and_the_readme_block(tmp_path):
     assert "old table" not in new
     with pytest.raises(ConfigError, match="no results-table block"):
         replace_readme_block("# no markers\n", md, "R.md")
+
+
+def test_the_pair_gap_splits_the_loss_to_the_baseline_by_pair_property_and_learning():
+    cells = _cells([0.8, 0.6], [0.9, 0.5])
+    cells[0]["evaluation"]["pairs"]["cup:dirty"]["G_objects"] = 2
+    r = pair_gap(cells)
+    # kitchen: cup 50 x (0.9 - 0.8), mug unlearned 50 x 0.9; bathroom: cup 50 x (0.5 - 0.6), mug 50 x 0.5
+    assert (r["scenes"], r["pairs"]) == (2, 4) and r["gap"] == pytest.approx(70 / 200)
+    assert r["unlearned"] == pytest.approx(1.0)  # the learned pairs' losses cancel out
+    assert (r["rows"][0]["scene"], r["rows"][0]["pair"]) == ("kitchen_20", "mug:filled")
+    assert r["rows"][0]["share"] == pytest.approx(45 / 70) and r["rows"][0]["learned"] == 0
+    assert r["by_property"]["filled"]["share"] == pytest.approx(1.0) and r["by_property"]["dirty"]["share"] == pytest.approx(0.0)
+    assert r["by_pair"]["cup:dirty"]["G_share"] == pytest.approx(0.5)
+    assert r["by_objects"]["2"]["rows"] == 1 and r["by_objects"]["unknown"]["rows"] == 3
+    seed1 = next(c for c in cells if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 1, "gtd"))
+    seed1["evaluation"]["pairs"]["mug:filled"].update(precision=0.7, recall=0.7, f1=0.7)  # one seed of two learns it
+    r = pair_gap(cells)
+    # kitchen mug: mean F1 0.35, loss 50 x 0.55, of it 50 x 0.9 / 2 from the seed that did not learn it
+    assert r["gap"] == pytest.approx(52.5 / 200) and r["unlearned"] == pytest.approx((22.5 + 25) / 52.5)
+    assert r["rows"][0]["learned"] == 1 and r["rows"][0]["precision"] == pytest.approx(0.7)
+    assert pair_gap(cells, "nd")["pairs"] == 0
+
+
+def test_experiment_gap_command_takes_the_baseline_from_another_source(tmp_path):
+    cells = _cells([0.8, 0.6], [0.9, 0.5])
+    _write_folder(tmp_path / "agent", [c for c in cells if c["variant"] == "gtd"])
+    _write_folder(tmp_path / "base", [c for c in cells if c["variant"] == "offline"])
+    r = CliRunner().invoke(app, ["experiment", "gap", str(tmp_path / "agent")])
+    assert r.exit_code == 1 and "no scene has both 'gtd' and 'offline'" in r.output
+    out = tmp_path / "gap.json"
+    r = CliRunner().invoke(app, ["experiment", "gap", str(tmp_path / "agent"), str(tmp_path / "base"), "--json", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "2 scenes, 4 (scene, pair): F1 gap +0.350" in r.output and "100% of it from seeds that did not learn" in r.output
+    assert "| kitchen_20 | mug:filled | 50 | 0/2 | 0.000 | 0.900 | - | 0.900 | 0.64 |" in r.output
+    assert json.loads(out.read_text())["by_property"]["filled"]["share"] == pytest.approx(1.0)
 
 
 def _write_folder(root, cells):

@@ -1026,6 +1026,63 @@ def experiment_compare(
         typer.echo(f"wrote {json_out}")
 
 
+@experiment_app.command("gap")
+def experiment_gap(
+    sources: list[Path] = typer.Argument(
+        ...,
+        help="experiment folders or cells.csv files, their cells taken together (the first's win where two "
+        "have one), e.g. an agent's folder and the folder or cells.csv that holds the baseline of its scenes",
+    ),
+    variant: str = typer.Option("gtd", "--variant", help="the variant whose loss is broken down (gtd, nd)"),
+    against: str = typer.Option("offline", "--against", help="the reference variant"),
+    top: int = typer.Option(15, "--top", min=0, help="how many (scene, pair) rows to print"),
+    json_out: Path | None = typer.Option(None, "--json", help="also write the breakdown here (JSON)"),
+) -> None:
+    """Where a variant loses F1 to the offline baseline: the |G|-weighted gap over every present pair
+    of the scenes both have, and each pair's, property's and object count's part of it."""
+    import json as _json
+
+    from .experiments.summary import load_cells, merge_cells, pair_gap
+
+    try:
+        cells: list[dict] = []
+        for s in sources:
+            cells, _ = merge_cells(cells, load_cells(s))
+        r = pair_gap(cells, variant, against)
+        if not r["pairs"]:
+            raise ConfigError(
+                f"no scene has both {variant!r} and {against!r} cells in {', '.join(map(str, sources))} "
+                "(add the folder or cells.csv with the other's cells, or --variant / --against)"
+            )
+    except PalopError as e:
+        _fail(e)
+    typer.echo(
+        f"{variant} against {against}, {r['scenes']} scenes, {r['pairs']} (scene, pair): F1 gap {r['gap']:+.3f} "
+        f"(pooled, |G|-weighted); {r['unlearned']:.0%} of it from seeds that did not learn the pair"
+    )
+    for title, key in (("pair", "by_pair"), ("property", "by_property"), ("objects of the type", "by_objects")):
+        typer.echo(f"\n| {title} | share of the gap | share of G | (scene, pair) |\n|---|---:|---:|---:|")
+        rows = list(r[key].items())
+        for k, g in rows[:top] if key == "by_pair" else rows:
+            typer.echo(f"| {k} | {g['share']:.2f} | {g['G_share']:.2f} | {g['rows']} |")
+
+    def _f(x: float | None) -> str:
+        return "-" if x is None else f"{x:.3f}"
+
+    typer.echo(
+        f"\n| scene | pair | G | learned | F1 | F1 {against} | precision | precision {against} | share |"
+        "\n|---|---|---:|---:|---:|---:|---:|---:|---:|"
+    )
+    for x in r["rows"][:top]:
+        typer.echo(
+            f"| {x['scene']} | {x['pair']} | {x['G']} | {x['learned']}/{x['seeds']} | {x['f1']:.3f} | "
+            f"{x['f1_against']:.3f} | {_f(x['precision'])} | {_f(x['precision_against'])} | {x['share']:.2f} |"
+        )
+    if json_out is not None:
+        json_out.write_text(_json.dumps(r, indent=1))
+        typer.echo(f"wrote {json_out}")
+
+
 @experiment_app.command("runs")
 def experiment_runs(
     summaries: list[Path] = typer.Argument(

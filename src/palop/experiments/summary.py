@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,7 @@ __all__ = [
     "load_cells",
     "read_cells_csv",
     "merge_cells",
+    "pair_gap",
     "METRICS",
 ]
 
@@ -444,3 +446,75 @@ def compare_experiments(a: list[dict], b: list[dict], variant: str = "gtd") -> d
             "equal": int((abs(d) <= 1e-9).sum()),
         }
     return out
+
+
+def pair_gap(cells: list[dict], variant: str = "gtd", against: str = "offline") -> dict:
+    """Where ``variant`` loses F1 to ``against`` (the offline baseline), pair by pair.
+
+    Over every (scene, pair) present in both (a pair with crops in the scene's G), ``variant``'s F1
+    is its mean over the scene's seeds (a seed that did not learn the pair counts 0), ``against``'s
+    its mean too. The gap is ``sum |G| (F1_against - F1_variant) / sum |G|``, pooled over scenes
+    (not the per-scene mean of :func:`compare`); each (scene, pair)'s ``share`` is its part of that
+    sum. ``by_pair``, ``by_property`` and ``by_objects`` (how many objects of the type G's crops
+    are of, where the evaluation says) add the shares up, beside their part of |G|; ``unlearned``
+    is the part from seeds that did not learn the pair."""
+    mine: dict[tuple[str, str], list[dict]] = {}
+    ref: dict[tuple[str, str], list[dict]] = {}
+    for c in cells:
+        into = mine if c["variant"] == variant else ref if c["variant"] == against else None
+        if into is None:
+            continue
+        for pair, r in c["evaluation"]["pairs"].items():
+            if r.get("G", 0) > 0:
+                into.setdefault((c["scene"], pair), []).append(r)
+    keys = sorted(set(mine) & set(ref))
+    rows: list[dict[str, Any]] = []
+    for scene, pair in keys:
+        a, b = mine[(scene, pair)], ref[(scene, pair)]
+        f1 = float(np.mean([r.get("f1") or 0.0 for r in a]))
+        f1_b = float(np.mean([r.get("f1") or 0.0 for r in b]))
+        learned = [r for r in a if r.get("precision") is not None]
+        objects = next((r["G_objects"] for r in a + b if r.get("G_objects")), None)
+        rows.append(
+            {
+                "scene": scene,
+                "pair": pair,
+                "G": int(b[0]["G"]),
+                "G_objects": objects,
+                "seeds": len(a),
+                "learned": len(learned),
+                "f1": f1,
+                "f1_against": f1_b,
+                "precision": float(np.mean([r["precision"] for r in learned])) if learned else None,
+                "precision_against": _weighted(b, "precision"),
+            }
+        )
+    total_g = sum(r["G"] for r in rows)
+    loss = sum(r["G"] * (r["f1_against"] - r["f1"]) for r in rows)
+    for r in rows:
+        r["share"] = r["G"] * (r["f1_against"] - r["f1"]) / loss if loss else 0.0
+    rows.sort(key=lambda r: -r["share"])
+
+    def group(key) -> dict:
+        out: dict[str, dict] = {}
+        for r in rows:
+            g = out.setdefault(str(key(r)), {"share": 0.0, "G_share": 0.0, "rows": 0})
+            g["share"] += r["share"]
+            g["G_share"] += r["G"] / total_g
+            g["rows"] += 1
+        return dict(sorted(out.items(), key=lambda kv: -kv[1]["share"]))
+
+    unlearned = sum(r["G"] * r["f1_against"] * (1 - r["learned"] / r["seeds"]) for r in rows)
+    return {
+        "variant": variant,
+        "against": against,
+        "how": "pooled over scenes: sum |G| (F1 against - F1) / sum |G|, each (scene, pair)'s F1 its mean over seeds",
+        "scenes": len({r["scene"] for r in rows}),
+        "pairs": len(rows),
+        "gap": loss / total_g if total_g else None,
+        "unlearned": unlearned / loss if loss else None,
+        "by_pair": group(lambda r: r["pair"]),
+        "by_property": group(lambda r: r["pair"].split(":", 1)[1]),
+        "by_objects": group(lambda r: r["G_objects"] if r["G_objects"] is not None else "unknown"),
+        "rows": rows,
+    }
