@@ -227,6 +227,26 @@ def test_the_runs_table_is_generated_from_the_shipped_summaries():
     assert replace_readme_block(text, render_runs(named), "README.md", RUNS_BEGIN, RUNS_END) == text
 
 
+
+def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
+    """docs/results/paper/ is the final protocol run (a link to its run's folder): its summary.json
+    has, per variant, the figures the README reports, over the 20 test scenes and 3 seeds (one
+    baseline a scene), and its cells.csv scores every one of those cells."""
+    from palop.experiments.summary import load_cells
+
+    final = ROOT / "docs/results/paper"
+    summary = json.loads((final / "summary.json").read_text())
+    fields = {"coverage", "f1_learned_pairs", "f1_all_present_pairs", "precision", "recall", "scenes", "seeds", "cells"}
+    for variant, seeds in (("gtd", 3), ("nd", 3), ("offline", 1)):
+        v = summary["variants"][variant]
+        assert fields <= set(v), f"{variant}: {sorted(fields - set(v))} missing"
+        assert (v["scenes"], v["seeds"], v["cells"]) == (20, seeds, 20 * seeds), variant
+        assert 0 <= v["precision"] <= 1 and 0 <= v["coverage"] <= 1
+    cells = load_cells(final / "cells.csv")
+    assert {c["scene"].rsplit("_", 1)[1] for c in cells} == {"25", "26", "27", "28", "29"}  # the test split
+    assert len(cells) == 20 * 3 * 2 + 20
+    marker = next(s for s in README.read_text().splitlines() if s.startswith("<!-- results-table:"))
+    assert "from docs/results/paper/summary.json" in marker
 @pytest.mark.slow
 def test_the_readme_runs_top_to_bottom(tmp_path):
     work = tmp_path / "clone"
