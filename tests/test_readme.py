@@ -192,7 +192,10 @@ def _scratch(dst: Path) -> None:
     ).stdout.decode().split("\0")
     for f in filter(None, files):
         src = ROOT / f
-        if src.is_file():
+        if src.is_symlink():  # a tracked link (docs/results/paper), as git checks it out
+            (dst / f).parent.mkdir(parents=True, exist_ok=True)
+            (dst / f).symlink_to(os.readlink(src))
+        elif src.is_file():
             (dst / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst / f)
 
