@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from .config import RunConfig
+from .config import ClassifierConfig, RunConfig
 from .rundir import RunDir, write_json
 
 __all__ = ["run_scene", "ground_truth_set", "train_rest", "retrain_all", "release_memory"]
@@ -21,9 +21,13 @@ GT_COMPLETE = "complete"
 
 
 def ground_truth_set(
-    config: RunConfig, out: Path, poses: int, seed: int, progress: Callable[[int, int, int], None] | None = None
+    config: RunConfig,
+    out: Path,
+    seed: int | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> Path:
-    """A scene's G in ``out``, collected once; safe when several processes ask for it at once.
+    """A scene's G in ``out`` (``config.groundtruth``: its poses and seed; ``seed`` another, as
+    G-train's), collected once; safe when several processes ask for it at once.
 
     It is collected in a hidden temporary folder and renamed into place when complete.
     """
@@ -39,8 +43,8 @@ def ground_truth_set(
         collect_gt(
             config.env.scene or "",
             tmp,
-            poses=poses,
-            seed=seed,
+            poses=config.groundtruth.poses,
+            seed=config.groundtruth.seed if seed is None else seed,
             progress=progress,
             env=config.env.name,
             settings=dict(config.env.settings),
@@ -86,10 +90,11 @@ def _remove_stale(parent: Path, name: str) -> None:
             pass
 
 
-def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] | None = None) -> list[dict]:
+def train_rest(
+    run_dir: Path, classifier: ClassifierConfig, progress: Callable[[dict], None] | None = None
+) -> list[dict]:
     """Train every pair with both values in T that the agent did not train itself (the paper trains on
     whatever T holds at the end)."""
-    from .learn.classifiers import ClassifierConfig
     from .learn.datasets import Dataset
     from .learn.train import train_run
     from .pddl import Pair
@@ -106,33 +111,31 @@ def train_rest(run_dir: Path, classifier: str, progress: Callable[[dict], None] 
     )
     if not rest:
         return []
-    return train_run(rd.root, ClassifierConfig.from_spec(classifier), pairs=rest, workers=1, progress=progress)
+    return train_run(rd.root, classifier, pairs=rest, workers=1, progress=progress)
 
 
-def retrain_all(run_dir: Path, classifier: str, progress: Callable[[dict], None] | None = None) -> list[dict]:
+def retrain_all(
+    run_dir: Path, classifier: ClassifierConfig, progress: Callable[[dict], None] | None = None
+) -> list[dict]:
     """Retrain every pair with both values on all the run's T; the agent's models move to ``models-agent/``
     first (once: a rerun retrains again from the same data)."""
     import os
 
-    from .learn.classifiers import ClassifierConfig
     from .learn.train import train_run
 
     rd = RunDir(run_dir)
     kept = rd.root / "models-agent"
     if rd.models.exists() and not kept.exists():
         os.replace(rd.models, kept)
-    return train_run(rd.root, ClassifierConfig.from_spec(classifier), workers=1, progress=progress)
+    return train_run(rd.root, classifier, workers=1, progress=progress)
 
 
 def run_scene(
     config: RunConfig,
     out: Path,
     gt: Path | None = None,
-    gt_poses: int = 300,
-    gt_seed: int = 7,
     variant: str | None = None,
     progress: Callable[[str, dict], None] | None = None,
-    retrain_final: bool = False,
 ) -> dict:
     """Run the whole pipeline for one scene; returns {summary, evaluation, seconds, run}.
 
@@ -142,9 +145,11 @@ def run_scene(
             unless ``gt`` names a shared one.
         variant: the name the evaluation records (default: from the detector).
         progress: ``progress(stage, info)`` with stage in gt, agent, train, evaluate.
-        retrain_final: after the run, retrain every pair with both values on all of T (the agent's
-            own models move to ``models-agent/``); by default the models its Train actions made are
-            scored, as in the paper, and only pairs it left untrained are trained.
+
+    G is collected as ``config.groundtruth`` says. With ``config.train.retrain_final`` every pair with
+    both values is retrained on all of T after the run (the agent's own models move to
+    ``models-agent/``); otherwise the models its Train actions made are scored, as in the paper, and
+    only pairs it left untrained are trained.
     """
     from .agent.run import run_agent
     from .evaluate.evaluation import evaluate_run
@@ -163,8 +168,6 @@ def run_scene(
     g = ground_truth_set(
         config,
         gt or out / "G",
-        gt_poses,
-        gt_seed,
         progress=(lambda k, n, c: progress("gt", {"done": k, "total": n, "crops": c})) if progress else None,
     )
     times["collect_gt"] = time.perf_counter() - t0
@@ -179,9 +182,9 @@ def run_scene(
     times["agent"] = time.perf_counter() - t
     times["agent_training"] = float(summary.get("train_seconds", 0.0))
     t = time.perf_counter()
-    if config.classifier != "none" and retrain_final:
+    if config.classifier.trains and config.train.retrain_final:
         retrain_all(rd.root, config.classifier, progress=(lambda r: progress("train", r)) if progress else None)
-    elif config.classifier != "none":
+    elif config.classifier.trains:
         train_rest(rd.root, config.classifier, progress=(lambda r: progress("train", r)) if progress else None)
     times["train_rest"] = time.perf_counter() - t
     t = time.perf_counter()

@@ -209,8 +209,17 @@ class RunDir:
         if not self.config.exists():
             return "gt"
         cfg = self.read_config()
-        run = cfg.get("run", cfg)
-        return str(run.get("detector") or cfg.get("agent", {}).get("detector") or "gt")
+        run = cfg.get("run", cfg) if isinstance(cfg, dict) else {}
+        d = run.get("detector") if isinstance(run, dict) else None
+        if isinstance(d, dict):  # the tree's table: its spec
+            from .config.tree import DetectorConfig
+
+            try:
+                return DetectorConfig(str(d.get("kind", "gt")), dict(d.get("options") or {})).spec
+            except (TypeError, ValueError):
+                return "gt"
+        agent = cfg.get("agent", {}) if isinstance(cfg, dict) else {}
+        return str(d or (agent.get("detector") if isinstance(agent, dict) else None) or "gt")
 
     def scene(self) -> str | None:
         """The run's scene (from config.json; older runs kept it in the agent table)."""

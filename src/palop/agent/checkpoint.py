@@ -128,7 +128,7 @@ def restore_agent(agent, state: dict) -> None:
     agent.last_crop = state["last_crop"]
     k.alias = agent.anchorer.alias
     nav = Navigator.__new__(Navigator)
-    nav.body, nav.nav_budget = agent, agent.cfg.nav_budget
+    nav.body, nav.nav_budget = agent, agent.cfg.budget.navigate
     nav.map, nav.lattice, nav._last_lattice = state["nav"]["map"], state["nav"]["lattice"], state["nav"]["last_lattice"]
     nav.visited, nav.path = state["nav"]["visited"], state["nav"]["path"]
     nav.unreachable = state["nav"].get("unreachable", [])

@@ -84,7 +84,7 @@ class Executor:
         n = self.fail_count.get(const, 0) + 1
         self.fail_count[const] = n
         self.a.count(why.split(":")[0])
-        if n >= self.a.cfg.max_failures:
+        if n >= self.a.cfg.planning.max_failures:
             self.a.k.ignore(const)
             return f"failed ({why}); gave up on {const}"
         return f"failed ({why})"
@@ -94,7 +94,7 @@ class Executor:
         """Approach the object and face it; the proximity predicate holds if it ends within close_distance."""
         k, nav = self.a.k, self.a.nav
         k.clear_near()
-        if nav.approach(const) and nav.side_distance(const) <= self.a.cfg.close_distance:
+        if nav.approach(const) and nav.side_distance(const) <= self.a.cfg.navigate.close_distance:
             const = k.resolve(const)
             k.set_near(const)
             return "reached"
@@ -140,21 +140,21 @@ class Executor:
         """Visit viewpoints around the object and label its crops until T[t,v] is sufficient or the budget is spent."""
         a, k, nav, cfg = self.a, self.a.k, self.a.nav, self.a.cfg
         prop = value[4:] if value.startswith("not_") else value
-        end = a.iteration + cfg.observe_budget
+        end = a.iteration + cfg.budget.observe
         got = 0
         positive = not value.startswith("not_")
 
         def enough() -> bool:
             return a.ds.count(type_name, prop, positive) >= a.sufficient
 
-        if cfg.observe_viewpoints == "novel":
+        if cfg.observe.viewpoints == "novel":
             seen, other = self.views_held(const, type_name, prop, positive)
-            picks = nav.novel_viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far, seen, other)
+            picks = nav.novel_viewpoints(const, cfg.observe.views, cfg.observe.near, cfg.observe.far, seen, other)
         else:
-            picks = nav.viewpoints(const, cfg.observe_views, cfg.observe_near, cfg.observe_far)
+            picks = nav.viewpoints(const, cfg.observe.views, cfg.observe.near, cfg.observe.far)
         if not picks:
             return self.fail(const, "no viewpoint")
-        mix = cfg.mix_others and bool(self.others(type_name, prop))
+        mix = cfg.observe.mix_others and bool(self.others(type_name, prop))
         have = a.ds.count(type_name, prop, positive)
         half = have + max(1, (a.sufficient - have + 1) // 2)  # halfway from here to sufficient
 
@@ -172,7 +172,7 @@ class Executor:
                 const = k.resolve(const)
                 if const not in k.objects or const in k.ignored:
                     break
-            if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
+            if not nav.navigate({node}, min(cfg.budget.navigate, end - a.iteration)):
                 continue
             if nav.face(const):
                 for s in self.look(const, stop=lambda: enough() or halfway()):
@@ -180,7 +180,7 @@ class Executor:
                     got += 1
         k.clear_near()
         const = k.resolve(const)
-        if const in k.objects and nav.side_distance(const) <= cfg.close_distance:
+        if const in k.objects and nav.side_distance(const) <= cfg.navigate.close_distance:
             k.set_near(const)
         return f"{got} views"
 
@@ -244,21 +244,21 @@ class Executor:
                     continue
                 have = k.known_value(const, prop)
                 if have is None:
-                    if not cfg.other_objects or (const, prop) in self.others_tried:
+                    if not cfg.label.other_objects or (const, prop) in self.others_tried:
                         continue
                     ratio = math.inf
                     value = a.ds.count(type_name, prop, True) <= a.ds.count(type_name, prop, False)
                 else:
-                    if not cfg.rebalance:
+                    if not cfg.label.rebalance:
                         continue
                     ratio = a.ds.count(type_name, prop, have) / max(1, a.ds.count(type_name, prop, not have))
-                    if ratio < cfg.rebalance:
+                    if ratio < cfg.label.rebalance:
                         continue
                     value = not have
                 if best is not None and ratio <= best[0]:
                     continue
                 name = self.setter(type_name, prop, value)
-                if name is not None and nav.side_distance(const) <= cfg.close_distance:
+                if name is not None and nav.side_distance(const) <= cfg.navigate.close_distance:
                     best = (ratio, const, prop, name, value)
         if best is None:
             return None
@@ -287,18 +287,18 @@ class Executor:
         random turns and tilts, and back to the centred pose at the end); ``stop()`` ends it between
         frames."""
         a = self.a
-        jitter = a.cfg.observe_look == "jitter"
+        jitter = a.cfg.observe.look == "jitter"
         rng = np.random.default_rng([a.cfg.seed, a.iteration]) if jitter else None
         turned = tilted = 0.0  # the jitter's offsets from the centred pose now, degrees
         base = float(a.obs.pose[3])
-        for j in range(a.cfg.observe_frames):
+        for j in range(a.cfg.observe.frames):
             if j:
                 if stop():
                     break
                 if rng is not None:
                     # whole degrees: the turns back add up to the centred pose exactly (the lattice's heading)
                     yaw = float(rng.integers(10, 31)) * (1 if j % 2 else -1)
-                    lo, hi = max(-a.cfg.observe_tilt, -30.0 - base), min(a.cfg.observe_tilt, 60.0 - base)
+                    lo, hi = max(-a.cfg.observe.tilt, -30.0 - base), min(a.cfg.observe.tilt, 60.0 - base)
                     tilt = float(rng.integers(math.ceil(lo), math.floor(hi) + 1)) if hi > lo else 0.0
                     self._turn(yaw - turned, tilt - tilted)
                     turned, tilted = yaw, tilt
@@ -350,7 +350,7 @@ class Executor:
         if a.map_explored:
             return "explored (map complete)"
         before = {o for o, t in k.objects.items() if t == type_name}
-        end = a.iteration + cfg.explore_budget
+        end = a.iteration + cfg.budget.explore
 
         def found() -> bool:
             return any(t == type_name and o not in before for o, t in k.objects.items())
@@ -363,7 +363,7 @@ class Executor:
             if not goal:
                 a.map_explored = True
                 return "explored (map complete)"
-            if not nav.navigate(goal, min(cfg.nav_budget, end - a.iteration), stop=found):
+            if not nav.navigate(goal, min(cfg.budget.navigate, end - a.iteration), stop=found):
                 nav.block(goal)
                 continue
             nav.visited.add((float(a.obs.pose[0]), float(a.obs.pose[1])))

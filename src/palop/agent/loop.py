@@ -108,9 +108,10 @@ class Agent:
         executor: type[Executor] = Executor,
         frames: Any = None,
     ) -> None:
+        from ..config import validate_tree
+
         config = config.resolve(getattr(env, "agent_settings", {}))
-        config.validate()
-        assert config.sufficient is not None  # resolve() fills it
+        validate_tree(config, "agent")
         self.sufficient: int = config.sufficient
         self.env, self.cfg, self.run_dir, self.run = env, config, Path(run_dir), run_name
         self.scene = scene
@@ -124,7 +125,7 @@ class Agent:
         )  # type: ignore[arg-type]
         self.aux = set(self.c.added.get("auxiliary_actions", []))
         self.derived = self.c.derived_predicates()
-        self.planner = make_planner(config.planner)
+        self.planner = make_planner(config.planning.planner)
         self.detector = detector
         self.trainer: Trainer = trainer or RecordingTrainer()
         self.ds = dataset
@@ -136,11 +137,11 @@ class Agent:
         self.props_of: dict[str, list[str]] = {}
         for p in self.pairs:
             self.props_of.setdefault(p.type, []).append(p.prop)
-        self.anchorer = Anchorer(min_sightings=config.min_sightings)
+        self.anchorer = Anchorer(min_sightings=config.planning.min_sightings)
         self.k = Knowledge(self.c, alias=self.anchorer.alias)
         self.x = executor(self)
         self.n = _Counters(iteration=start_iteration)
-        self.budget_end = start_iteration + config.iterations
+        self.budget_end = start_iteration + config.budget.iterations
         self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing
         self.last_label_pose: dict[tuple[str, str], tuple] = {}
         self.labelled_views: set[tuple] = set()  # (object, property, value, pose): distinct_views
@@ -216,7 +217,9 @@ class Agent:
             self.n = counters
         else:
             self.obs = self.env.reset(seed=self.cfg.seed + 1000 * self.segment, scene=self.scene)
-            self.nav = Navigator(self, self.obs.pose[:2], self.obs.pose[2], self.cfg.nav_budget, self.cfg.map_radius)
+            self.nav = Navigator(
+                self, self.obs.pose[:2], self.obs.pose[2], self.cfg.budget.navigate, self.cfg.navigate.map_radius
+            )
             self.sense(self.obs)
         try:
             if resume is None:
@@ -225,25 +228,25 @@ class Agent:
             while True:
                 if all(self.pair_done(p) for p in self.pairs):
                     stop = "goal"
-                    if self.cfg.refine != "none":  # what is left of the budget: where the classifiers are unsure
+                    if self.cfg.refine.mode != "none":  # what is left of the budget: where the classifiers are unsure
                         Refiner(self).run()
                     break
                 if self.n.iteration >= self.budget_end:
                     break
                 self.k.sanitize()
                 prob = self.c.problem(self.k.objects, self.k.state)
-                focus = self.focus_pair() if self.cfg.pair_order == "nearest" else None
+                focus = self.focus_pair() if self.cfg.planning.pair_order == "nearest" else None
                 t = time.perf_counter()
                 if focus is not None:  # a plan for the focused pair's goal alone; else for every pair's
                     r = self.planner.plan(
-                        self.c.domain, replace(prob, goal=And((self.goal_parts[focus],))), self.cfg.plan_timeout
+                        self.c.domain, replace(prob, goal=And((self.goal_parts[focus],))), self.cfg.planning.timeout
                     )
                     if not isinstance(r, Plan) or all(name in self.aux for name, _ in r.steps):
                         # no plan for it alone, or nothing left to do for it: a plan for every pair
                         self.focus = None
-                        r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
+                        r = self.planner.plan(self.c.domain, prob, self.cfg.planning.timeout)
                 else:
-                    r = self.planner.plan(self.c.domain, prob, self.cfg.plan_timeout)
+                    r = self.planner.plan(self.c.domain, prob, self.cfg.planning.timeout)
                 self.n.plan_seconds += time.perf_counter() - t
                 self.n.plans += 1
                 if not isinstance(r, Plan):
@@ -340,7 +343,7 @@ class Agent:
         outcome = self.x.execute(step.name, step.args)
         self.n.actions[step.name] = self.n.actions.get(step.name, 0) + 1
         outcome = self._guard_loop(step, outcome, len(self.ds) - n0)
-        if self.cfg.rebalance or self.cfg.other_objects:
+        if self.cfg.label.rebalance or self.cfg.label.other_objects:
             done = self.x.rebalance()
             if done is not None:
                 outcome += f"; {done}"
@@ -388,7 +391,7 @@ class Agent:
         n = self.repeat[1] + 1 if key == self.repeat[0] and samples == 0 else (1 if samples == 0 else 0)
         self.repeat = (key, n)
         const = self.k.resolve(step.args[0]) if step.args else None
-        if n < self.cfg.max_repeats or not self.x.object_arg(step.name) or const not in self.k.objects:
+        if n < self.cfg.planning.max_repeats or not self.x.object_arg(step.name) or const not in self.k.objects:
             return outcome
         self.repeat = ("", 0)
         self.count("loop")
@@ -427,7 +430,7 @@ class Agent:
             if s.anchor.name in k.objects:
                 x0, y0, x1, y1 = _expand(s.detection.box, obs.rgb.shape, 0.1)
                 self.last_crop[s.anchor.name] = (self.n.iteration, obs.rgb[y0:y1, x0:x1].copy())
-        if self.cfg.passive_labels:
+        if self.cfg.label.passive:
             for s in self.sightings:
                 self.label(s, "passive")
         if self.frames is not None:
@@ -448,7 +451,7 @@ class Agent:
             if source == "passive" and self.last_label_pose.get(key) == (pose, val):
                 continue  # the same view of the same state: not a new sample
             self.last_label_pose[key] = (pose, val)
-            if self.cfg.distinct_views:
+            if self.cfg.label.distinct_views:
                 view = (a.name, prop, val, pose)
                 if view in self.labelled_views:
                     self.count("view repeated")

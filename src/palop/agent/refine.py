@@ -90,7 +90,7 @@ class Refiner:
         for ``known(o, v)``)."""
         a, k = self.a, self.a.k
         models = getattr(a.trainer, "models", {})
-        others = a.cfg.other_objects
+        others = a.cfg.label.other_objects
         out = []
         for p in a.pairs:
             if f"{p.type}:{p.prop}" not in models or not k.learned(p.type, p.prop):
@@ -121,7 +121,7 @@ class Refiner:
                 return False
             k.sanitize()
             t = time.perf_counter()
-            r = a.planner.plan(a.c.domain, replace(a.c.problem(k.objects, k.state), goal=goal), a.cfg.plan_timeout)
+            r = a.planner.plan(a.c.domain, replace(a.c.problem(k.objects, k.state), goal=goal), a.cfg.planning.timeout)
             a.n.plan_seconds += time.perf_counter() - t
             a.n.plans += 1
             if not isinstance(r, Plan) or all(name in a.aux for name, _ in r.steps):
@@ -156,7 +156,7 @@ class Refiner:
         return float(math.hypot(pos[0] - here[0], pos[1] - here[1]))
 
     def pick(self, cands: list[tuple[str, Pair, str, bool]]) -> tuple[str, Pair, str, bool]:
-        mode, st = self.a.cfg.refine, self.st
+        mode, st = self.a.cfg.refine.mode, self.st
         if mode == "unsure":
             loss = {}
             for key, p, o, v in cands:
@@ -168,7 +168,7 @@ class Refiner:
                 return (-round(loss[c[0]] / (1 + n), 9), self.distance(c[2]))
 
         else:
-            others = self.a.cfg.other_objects
+            others = self.a.cfg.label.other_objects
 
             def score(c) -> tuple:  # with ``other_objects``: objects of unknown value before known ones
                 known = others and self.a.k.known_value(c[2], c[1].prop) is not None
@@ -182,10 +182,10 @@ class Refiner:
         a, nav, cfg, x = self.a, self.a.nav, self.a.cfg, self.a.x
         clf = a.trainer.models[f"{pair.type}:{pair.prop}"]  # type: ignore[attr-defined]
         seen, other = x.views_held(const, pair.type, pair.prop, value)
-        picks = nav.novel_viewpoints(const, cfg.refine_views, cfg.observe_near, cfg.refine_far, seen, other)
+        picks = nav.novel_viewpoints(const, cfg.refine.views, cfg.observe.near, cfg.refine.far, seen, other)
         losses: list[float] = []
-        end = a.iteration + cfg.observe_budget
-        mix = cfg.mix_others and bool(x.others(pair.type, pair.prop))
+        end = a.iteration + cfg.budget.observe
+        mix = cfg.observe.mix_others and bool(x.others(pair.type, pair.prop))
         spots = [nav.lattice.world(n) for n in picks]  # world points: an escape on the way re-lays the lattice
         for i, spot in enumerate(spots):
             node = nav.lattice.node(*spot)
@@ -197,7 +197,7 @@ class Refiner:
                 const = a.k.resolve(const)
                 if const not in a.k.objects:
                     break
-            if not nav.navigate({node}, min(cfg.nav_budget, end - a.iteration)):
+            if not nav.navigate({node}, min(cfg.budget.navigate, end - a.iteration)):
                 continue
             if not nav.face(const):
                 continue

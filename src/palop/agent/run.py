@@ -8,7 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from ..config import RunConfig, from_dict
+from ..config import ConfigKeyError, RunConfig, from_dict, upgrade_legacy
 from ..errors import ConfigError, PalopError
 from ..learn.datasets import Dataset
 from ..pddl import Pair, read_domain, read_pairs
@@ -103,9 +103,12 @@ def sim_audit(env) -> Callable | None:
     return audit
 
 
-def make_trainer(classifier: str) -> Trainer | None:
-    """The Train action's trainer for a classifier kind ('none': record only)."""
-    if classifier in (None, "none"):
+def make_trainer(classifier) -> Trainer | None:
+    """The Train action's trainer for a classifier config or spec (kind 'none': record only)."""
+    from ..config import ClassifierConfig
+
+    cfg = classifier if isinstance(classifier, ClassifierConfig) else ClassifierConfig.from_spec(classifier or "none")
+    if not cfg.trains:
         return None
     from ..errors import MissingDependencyError
 
@@ -113,13 +116,12 @@ def make_trainer(classifier: str) -> Trainer | None:
         import torch  # noqa: F401  (checked now, not at the first Train action)
     except ImportError as e:
         raise MissingDependencyError(
-            f"classifier {classifier!r} needs PyTorch, which is not installed: "
-            "pip install 'palop[learn]' (or --classifier none)"
+            f"classifier {cfg.kind!r} needs PyTorch, which is not installed: "
+            "pip install 'palop[learn]' (or --set classifier=none)"
         ) from e
-    from ..learn.classifiers import ClassifierConfig
     from ..learn.train import TorchTrainer
 
-    return TorchTrainer(ClassifierConfig.from_spec(classifier))
+    return TorchTrainer(cfg)
 
 
 def _redone(rd: RunDir) -> int:
@@ -155,9 +157,12 @@ def _indexed(rd: RunDir) -> int:
 
 def _saved(rd: RunDir) -> tuple[RunConfig, list[Pair]]:
     raw = rd.read_config()
-    if "run" not in raw:
+    if not isinstance(raw, dict) or not isinstance(raw.get("run"), dict):
         raise ConfigError(f"{rd.config} was written by an older palop (no 'run' table); start a new run")
-    cfg = from_dict(RunConfig, raw["run"], f"{rd.config} run")
+    try:
+        cfg = from_dict(RunConfig, upgrade_legacy(raw["run"]))
+    except ConfigKeyError as e:
+        raise ConfigKeyError(e.path, e.detail, str(rd.config)) from None
     return cfg, [Pair(*p.split(":")) for p in raw["pairs"]]
 
 
@@ -250,27 +255,27 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
             checkpoint = load_checkpoint(rd.checkpoint)
             redone = max(0, done - int(checkpoint["iteration"]))
             done = int(checkpoint["iteration"])
-        remaining = config.agent.iterations - done
+        remaining = config.agent.budget.iterations - done
         if remaining <= 0:
-            raise RunExistsError(f"run {rd.root} has already spent its {config.agent.iterations} iterations")
+            raise RunExistsError(f"run {rd.root} has already spent its {config.agent.budget.iterations} iterations")
         trainer = trainer or make_trainer(config.classifier)
         if checkpoint is not None and hasattr(trainer, "restore"):
             trainer.restore(rd.root)  # the classifiers trained before the stop set beliefs again
         ds = Dataset.open(rd.root)
         agent = None
         frames = None
-        if config.agent.record_frames:
+        if config.agent.record.every:
             from .frames import FrameRecorder
 
             frames = FrameRecorder(
-                rd.frames, every=config.agent.record_frames, size=config.agent.frame_size, segment=segment
+                rd.frames, every=config.agent.record.every, size=config.agent.record.size, segment=segment
             )
         try:
             agent = Agent(
                 env,
                 base,
                 pairs,
-                replace(config.agent, iterations=remaining),
+                replace(config.agent, budget=replace(config.agent.budget, iterations=remaining)),
                 rd.root,
                 rd.root.name,
                 ds,

@@ -205,6 +205,19 @@ class GridWorld:
         ]
 
     # --- state ----------------------------------------------------------------------------------
+    @property
+    def size(self) -> tuple[float, float]:
+        """The room's width and depth, metres."""
+        return self.layout.size
+
+    def set_properties(self, i: int, props: dict[str, bool]) -> None:
+        """Set an object's property values directly (ground truth and tests, not the agent)."""
+        o = self.objects[i]
+        for k, v in props.items():
+            if k not in o.props:
+                raise ConfigError(f"{o.id} ({o.type}) has no property {k!r}")
+            o.props[k] = bool(v)
+
     def reset(self, seed: int = 0) -> None:
         """The layout's initial property values, the agent on a free lattice cell drawn from ``seed``
         (:func:`~palop.sim.motion.start_pose`: never in a pocket the agent cannot leave)."""

@@ -2,111 +2,44 @@
 
 from __future__ import annotations
 
-from ..errors import ConfigError
-from ..sim.house import NAV_ACTIONS, OBJECT_ACTIONS, Frame, HouseSim, SimConfig
-from .base import Action, Environment, Observation, parse_action
+from ..sim.house import NAV_ACTIONS, OBJECT_ACTIONS, HouseSim, SimConfig
 from .bindings import HOUSEHOLD_BINDING
+from .world import WorldEnv
 
 __all__ = ["HouseholdEnv"]
 
 
-class HouseholdEnv(Environment):
+class HouseholdEnv(WorldEnv):
     """The embedded MuJoCo household behind the Environment interface, with simulator powers."""
 
     actions = tuple(NAV_ACTIONS) + tuple(OBJECT_ACTIONS)
+    object_actions = OBJECT_ACTIONS
     binding = HOUSEHOLD_BINDING
     domain = "household"
 
     def __init__(self, scene: str = "kitchen_25", **settings) -> None:
-        self.config = SimConfig(**settings)
-        self.scene = scene
-        self.sim: HouseSim | None = None
-        self._frame: Frame | None = None
-        self._step = 0
+        super().__init__(scene, SimConfig(**settings))
 
-    def reset(self, seed: int = 0, scene: str | None = None) -> Observation:
-        if scene is not None and scene != self.scene:
-            self.close()
-            self.scene = scene
-        if self.sim is None:
-            self.sim = HouseSim(self.scene, self.config)
-        self.sim.reset(seed)
-        self._step = 0
-        return self._observe("Reset", True, "")
-
-    def _observe(self, action: str, ok: bool, err: str) -> Observation:
-        assert self.sim is not None
-        f = self.sim.render()
-        self._frame = f
-        return Observation(
-            f.rgb,
-            f.depth,
-            f.instance,
-            f.K,
-            f.cam_to_world,
-            (float(self.sim.pose[0]), float(self.sim.pose[1]), float(self.sim.pose[2]), float(self.sim.pose[3])),
-            action,
-            ok,
-            err,
-            self._step,
-            [o.id for o in self.sim.objects],
-            [o.type for o in self.sim.objects],
-        )
-
-    def step(self, action: Action | str) -> Observation:
-        if self.sim is None:
-            raise ConfigError("call reset() before step()")
-        name, a = parse_action(action, self.actions, OBJECT_ACTIONS)
-        ok, err = self.sim.act(name, self._frame, **a)
-        self._step += 1
-        return self._observe(name, ok, err)
-
-    def ground_truth(self) -> list[dict]:
-        """Objects' metadata (ground-truth collection and tests only; the agent never reads it)."""
-        assert self.sim is not None
-        return self.sim.metadata(self._frame)
-
-    # --- simulator powers (SimulatorEnv) -------------------------------------------------------
-    def get_state(self) -> dict:
-        """The world's state (the agent's pose, every object's property values), JSON-able."""
-        assert self.sim is not None
-        return {"pose": [float(v) for v in self.sim.pose], "props": {o.id: dict(o.props) for o in self.sim.objects}}
-
-    def set_state(self, state: dict) -> Observation:
-        """Put the world back in a state from :meth:`get_state` (after ``reset``); returns the view."""
-        assert self.sim is not None
-        for oid, props in state["props"].items():
-            self.set_properties(oid, props)
-        self.sim.pose[:] = state["pose"]
-        return self._observe("Restore", True, "")
+    def open_world(self, scene: str) -> HouseSim:
+        return HouseSim(scene, self.config)
 
     @property
-    def camera_height(self) -> float:
-        return self.config.cameraHeight
+    def sim(self) -> HouseSim | None:
+        """The MuJoCo world of the current scene (None before ``reset``)."""
+        return self.world
 
-    def object_properties(self, index: int) -> tuple[str, dict[str, bool]]:
-        """Type and property values of instance ``index`` (the label audit)."""
-        assert self.sim is not None
-        o = self.sim.objects[index]
-        return o.type, dict(o.props)
+    @classmethod
+    def scene_names(cls, split: str | None = None) -> list[str]:
+        """The scenes of a split (train, val, test, heldout) or all 120 of the paper's split."""
+        from ..sim import heldout_names, scene_names, scene_split
 
-    def set_properties(self, object_id: str, props: dict[str, bool]) -> None:
-        """Set an object's property values directly."""
-        assert self.sim is not None
-        if object_id not in self.sim.by_id:
-            raise ConfigError(f"no object {object_id!r} in scene {self.scene}")
-        self.sim.set_properties(self.sim.by_id[object_id], props)
+        if split == "heldout":
+            return heldout_names(5)
+        return [n for n in scene_names() if split is None or scene_split(n) == split]
 
-    def is_free(self, x: float, y: float) -> bool:
-        assert self.sim is not None
-        return self.sim.free(x, y)
+    @classmethod
+    def check_scene(cls, name: str) -> None:
+        """Raise ConfigError (with "did you mean") for a name that is no scene."""
+        from ..sim import scene_split
 
-    def bounds(self) -> tuple[float, float, float, float]:
-        assert self.sim is not None
-        w, d = self.sim.spec.size
-        return -w / 2, -d / 2, w / 2, d / 2
-
-    def close(self) -> None:
-        if self.sim is not None:
-            self.sim.close()
-            self.sim = None
+        scene_split(name)

@@ -11,7 +11,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from ..config import DEFAULT_CLASSIFIER, DEFAULT_ITERATIONS
+from ..config import RunConfig
 
 __all__ = ["noise_sweep", "plot_sweep"]
 
@@ -20,33 +20,29 @@ def noise_sweep(
     scene: str,
     levels: list[float],
     out: Path,
-    iterations: int = DEFAULT_ITERATIONS,
-    seed: int = 0,
-    gt_poses: int = 600,
-    classifier: str = DEFAULT_CLASSIFIER,
-    pairs: str = "all",
+    base: RunConfig | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
-    """Run one scene at each noise level (same seed, same G) and score it; JSON, then a plot."""
-    from ..config import AgentConfig, DomainConfig, EnvConfig, RunConfig
+    """Run one scene at each noise level (same seed, same G) and score it; JSON, then a plot.
+
+    ``base`` is every run's config (a method resolved with its settings; default: the ``palop``
+    method); each level sets the scene and the detector on it."""
+    from dataclasses import replace
+
+    from ..config import DetectorConfig, resolve
     from ..pipeline import run_scene
     from ..rundir import RunDir
 
+    base = base or resolve()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for x in levels:
         spec = "gt" if x == 0 else f"noisy:{x:g}"
-        rc = RunConfig(
-            env=EnvConfig("household", scene),
-            domain=DomainConfig(pairs=pairs),
-            agent=AgentConfig(iterations=iterations, seed=seed),
-            detector=spec,
-            classifier=classifier,
-        )
+        rc = replace(base, env=replace(base.env, scene=scene), detector=DetectorConfig.from_spec(spec))
         rd = RunDir(out / f"noise-{x:g}" / "run")
         if not rd.evaluation.exists():
-            run_scene(rc, out / f"noise-{x:g}", gt=out / "G", gt_poses=gt_poses, gt_seed=7, variant=f"noise-{x:g}")
+            run_scene(rc, out / f"noise-{x:g}", gt=out / "G", variant=f"noise-{x:g}")
         ev, s = rd.read_json(rd.evaluation), rd.read_json(rd.summary)
         w = ev["weighted"]["all"]
         rows.append(
@@ -64,7 +60,7 @@ def noise_sweep(
         )
         if progress:
             progress(f"noise {x:g}: P {w['precision']} R {w['recall']} over {w['pairs']} pairs")
-    res = {"scene": scene, "iterations": iterations, "seed": seed, "rows": rows}
+    res = {"scene": scene, "iterations": base.agent.budget.iterations, "seed": base.agent.seed, "rows": rows}
     (out / "sweep.json").write_text(json.dumps(res, indent=1))
     plot_sweep(res, out / "sweep.png")
     return res

@@ -38,6 +38,9 @@ __all__ = [
     "read_cells_csv",
     "merge_cells",
     "pair_gap",
+    "read_summaries",
+    "render_compare",
+    "render_gap",
     "METRICS",
 ]
 
@@ -388,6 +391,23 @@ def _fig(row: dict | None, m: str, signed: bool = False) -> str:
     return "-" if x is None else (f"{x:+.2f}" if signed else f"{x:.2f}")
 
 
+def read_summaries(paths: list[Path]) -> list[tuple[str, dict]]:
+    """(name of the folder, summary) for each summary.json (or the folder that holds one)."""
+    from ..errors import ConfigError
+
+    named = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            p = p / "summary.json"
+        if not p.is_file():
+            raise ConfigError(f"{p}: no such file (give summary.json files, or the folders they are in)")
+        try:
+            named.append((p.parent.name, json.loads(p.read_text())))
+        except ValueError as e:
+            raise ConfigError(f"{p}: not JSON ({e})") from e
+    return named
+
+
 def render_runs(named: list[tuple[str, dict]]) -> str:
     """One Markdown row per protocol run (``(name, summary.json)``, in the order given): GTD's
     coverage, F1 over all present pairs, precision and recall, its F1 paired with the baseline's,
@@ -518,3 +538,46 @@ def pair_gap(cells: list[dict], variant: str = "gtd", against: str = "offline") 
         "by_objects": group(lambda r: r["G_objects"] if r["G_objects"] is not None else "unknown"),
         "rows": rows,
     }
+
+
+def render_compare(r: dict, a: str, b: str, variant: str) -> str:
+    """The table of :func:`compare_experiments` (markdown): per metric A, B, the median A - B, counts."""
+    lines = [
+        f"{a} (A) against {b} (B), {variant}, {r['pairs']} (scene, seed) pairs",
+        "| metric | A | B | median A - B | A higher / lower / equal |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for m, x in r["metrics"].items():
+        if x["a"] is not None:
+            lines.append(
+                f"| {m} | {x['a']:.3f} | {x['b']:.3f} | {x['median_diff']:+.3f} | "
+                f"{x['higher']} / {x['lower']} / {x['equal']} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def render_gap(r: dict, variant: str, against: str, top: int) -> str:
+    """The tables of :func:`pair_gap` (markdown): the gap by pair, property and object count, then rows."""
+    out = [
+        f"{variant} against {against}, {r['scenes']} scenes, {r['pairs']} (scene, pair): F1 gap {r['gap']:+.3f} "
+        f"(pooled, |G|-weighted); {r['unlearned']:.0%} of it from seeds that did not learn the pair"
+    ]
+    for title, key in (("pair", "by_pair"), ("property", "by_property"), ("objects of the type", "by_objects")):
+        out.append(f"\n| {title} | share of the gap | share of G | (scene, pair) |\n|---|---:|---:|---:|")
+        rows = list(r[key].items())
+        for k, g in rows[:top] if key == "by_pair" else rows:
+            out.append(f"| {k} | {g['share']:.2f} | {g['G_share']:.2f} | {g['rows']} |")
+
+    def _f(x: float | None) -> str:
+        return "-" if x is None else f"{x:.3f}"
+
+    out.append(
+        f"\n| scene | pair | G | learned | F1 | F1 {against} | precision | precision {against} | share |"
+        "\n|---|---|---:|---:|---:|---:|---:|---:|---:|"
+    )
+    for x in r["rows"][:top]:
+        out.append(
+            f"| {x['scene']} | {x['pair']} | {x['G']} | {x['learned']}/{x['seeds']} | {x['f1']:.3f} | "
+            f"{x['f1_against']:.3f} | {_f(x['precision'])} | {_f(x['precision_against'])} | {x['share']:.2f} |"
+        )
+    return "\n".join(out) + "\n"

@@ -20,17 +20,17 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from ..config import DEFAULT_CLASSIFIER
+from ..config.tree import DEFAULT_CLASSIFIER, LAYERS, ClassifierConfig
 from ..errors import ConfigError, MissingDependencyError
 from ..perception.backbone import effnet_lite0 as _effnet_lite0
 from ..perception.backbone import pooled_features as _pooled_features
 from ..perception.backbone import torch_module as _torch
-from ..registry import Registry
+from ..registry import CLASSIFIERS
 
 __all__ = [
     "ClassifierConfig",
@@ -44,124 +44,10 @@ __all__ = [
 
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
-BALANCE = ("none", "classes", "objects", "objects+classes")
-# what the linear kind's head sees of a crop: the frozen network's pooled layers
-LAYERS = {
-    "head": "the last layer's features, averaged over the crop (1280)",
-    "stages": "those and the average of each stage's output from 40 channels up (1280 + 744)",
-}
 LAYER_DIMS = {"head": 1280, "stages": 2024}
 # chosen on the validation cells (benchmarks/recipes.py --features multi, experiments/stage-layers.toml);
 # a model saved without the field is a "head" model (palop's only features before)
-DEFAULT_LAYERS = "stages"
-KINDS = {
-    "resnet18": "ResNet-18 + linear head, fine-tuned (the paper's); from scratch unless ImageNet weights are cached",
-    "efficientnet-lite0": "EfficientNet-Lite0, ImageNet weights from PyPI, fine-tuned",
-    "efficientnet-lite0-linear": "EfficientNet-Lite0 frozen, linear head on shared features",
-}
-
-
-@dataclass
-class ClassifierConfig:
-    """How rho[t,p] is built and trained (the kind, input size, epochs, learning rates, threshold)."""
-
-    kind: str = DEFAULT_CLASSIFIER
-    input_size: int = 96
-    epochs: int = 10
-    lr: float = 1e-4
-    batch_size: int = 32
-    threshold: float = 0.5
-    threads: int = 1
-    seed: int = 0
-    flip: bool = True  # random horizontal flips while training
-    linear_epochs: int = 300  # full-batch steps of the linear head
-    linear_lr: float = 1e-2
-    # the recipe's last three were chosen on validation runs (benchmarks/recipes.py,
-    # docs/results/validation); before: weight decay 1e-3, balance "none", augment 0
-    linear_weight_decay: float = 1e-1
-    # how training samples are weighted: "none" (each crop alike), "classes" (both values weigh the
-    # same), "objects" (each object's crops of a value weigh as one object), "objects+classes" (both)
-    balance: str = "objects"
-    # extra training copies of each crop, each made smaller (a farther view), cut (a partial view) and
-    # lit differently: T's views are close and whole, G's are as random navigation sees objects
-    augment: int = 1
-    # identical crops (the same pixels) of the same object and value count once: the agent that comes
-    # back to a pose sees the same view again, and T holds it again
-    distinct: bool = False
-    # the linear kind's features (LAYERS): "head" (the network's last layer, pooled) or "stages"
-    # (with each stage's pooled output too: lower-level cues such as colour, texture, light)
-    layers: str = DEFAULT_LAYERS
-
-    @classmethod
-    def from_spec(cls, spec: str) -> ClassifierConfig:
-        """A classifier spec, ``KIND`` or ``KIND:key=value,key=value`` (any field of this config),
-        e.g. ``efficientnet-lite0-linear:balance=objects,linear_weight_decay=0.1``."""
-        kind, _, opts = (spec or DEFAULT_CLASSIFIER).partition(":")
-        kw: dict[str, object] = {}
-        known = {f.name: f for f in fields(cls)}
-        for item in filter(None, (o.strip() for o in opts.split(","))):
-            key, eq, value = item.partition("=")
-            key = key.strip()
-            if not eq or key not in known or key == "kind":
-                raise ConfigError(
-                    f"classifier spec {spec!r}: {item!r} is not key=value with key one of "
-                    f"{', '.join(k for k in known if k != 'kind')} (--classifier, run.classifier)"
-                )
-            default = getattr(cls(), key)
-            try:
-                if isinstance(default, bool):
-                    if value.strip().lower() not in ("true", "false", "1", "0"):
-                        raise ValueError(value)
-                    kw[key] = value.strip().lower() in ("true", "1")
-                else:
-                    kw[key] = type(default)(value.strip())
-            except ValueError:
-                raise ConfigError(
-                    f"classifier spec {spec!r}: {key} must be a {type(default).__name__}, got {value!r} "
-                    "(--classifier, run.classifier)"
-                ) from None
-        return cls(kind=kind.strip(), **kw)  # type: ignore[arg-type]
-
-    @classmethod
-    def from_flags(
-        cls,
-        kind: str,
-        epochs: int | None = None,
-        lr: float | None = None,
-        input_size: int | None = None,
-        balance: str | None = None,
-    ) -> ClassifierConfig:
-        """The config that ``--epochs``, ``--lr``, ``--input-size`` and ``--balance`` ask for, for any
-        kind: for the linear head (full-batch steps on cached features) ``--epochs`` and ``--lr`` set
-        ``linear_epochs`` and ``linear_lr``."""
-        c = cls.from_spec(kind)
-        if input_size is not None:
-            c = replace(c, input_size=input_size)
-        if balance is not None:
-            c = replace(c, balance=balance)
-        if c.kind == "efficientnet-lite0-linear":
-            return replace(
-                c,
-                linear_epochs=epochs if epochs is not None else c.linear_epochs,
-                linear_lr=lr if lr is not None else c.linear_lr,
-            )
-        return replace(c, epochs=epochs if epochs is not None else c.epochs, lr=lr if lr is not None else c.lr)
-
-    def validate(self) -> None:
-        """The kind must be registered, sizes and rates in range; the message names the flag."""
-        CLASSIFIERS.entry(self.kind)  # an unknown kind gets "did you mean"
-        if not 32 <= self.input_size <= 512:
-            raise ConfigError(f"input_size must be 32..512, got {self.input_size} (--input-size)")
-        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0 or self.linear_epochs < 1 or self.linear_lr <= 0:
-            raise ConfigError("epochs and batch_size must be at least 1 and lr positive (--epochs, --lr)")
-        if not 0 <= self.augment <= 16:
-            raise ConfigError(f"augment must be 0..16 copies a crop, got {self.augment} (--augment)")
-        if self.balance not in BALANCE:
-            raise ConfigError(f"balance must be one of {', '.join(BALANCE)}, got {self.balance!r} (--balance)")
-        if self.layers not in LAYERS:
-            raise ConfigError(
-                f"layers must be one of {', '.join(LAYERS)}, got {self.layers!r} (--classifier KIND:layers=...)"
-            )
+DEFAULT_LAYERS = ClassifierConfig().layers
 
 
 def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | None, balance: str) -> np.ndarray:
@@ -577,21 +463,6 @@ def make_classifier(
 ) -> PropertyClassifier:
     """An untrained classifier of a kind."""
     return PropertyClassifier(ClassifierConfig(kind=kind, **kw), pair, features)
-
-
-def _kind(kind: str):
-    def make(config: ClassifierConfig | None = None, pair: str = "", features: FeatureCache | None = None):
-        cfg = replace(config, kind=kind) if config is not None else ClassifierConfig(kind=kind)
-        return PropertyClassifier(cfg, pair, features)
-
-    return make
-
-
-# a kind is made with (config, pair, features) and gives an object with fit, predict_proba, save and
-# cfg.threshold, as PropertyClassifier; the built-in kinds are PropertyClassifier's three
-CLASSIFIERS: Registry[PropertyClassifier] = Registry("classifier", "--classifier")
-for _name, _doc in KINDS.items():
-    CLASSIFIERS.register(_name, _kind(_name), _doc)
 
 
 def load_classifier(path: Path, features: FeatureCache | None = None) -> PropertyClassifier:

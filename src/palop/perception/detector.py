@@ -8,7 +8,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..registry import Registry
+from ..registry import DETECTORS
 from .geometry import box_of_mask
 
 __all__ = [
@@ -87,29 +87,10 @@ class GroundTruthDetector(Detector):
         return out
 
 
-DETECTORS: Registry[Detector] = Registry("detector", "--detector")
-
-
 def register_detector(name: str, factory, doc: str = "", replace: bool = False) -> None:
     """Register a Detector class or factory (``"module:Class"`` or the object); ``--detector NAME[:ARG]``
     then makes it, passing ARG as ``arg=`` when given."""
     DETECTORS.register(name, factory, doc, replace=replace)
-
-
-register_detector(
-    "gt", "palop.perception.detector:GroundTruthDetector", "the simulator's instance segmentation (the paper's GTD)"
-)
-register_detector(
-    "noisy",
-    "palop.perception.noisy:NoisyDetector",
-    "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..",
-)
-DETECTORS.register(
-    "learned",
-    "palop.perception.learned:LearnedDetector",
-    "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]",
-    extra="learn",
-)
 
 
 def detector_names() -> list[str]:
@@ -117,17 +98,10 @@ def detector_names() -> list[str]:
     return DETECTORS.names()
 
 
-def make_detector(spec: str, **kw) -> Detector:
-    """A detector from its spec: ``gt``, ``noisy:0.2`` / ``noisy:miss=0.2,fp=0.1``, ``learned[:WEIGHTS]``,
-    or a registered ``NAME[:ARG]``."""
-    name, _, arg = spec.partition(":")
-    factory = DETECTORS.entry(name).load()
-    if name == "noisy" and arg:
-        from .noisy import parse_noise
+def make_detector(spec, **kw) -> Detector:
+    """A detector from its config (:class:`palop.config.DetectorConfig`) or its spec: ``gt``,
+    ``noisy:0.2`` / ``noisy:miss=0.2,fp=0.1``, ``learned[:WEIGHTS]``, or a registered ``NAME[:ARG]``."""
+    from ..config.tree import DetectorConfig
 
-        kw = {**parse_noise(arg), **kw}
-    elif name == "learned" and arg:
-        kw = {"weights": arg, **kw}
-    elif arg:
-        kw = {"arg": arg, **kw}
-    return factory(**kw)
+    cfg = spec if isinstance(spec, DetectorConfig) else DetectorConfig.from_spec(str(spec))
+    return DETECTORS.entry(cfg.kind).load()(**{**cfg.options, **kw})

@@ -11,32 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.tree import parse_noise
 from ..errors import ConfigError
 from .detector import Detection, Detector, GroundTruthDetector
 
 __all__ = ["NoisyDetector", "parse_noise"]
-
-
-def parse_noise(spec: str) -> dict[str, float]:
-    """'0.2' or 'miss=0.2,fp=0.1,...' -> rates."""
-    keys = ("miss", "fp", "confuse", "jitter")
-    spec = spec.strip()
-    try:
-        if "=" not in spec:
-            x = float(spec)
-            return {"miss": x, "fp": x, "confuse": x, "jitter": x / 2}
-        out = {k: 0.0 for k in keys}
-        for part in spec.split(","):
-            k, _, v = part.partition("=")
-            k = k.strip()
-            if k not in keys:
-                raise ConfigError(
-                    f"noisy detector: unknown rate {k!r} (known: {', '.join(keys)}) in --detector noisy:{spec}"
-                )
-            out[k] = float(v)
-        return out
-    except ValueError as e:
-        raise ConfigError(f"noisy detector: cannot read {spec!r}; use noisy:0.2 or noisy:miss=0.2,fp=0.1") from e
 
 
 class NoisyDetector(Detector):

@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from ..pddl.ast import Domain, Problem
-from ..registry import Registry
+from ..registry import PLANNERS
 
 __all__ = [
     "Plan",
@@ -97,9 +97,6 @@ class Planner(ABC):
         """Release resources (caches, processes)."""
 
 
-PLANNERS: Registry[Planner] = Registry("planner", "--planner")
-
-
 def register(name: str, entry_point: str, doc: str, replace: bool = False) -> None:
     """Register a backend by ``"module:Class"``; imported only when chosen."""
     PLANNERS.register(name, entry_point, doc, replace=replace)
@@ -113,16 +110,3 @@ def planner_names() -> dict[str, str]:
 def make_planner(name: str, **kwargs) -> Planner:
     """A planner backend by name (an unknown name gets "did you mean")."""
     return PLANNERS.make(name, **kwargs)
-
-
-register(
-    "palop",
-    "palop.planning.incremental:IncrementalPlanner",
-    "fast replanning path: cached grounding, relevance pruning, Fast Downward search (default)",
-)
-register("fd", "palop.planning.fast_downward:FastDownwardCLI", "the Fast Downward driver as a subprocess (lama-first)")
-register(
-    "fd-translate",
-    "palop.planning.fast_downward:FastDownwardTranslate",
-    "Fast Downward's translator in-process, piped to its search binary",
-)

@@ -215,6 +215,11 @@ class HouseSim:
                 mark(o.center[0] - r, o.center[1] - r, o.center[0] + r, o.center[1] + r)
         self.occ = occ
 
+    @property
+    def size(self) -> tuple[float, float]:
+        """The room's width and depth, metres."""
+        return self.spec.size
+
     def free(self, x: float, y: float) -> bool:
         """Whether the agent (a disc) fits at (x, y). The disc is shrunk by a micrometre, so a
         position that float rounding puts a hair to either side of a cell's edge gets one answer

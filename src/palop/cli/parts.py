@@ -1,0 +1,94 @@
+"""Commands that list the parts a user can swap (environments, detectors, classifiers) and show the simulator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .common import app, fail, handled
+
+sim_app = typer.Typer(no_args_is_help=True, help="The embedded simulator: scenes, renders, the gallery.")
+app.add_typer(sim_app, name="sim")
+
+
+@app.command()
+@handled
+def envs() -> None:
+    """List the registered environments."""
+    from ..envs.registry import ENVIRONMENTS
+
+    for n, doc in ENVIRONMENTS.docs().items():
+        typer.echo(f"{n:12s} {doc}")
+
+
+@app.command()
+@handled
+def detectors() -> None:
+    """List the registered detectors (--detector NAME[:ARG])."""
+    from ..perception.detector import DETECTORS
+
+    for n, doc in DETECTORS.docs().items():
+        typer.echo(f"{n:12s} {doc}")
+
+
+@sim_app.command("scenes")
+@handled
+def sim_scenes(
+    split: str | None = typer.Option(
+        None, "--split", help="train, val, test (the 120 of the paper's split) or heldout (indices 30 up)"
+    ),
+    heldout: int = typer.Option(5, "--heldout", min=0, help="held-out scenes a room kind listed with --split heldout"),
+) -> None:
+    """List the scenes with their split, size and object count (any KIND_30 and up is a held-out layout)."""
+    from ..sim import generate_scene, heldout_names, scene_names, scene_split
+
+    if split not in (None, "train", "val", "test", "heldout"):
+        raise fail(f"--split must be train, val, test or heldout, not {split!r}")
+    for n in heldout_names(heldout) if split == "heldout" else scene_names():
+        sp = scene_split(n)
+        if split and sp != split:
+            continue
+        s = generate_scene(n)
+        typer.echo(f"{n:16s} {sp:7s} {s.size[0]:.2f} x {s.size[1]:.2f} m  {len(s.objects):3d} objects")
+
+
+@sim_app.command("render")
+@handled
+def sim_render(
+    scene: str = typer.Argument(..., help="scene name, e.g. kitchen_25 (see `palop sim scenes`)"),
+    out: Path = typer.Option(Path("scene.png"), "-o", "--out", help="PNG file to write"),
+    width: int = typer.Option(640, "--width", help="image width, pixels"),
+    height: int = typer.Option(480, "--height", help="image height, pixels"),
+    fov: float = typer.Option(90.0, "--fov", help="vertical field of view, degrees"),
+    seed: int = typer.Option(0, "--seed", help="seed of the camera pose and the property values"),
+) -> None:
+    """Render one view of a scene to a PNG."""
+    from ..sim.gallery import render_scene
+
+    render_scene(scene, out, width, height, seed, fov)
+    typer.echo(f"wrote {out}")
+
+
+@sim_app.command("gallery")
+@handled
+def sim_gallery(
+    out: Path = typer.Option(Path("docs/images/sim-gallery.png"), "-o", "--out", help="PNG file to write"),
+    tile: int = typer.Option(112, "--tile", min=32, help="side of each tile, pixels"),
+) -> None:
+    """One image: a test scene of each room kind and every (type, property) pair, false | true."""
+    from ..sim.gallery import gallery
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    gallery(out, tile, progress=lambda t, p: typer.echo(f"  {t} {p}", err=True))
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+@handled
+def classifiers() -> None:
+    """List the property classifiers."""
+    from ..learn.classifiers import classifier_names
+
+    for n, doc in classifier_names().items():
+        typer.echo(f"{n:26s} {doc}")
