@@ -56,7 +56,7 @@ def main() -> None:
             present = {o.type for o in generate_scene(sc).objects}
             ps = [p for p in pairs if p.type in present]
             t = time.perf_counter()
-            s = run_agent(RunConfig(env=EnvConfig("household", sc), agent=AgentConfig(iterations=iterations),
+            s = run_agent(RunConfig(env=EnvConfig("household", sc), agent=AgentConfig.short(iterations=iterations),
                                     classifier="none"), work / sc, pairs)
             wall = time.perf_counter() - t
             both = [k for k, c in s["pairs"].items() if c["positive"] and c["negative"]]

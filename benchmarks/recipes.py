@@ -446,7 +446,7 @@ def quick_runs(work: Path) -> Path:
 
     cfg = RunConfig(
         env=EnvConfig(name="household", scene="kitchen_20"),
-        agent=AgentConfig(iterations=400, sufficient=30, pair_order="nearest"),
+        agent=AgentConfig.short(iterations=400, sufficient=30, pair_order="nearest"),
     )
     run_scene(cfg, work / "kitchen_20" / "gtd-0", gt=work / "kitchen_20" / "G", gt_poses=150)
     return work

@@ -32,7 +32,7 @@ from palop.config import AgentConfig, EnvConfig, RunConfig
 env, scene, iterations, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), Path(sys.argv[4])
 def progress(p):
     print(p["iteration"], p["samples"], flush=True)   # reported after the samples were committed
-cfg = RunConfig(env=EnvConfig(env, scene), agent=AgentConfig(iterations=iterations), classifier="none")
+cfg = RunConfig(env=EnvConfig(env, scene), agent=AgentConfig.short(iterations=iterations), classifier="none")
 run_agent(cfg, out, progress=progress, resume=(out / "config.json").exists())
 """
 

@@ -51,7 +51,7 @@ def main() -> None:
             for rf in (0, 1):
                 cfg = RunConfig(
                     env=EnvConfig("household", a.scene),
-                    agent=AgentConfig(iterations=n, record_frames=rf),
+                    agent=AgentConfig.short(iterations=n, record_frames=rf),
                     classifier="none",
                 )
                 t = time.perf_counter()

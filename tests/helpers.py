@@ -56,4 +56,4 @@ def run_config(scene="bathroom_25", iterations=500, pairs="all", env="household"
     from palop.config import AgentConfig, DomainConfig, EnvConfig, RunConfig
 
     return RunConfig(env=EnvConfig(env, scene), domain=DomainConfig(pairs=pairs),
-                     agent=AgentConfig(iterations=iterations, **agent), detector=detector, classifier=classifier)
+                     agent=AgentConfig.short(iterations=iterations, **agent), detector=detector, classifier=classifier)

@@ -49,7 +49,7 @@ RUNNER = textwrap.dedent("""
     def progress(p):
         print(p["samples"], flush=True)   # reported after the samples were committed
     cfg = RunConfig(env=EnvConfig("household", "bathroom_25"), domain=DomainConfig(pairs=sys.argv[2]),
-                    agent=AgentConfig(iterations=600), classifier="none")
+                    agent=AgentConfig.short(iterations=600), classifier="none")
     run_agent(cfg, Path(sys.argv[1]), progress=progress)
 """)
 

@@ -199,7 +199,7 @@ def test_the_agent_learns_every_pair_on_the_fake(tmp_path, opened):
     c = FakeController(width=W, height=W, snapToGrid=False, rotateStepDegrees=30, renderDepthImage=True,
                        renderInstanceSegmentation=True, states={"Fridge": {"isOpen": True}} if opened else None)
     env = AI2ThorEnv("FloorPlan26", controller=c, width=W, height=W)
-    cfg = RunConfig(env=EnvConfig("ai2thor", "FloorPlan26"), agent=AgentConfig(iterations=800, sufficient=5),
+    cfg = RunConfig(env=EnvConfig("ai2thor", "FloorPlan26"), agent=AgentConfig.short(iterations=800, sufficient=5),
                     classifier="none")
     s = run_agent(cfg, tmp_path / "run", env=env)
     present = {"(fridge, is_open)", "(mug, dirty)", "(mug, filled)", "(desklamp, toggled)", "(bowl, dirty)",

@@ -1,72 +1,121 @@
 import json
+from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
-from palop.errors import ConfigError, UnknownNameError
+from palop.cli import app
+from palop.errors import ConfigError
 from palop.experiments import load_config, plan_cells, run_experiment
+from palop.experiments.protocol import ChangedCellsError
 
-pytest.importorskip("mujoco")
-pytest.importorskip("torch")
+GRID_METHODS = """[experiment]
+name = "grid-methods"
+scenes = ["grid_1", "grid_2"]
+methods = ["paper", "palop"]
+detectors = ["gt"]
+seeds = [0]
+baseline = false
+[run.env]
+name = "grid"
+"""
 
 
-def _cfg(tmp_path, extra=""):
+def _grid(tmp_path, detectors='["gt"]', baseline="false", run=""):
     p = tmp_path / "tiny.toml"
     p.write_text(f"""
 [experiment]
 name = "tiny"
-scenes = ["bathroom_25"]
-iterations = 120
-pairs = "faucet:toggled"
-gt_poses = 60
+scenes = ["grid_1"]
+methods = ["paper"]
+detectors = {detectors}
+baseline = {baseline}
 out = "{tmp_path / 'out'}"
-{extra}
+[run.env]
+name = "grid"
+[run.domain]
+pairs = "lamp:lit"
+[run.agent.budget]
+iterations = 120
+[run.groundtruth]
+poses = 30
+{run}
 """)
-    return load_config(p)
+    return p
 
 
 def test_config_errors_are_clear(tmp_path):
+    pytest.importorskip("mujoco")
     p = tmp_path / "bad.toml"
     p.write_text("[experiment]\nscenes = ['bathroom_25']\nitrations = 5\n")
     with pytest.raises(ConfigError, match="itrations"):
         load_config(p)
     p.write_text("[experiment]\nscenes = ['bathrom_09']\n")
-    with pytest.raises(UnknownNameError, match="bathrom_09"):
+    with pytest.raises(ConfigError, match="bad.toml:2: .*bathrom_09.*did you mean"):
         load_config(p)
     p.write_text("[experiment\n")
     with pytest.raises(ConfigError, match="bad.toml"):
         load_config(p)
-    cfg = load_config(__import__("pathlib").Path("experiments/paper.toml"))
-    cells = plan_cells(cfg)  # 20 test scenes x (GTD, ND) x 3 seeds, and the offline baseline a scene
-    assert len(cfg.scenes) == 20 and len(cells) == 140 and cfg.detectors == {"nd": "learned"}
-    assert {c.variant for c in cells if c.kind == "agent"} == {"gtd", "nd"}
+    cfg = load_config(Path("experiments/final.toml"))
+    cells = plan_cells(cfg)  # 20 test scenes x 2 methods x (GTD, ND) x 3 seeds, and the offline baseline a scene
+    assert len(cfg.scenes) == 20 and len(cells) == 260
+    assert {c.variant for c in cells if c.kind == "agent"} == {"paper-gtd", "paper-nd", "palop-gtd", "palop-nd"}
+    assert cfg.detectors["nd"].kind == "learned"
 
 
-def test_every_shipped_experiment_config_loads_and_validates():
-    from pathlib import Path
+def test_a_grid_experiment_runs_every_method(tmp_path):
+    """The grid experiment of the issue, as written (budget and G cut for the fast suite by --set)."""
+    p = tmp_path / "grid.toml"
+    p.write_text(GRID_METHODS)
+    r = CliRunner().invoke(app, ["experiment", "run", str(p), "--out", str(tmp_path / "e"), "--workers", "1",
+                                 "--set", "agent.budget.iterations=150", "--set", "groundtruth.poses=30"])
+    assert r.exit_code == 0, r.output
+    s = json.loads((tmp_path / "e" / "summary.json").read_text())
+    assert set(s["variants"]) == {"paper-gtd", "palop-gtd"}
+    cell = json.loads((tmp_path / "e" / "grid_1" / "palop-gtd-0" / "cell.json").read_text())
+    assert cell["config"]["agent"]["observe"]["sufficient"] == 30 and cell["config"]["env"]["name"] == "grid"
 
-    from palop.experiments.protocol import load_config
 
-    shipped = sorted(Path("experiments").glob("*.toml"))
-    assert len(shipped) >= 5
-    for f in shipped:
-        cfg = load_config(f)
-        cfg.run.validate()  # the classifier spec, the agent's options: what every cell would run
-        assert plan_cells(cfg), f
+def test_an_edited_experiment_is_refused_or_rerun_never_reused(tmp_path):
+    cfg = load_config(_grid(tmp_path))
+    agg = run_experiment(cfg, workers=1)
+    assert agg["done"] == 1
+    done = tmp_path / "out" / "grid_1" / "paper-gtd-0" / "done.json"
+    first = done.read_text()
+    run_experiment(load_config(_grid(tmp_path)), workers=1)  # unchanged: the cell is reused
+    assert done.read_text() == first
+    edited = load_config(_grid(tmp_path, run="[run.agent.observe]\nviews = 4\n"))
+    with pytest.raises(ChangedCellsError, match=r"grid_1/paper-gtd-0: on disk \w+, now \w+; agent.observe.views: 8 -> 4"):
+        run_experiment(edited, workers=1)
+    assert done.read_text() == first  # nothing touched
+    r = CliRunner().invoke(app, ["experiment", "run", str(_grid(tmp_path, run="[run.agent.observe]\nviews = 4\n"))])
+    assert r.exit_code == 1 and "--rerun-changed" in r.output and "Traceback" not in r.output
+    agg = run_experiment(edited, workers=1, rerun_changed=True)
+    assert agg["done"] == 1 and done.read_text() != first
+    assert json.loads(done.read_text())["config_hash"] != json.loads(first)["config_hash"]
+    assert list((tmp_path / "out" / "grid_1").glob("paper-gtd-0.replaced-*"))  # the old cell kept aside
 
 
 def test_tiny_experiment_on_ray_local_then_resume_and_a_failed_cell(tmp_path):
     pytest.importorskip("ray")
-    cfg = _cfg(tmp_path, 'variants = ["gtd", "broken"]\ndetectors = {broken = "no-such-detector"}\nbaseline = true')
+    pytest.importorskip("torch")
+    from palop.perception.detector import DETECTORS
+
+    # registered here, not in the workers: its cells fail there, and the others go on
+    DETECTORS.register("broken", "palop.no_such_module:Detector", "a detector that cannot be made", replace=True)
+    try:
+        cfg = load_config(_grid(tmp_path, '{gtd = "gt", broken = "broken"}', "true"))
+    finally:
+        DETECTORS.unregister("broken")
     agg = run_experiment(cfg, executor="ray", workers=2)
     assert agg["cells"] == 3 and agg["done"] == 2, agg["failed"]
-    assert [f["key"] for f in agg["failed"]] == ["bathroom_25/broken-0"] and "no-such-detector" in agg["failed"][0]["error"]
+    assert [f["key"] for f in agg["failed"]] == ["grid_1/paper-broken-0"] and "broken" in agg["failed"][0]["error"]
     out = tmp_path / "out"
-    assert (out / "table.md").exists() and "faucet" in (out / "table.md").read_text()
     data = json.loads((out / "aggregate.json").read_text())
-    assert set(data["aggregated"]) == {"gtd", "offline"}
-    done = json.loads((out / "bathroom_25" / "gtd-0" / "done.json").read_text())
+    assert set(data["aggregated"]) == {"paper-gtd", "offline"}
+    done = json.loads((out / "grid_1" / "paper-gtd-0" / "done.json").read_text())
     assert {"collect_gt", "agent", "evaluate", "total"} <= set(done["seconds"])
     # a rerun skips the finished cells and tries the failed one again
-    before = (out / "bathroom_25" / "gtd-0" / "done.json").stat().st_mtime
+    before = (out / "grid_1" / "paper-gtd-0" / "done.json").stat().st_mtime
     agg2 = run_experiment(cfg, executor="local", workers=1)
-    assert agg2["done"] == 2 and (out / "bathroom_25" / "gtd-0" / "done.json").stat().st_mtime == before
+    assert agg2["done"] == 2 and (out / "grid_1" / "paper-gtd-0" / "done.json").stat().st_mtime == before

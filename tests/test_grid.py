@@ -275,7 +275,7 @@ from palop.config import AgentConfig, EnvConfig, RunConfig
 out = Path(sys.argv[1])
 def progress(p):
     print(p["iteration"], flush=True)
-cfg = RunConfig(env=EnvConfig("grid", "grid_3"), agent=AgentConfig(iterations=400), classifier="none")
+cfg = RunConfig(env=EnvConfig("grid", "grid_3"), agent=AgentConfig.short(iterations=400), classifier="none")
 run_agent(cfg, out, progress=progress, resume=(out / "config.json").exists())
 """
 

@@ -154,7 +154,7 @@ def test_close_to_holds_at_every_node_approach_picks_for_a_large_object():
     nav = _open_navigator()
     bed = types.SimpleNamespace(position=(0.0, 0.0, 0.4), extent=1.0)
     nav.body.anchor = lambda c: bed
-    close = AgentConfig().close_distance
+    close = AgentConfig().navigate.close_distance
     goals = nav.lattice.nodes_near(nav.map, 0.0, 0.0, 0.5 + 0.5 * bed.extent, 1.1 + 0.5 * bed.extent)
     assert goals
     centre, side = [], []

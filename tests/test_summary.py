@@ -200,7 +200,7 @@ def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
     from palop.learn import Dataset
     from palop.pipeline import run_scene
 
-    cfg = RunConfig(env=EnvConfig("grid", "grid_0"), agent=AgentConfig(iterations=400))
+    cfg = RunConfig(env=EnvConfig("grid", "grid_0"), agent=AgentConfig.short(iterations=400))
     r = run_scene(cfg, tmp_path / "cell", gt_poses=60, retrain_final=True)
     run = r["run"]
     assert (run / "models-agent").is_dir() and any((run / "models-agent").glob("*.pt"))

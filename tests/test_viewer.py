@@ -21,7 +21,7 @@ needs_chromium = pytest.mark.skipif(
 def _grid_run(path, record_frames=1, iterations=200):
     cfg = RunConfig(
         env=EnvConfig("grid", "grid_0"),
-        agent=AgentConfig(iterations=iterations, record_frames=record_frames),
+        agent=AgentConfig.short(iterations=iterations, record_frames=record_frames),
         classifier="none",
     )
     return run_agent(cfg, path)

@@ -25,6 +25,7 @@ from .tree import (
     DEFAULT_SUFFICIENT,
     G_SEED,
     G_TRAIN_OFFSET,
+    LEGACY_AGENT,
     AgentConfig,
     BudgetConfig,
     ClassifierConfig,

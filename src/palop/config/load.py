@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from ..errors import ConfigError
-from .tree import ClassifierConfig, ConfigKeyError, DetectorConfig, RunConfig
+from .tree import LEGACY_AGENT, ClassifierConfig, ConfigKeyError, DetectorConfig, RunConfig
 
 __all__ = [
     "Layers",
@@ -32,39 +32,6 @@ __all__ = [
     "upgrade_legacy",
 ]
 
-# keys of the flat agent table of palop 0.2 and where they live now
-LEGACY_AGENT = {
-    "iterations": "budget.iterations",
-    "planner": "planning.planner",
-    "plan_timeout": "planning.timeout",
-    "pair_order": "planning.pair_order",
-    "min_sightings": "planning.min_sightings",
-    "max_failures": "planning.max_failures",
-    "max_repeats": "planning.max_repeats",
-    "sufficient": "observe.sufficient",
-    "observe_views": "observe.views",
-    "observe_frames": "observe.frames",
-    "observe_near": "observe.near",
-    "observe_far": "observe.far",
-    "observe_viewpoints": "observe.viewpoints",
-    "observe_look": "observe.look",
-    "observe_tilt": "observe.tilt",
-    "mix_others": "observe.mix_others",
-    "close_distance": "navigate.close_distance",
-    "map_radius": "navigate.map_radius",
-    "passive_labels": "label.passive",
-    "distinct_views": "label.distinct_views",
-    "rebalance": "label.rebalance",
-    "other_objects": "label.other_objects",
-    "refine": "refine.mode",
-    "refine_views": "refine.views",
-    "refine_far": "refine.far",
-    "observe_budget": "budget.observe",
-    "explore_budget": "budget.explore",
-    "nav_budget": "budget.navigate",
-    "record_frames": "record.every",
-    "frame_size": "record.size",
-}
 
 
 def _type_name(t: Any) -> str:

@@ -49,6 +49,7 @@ __all__ = [
     "RunConfig",
     "TrainConfig",
     "ConfigKeyError",
+    "LEGACY_AGENT",
     "validate_tree",
     "DEFAULT_CLASSIFIER",
     "DEFAULT_ITERATIONS",
@@ -62,6 +63,40 @@ DEFAULT_ITERATIONS = 2000  # the paper's budget a run
 DEFAULT_SUFFICIENT = 50  # samples of (t, v) that suffice, unless the environment recommends another
 G_SEED = 7  # the seed of every scene's ground-truth set G
 G_TRAIN_OFFSET = 1000  # G-train (the offline baseline's training set) is drawn with G's seed + this
+
+# the agent's settings by their short names (the flat agent table of palop 0.2) and where they live now
+LEGACY_AGENT = {
+    "iterations": "budget.iterations",
+    "planner": "planning.planner",
+    "plan_timeout": "planning.timeout",
+    "pair_order": "planning.pair_order",
+    "min_sightings": "planning.min_sightings",
+    "max_failures": "planning.max_failures",
+    "max_repeats": "planning.max_repeats",
+    "sufficient": "observe.sufficient",
+    "observe_views": "observe.views",
+    "observe_frames": "observe.frames",
+    "observe_near": "observe.near",
+    "observe_far": "observe.far",
+    "observe_viewpoints": "observe.viewpoints",
+    "observe_look": "observe.look",
+    "observe_tilt": "observe.tilt",
+    "mix_others": "observe.mix_others",
+    "close_distance": "navigate.close_distance",
+    "map_radius": "navigate.map_radius",
+    "passive_labels": "label.passive",
+    "distinct_views": "label.distinct_views",
+    "rebalance": "label.rebalance",
+    "other_objects": "label.other_objects",
+    "refine": "refine.mode",
+    "refine_views": "refine.views",
+    "refine_far": "refine.far",
+    "observe_budget": "budget.observe",
+    "explore_budget": "budget.explore",
+    "nav_budget": "budget.navigate",
+    "record_frames": "record.every",
+    "frame_size": "record.size",
+}
 
 
 class ConfigKeyError(ConfigError):
@@ -217,6 +252,29 @@ class AgentConfig:
             return self
         n = int((recommended or {}).get("sufficient", DEFAULT_SUFFICIENT))
         return replace(self, observe=replace(self.observe, sufficient=n))
+
+    @classmethod
+    def short(cls, **settings: Any) -> AgentConfig:
+        """An AgentConfig from short names: ``AgentConfig.short(iterations=400, sufficient=20)``
+        (:data:`LEGACY_AGENT` says where each lives; ``seed`` is the agent's own)."""
+        from .load import from_dict, nest
+
+        tree: dict = {}
+        for k, v in settings.items():
+            if k != "seed" and k not in LEGACY_AGENT:
+                raise ConfigError(f"unknown agent setting {k!r} (short names: {', '.join(LEGACY_AGENT)})")
+            path = "seed" if k == "seed" else LEGACY_AGENT[k]
+            head, _, _ = path.partition(".")
+            part = nest(path, v)
+            if head in tree and isinstance(tree[head], dict):
+                tree[head].update(part[head])
+            else:
+                tree.update(part)
+        return from_dict(cls, tree, "agent")
+
+    def validate(self) -> None:
+        """Every value in range; the message names the key path (``agent.observe.views``)."""
+        validate_tree(self, "agent")
 
     @property
     def sufficient(self) -> int:
@@ -425,6 +483,13 @@ class RunConfig:
     classifier: ClassifierConfig = _sub(ClassifierConfig)
     train: TrainConfig = _sub(TrainConfig)
     groundtruth: GroundTruthConfig = _sub(GroundTruthConfig)
+
+    def __post_init__(self) -> None:
+        # the shorthands: RunConfig(detector="noisy:0.2", classifier="none")
+        if isinstance(self.detector, str):
+            self.detector = DetectorConfig.from_spec(self.detector)
+        if isinstance(self.classifier, str):
+            self.classifier = ClassifierConfig.from_spec(self.classifier)
 
     def validate(self) -> None:
         """Every value in range and every registered name known, else ConfigKeyError naming its key path."""
