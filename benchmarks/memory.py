@@ -40,7 +40,8 @@ def main() -> None:
     try:
         for i in range(n):
             cfg = RunConfig(env=EnvConfig("grid", f"grid_{i}"), agent=AgentConfig.short(iterations=400))
-            run_scene(cfg, work / f"cell{i}", gt_poses=60)
+            cfg.groundtruth.poses = 60
+            run_scene(cfg, work / f"cell{i}")
             rows.append({"cell": i + 1, "rss_mb": round(rss_mb(), 1), "seconds": round(time.perf_counter() - t0, 1)})
             print(f"cell {i + 1:3d}  RSS {rows[-1]['rss_mb']:8.1f} MiB  {rows[-1]['seconds']:6.1f} s", flush=True)
     finally:

@@ -448,7 +448,8 @@ def quick_runs(work: Path) -> Path:
         env=EnvConfig(name="household", scene="kitchen_20"),
         agent=AgentConfig.short(iterations=400, sufficient=30, pair_order="nearest"),
     )
-    run_scene(cfg, work / "kitchen_20" / "gtd-0", gt=work / "kitchen_20" / "G", gt_poses=150)
+    cfg.groundtruth.poses = 150
+    run_scene(cfg, work / "kitchen_20" / "gtd-0", gt=work / "kitchen_20" / "G")
     return work
 
 

@@ -204,31 +204,31 @@ class RunDir:
         """Save the run's summary (atomically)."""
         write_json(self.summary, data, indent=2)
 
-    def detector(self) -> str:
-        """The run's detector spec (from config.json; older runs kept it in the agent table)."""
-        if not self.config.exists():
-            return "gt"
-        cfg = self.read_config()
-        run = cfg.get("run", cfg) if isinstance(cfg, dict) else {}
-        d = run.get("detector") if isinstance(run, dict) else None
-        if isinstance(d, dict):  # the tree's table: its spec
-            from .config.tree import DetectorConfig
+    def run_config(self):
+        """The run's config tree (:class:`palop.config.RunConfig`) from config.json, older layouts
+        upgraded; None when the run has none. Readers take the config from here, never by key."""
+        from .config import ConfigKeyError, RunConfig, from_dict, upgrade_legacy
 
-            try:
-                return DetectorConfig(str(d.get("kind", "gt")), dict(d.get("options") or {})).spec
-            except (TypeError, ValueError):
-                return "gt"
-        agent = cfg.get("agent", {}) if isinstance(cfg, dict) else {}
-        return str(d or (agent.get("detector") if isinstance(agent, dict) else None) or "gt")
-
-    def scene(self) -> str | None:
-        """The run's scene (from config.json; older runs kept it in the agent table)."""
         if not self.config.exists():
             return None
-        cfg = self.read_config()
-        if "run" in cfg:
-            return cfg["run"].get("env", {}).get("scene")
-        return cfg.get("agent", {}).get("scene")
+        raw = self.read_config()
+        run = raw.get("run") if isinstance(raw, dict) else None
+        if not isinstance(run, dict):
+            raise ConfigError(f"{self.config} has no 'run' table: not a config palop wrote")
+        try:
+            return from_dict(RunConfig, upgrade_legacy(run))
+        except ConfigKeyError as e:
+            raise ConfigKeyError(e.path, e.detail, str(self.config)) from None
+
+    def detector(self) -> str:
+        """The run's detector spec (``gt`` for a run without a config)."""
+        cfg = self.run_config()
+        return cfg.detector.spec if cfg is not None else "gt"
+
+    def scene(self) -> str | None:
+        """The run's scene."""
+        cfg = self.run_config()
+        return cfg.env.scene if cfg is not None else None
 
     def segments(self) -> tuple[int, int]:
         """(segments started so far, iterations done) from the trace; lines cut by a kill are skipped."""

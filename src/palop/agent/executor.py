@@ -24,7 +24,7 @@ from ..pddl import Pair
 from ..pddl.compiler import LEARNING_ACTIONS
 
 if TYPE_CHECKING:
-    from .loop import Agent
+    from .state import AgentState
 
 __all__ = ["Executor", "OutOfBudget"]
 
@@ -34,9 +34,9 @@ class OutOfBudget(Exception):
 
 
 class Executor:
-    """Carries out the plan's actions for an :class:`~palop.agent.loop.Agent`."""
+    """Carries out the plan's actions for an :class:`~palop.agent.state.AgentState`."""
 
-    def __init__(self, agent: Agent) -> None:
+    def __init__(self, agent: AgentState) -> None:
         self.a = agent
         self.effects = agent.c.base_effects()
         self.binding = dict(getattr(agent.env, "binding", {}) or {})

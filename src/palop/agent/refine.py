@@ -37,7 +37,7 @@ import numpy as np
 from ..pddl import Pair
 
 if TYPE_CHECKING:
-    from .loop import Agent
+    from .state import AgentState
 
 __all__ = ["Refiner", "RefineState"]
 
@@ -77,9 +77,9 @@ def _xent(q: float, value: bool) -> float:
 
 
 class Refiner:
-    """Runs the refine phase of an :class:`~palop.agent.loop.Agent` until its budget is spent."""
+    """Runs the refine phase of an :class:`~palop.agent.state.AgentState` until its budget is spent."""
 
-    def __init__(self, agent: Agent) -> None:
+    def __init__(self, agent: AgentState) -> None:
         self.a = agent
         self.st: RefineState = agent.refined
 

@@ -33,7 +33,6 @@ __all__ = [
 ]
 
 
-
 def _type_name(t: Any) -> str:
     return {int: "an integer", float: "a number", str: "a string", bool: "true or false", dict: "a table"}.get(
         t, getattr(t, "__name__", str(t))

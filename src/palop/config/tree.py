@@ -257,20 +257,15 @@ class AgentConfig:
     def short(cls, **settings: Any) -> AgentConfig:
         """An AgentConfig from short names: ``AgentConfig.short(iterations=400, sufficient=20)``
         (:data:`LEGACY_AGENT` says where each lives; ``seed`` is the agent's own)."""
-        from .load import from_dict, nest
+        from dataclasses import replace
 
-        tree: dict = {}
+        agent = cls(seed=int(settings.pop("seed", 0)))
         for k, v in settings.items():
-            if k != "seed" and k not in LEGACY_AGENT:
+            if k not in LEGACY_AGENT:
                 raise ConfigError(f"unknown agent setting {k!r} (short names: {', '.join(LEGACY_AGENT)})")
-            path = "seed" if k == "seed" else LEGACY_AGENT[k]
-            head, _, _ = path.partition(".")
-            part = nest(path, v)
-            if head in tree and isinstance(tree[head], dict):
-                tree[head].update(part[head])
-            else:
-                tree.update(part)
-        return from_dict(cls, tree, "agent")
+            group, leaf = LEGACY_AGENT[k].split(".")
+            agent = replace(agent, **{group: replace(getattr(agent, group), **{leaf: v})})
+        return agent
 
     def validate(self) -> None:
         """Every value in range; the message names the key path (``agent.observe.views``)."""

@@ -77,15 +77,16 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
     T = Dataset(run_dir)
     parts = [f"<h1>palop run {html.escape(run_dir.name)}</h1>"]
     try:
-        cfg = summary.get("config", {})
+        cfg = rd.run_config()
         acc = summary.get("label_accuracy")
         parts.append(
             "<h2>The run</h2><ul>"
             + "".join(
                 f"<li>{html.escape(str(k))}: {html.escape(str(v))}</li>"
                 for k, v in [
-                    ("scene", cfg.get("scene")),
-                    ("detector", cfg.get("detector")),
+                    ("scene", cfg.env.scene if cfg else "-"),
+                    ("environment", cfg.env.name if cfg else "-"),
+                    ("detector", cfg.detector.spec if cfg else "-"),
                     ("stopped on", summary.get("stop")),
                     ("iterations", summary.get("iterations")),
                     ("wall time (s)", summary.get("seconds")),

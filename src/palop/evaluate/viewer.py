@@ -240,16 +240,16 @@ def view_data(run_dir: Path, max_frames: int = 4000, max_thumbs: int = 3000, thu
             }
         )
     samples = _samples(rd, max_thumbs, thumb)
-    run_cfg = config.get("run", {})
+    run_cfg = rd.run_config()
     iterations = max([int(summary.get("iterations", 0))] + [a["i1"] for a in acts] + [f["it"] for f in frames] + [0])
     return {
         "run": {
             "name": "/".join(rd.root.resolve().parts[-2:]),
-            "scene": run_cfg.get("env", {}).get("scene") or summary.get("config", {}).get("env", {}).get("scene"),
-            "env": run_cfg.get("env", {}).get("name"),
-            "detector": run_cfg.get("detector"),
+            "scene": run_cfg.env.scene if run_cfg else None,
+            "env": run_cfg.env.name if run_cfg else None,
+            "detector": run_cfg.detector.spec if run_cfg else None,
             "iterations": iterations,
-            "budget": run_cfg.get("agent", {}).get("iterations"),
+            "budget": run_cfg.agent.budget.iterations if run_cfg else None,
             "stop": summary.get("stop"),
             "learned": summary.get("learned", []),
             "samples": summary.get("samples", len(samples)),
