@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow lint browser bench-quick setup clean
+.PHONY: run test test-slow lint browser bench-quick readme-tables setup clean
 
 $(STAMP): pyproject.toml scripts/setup-system.sh
 	bash scripts/setup-system.sh
@@ -35,6 +35,10 @@ lint: $(STAMP)
 # the long integration tests; selecting none is a failure (exit 5 stays 5)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
+
+# the README's results tables, made anew from the shipped summaries their marker lines name
+readme-tables: $(STAMP)
+	$(BIN)/python scripts/readme_tables.py
 
 bench-quick: $(STAMP)
 	$(BIN)/python benchmarks/planning.py --quick

@@ -83,7 +83,7 @@ def test_kill_minus_nine_then_resume(tmp_path):
     assert {r.segment for r in rows} == {0, 1} and len(rows) > len(before)
     assert all((out / r.file).exists() for r in rows)
     ds.close()
-    assert s["iterations"] <= 600 and s["config"]["agent"]["iterations"] == 600
+    assert s["iterations"] <= 600 and s["config"]["agent"]["budget"]["iterations"] == 600
     starts = [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines() if '"start"' in x]
     assert len(starts) == 2 and starts[1]["iteration"] > 0
 
@@ -107,14 +107,14 @@ def test_an_action_that_keeps_being_undone_is_given_up(tmp_path):
     for a, b in zip(acts, acts[1:]):
         run = run + 1 if a["action"] == b["action"] and b["samples_added"] == 0 else 0
         longest = max(longest, run + 1)
-    assert longest <= cfg.agent.max_repeats
+    assert longest <= cfg.agent.planning.max_repeats
     assert s["failures"].get("loop", 0) >= 1
     assert any("gave up" in a["outcome"] for a in acts if a["action"].startswith("(toggle_on"))
 
 
 def test_novel_viewpoints_run_and_label_right(tmp_path):
     s = run_agent(run_config("bathroom_20", 300, "faucet:toggled", observe_viewpoints="novel"), tmp_path / "r")
-    assert s["config"]["agent"]["observe_viewpoints"] == "novel" and s["actions"].get("observe", 0) >= 1
+    assert s["config"]["agent"]["observe"]["viewpoints"] == "novel" and s["actions"].get("observe", 0) >= 1
     assert s["samples"] > 50 and s["label_accuracy"] == 1.0
 
 
@@ -124,7 +124,7 @@ def test_distinct_views_label_each_object_value_from_each_pose_once(tmp_path):
     assert len(views) == s["samples"] > 30 and s["label_accuracy"] == 1.0
     assert len(set(views)) == len(views)  # no object's value saved twice from one pose
     assert s["failures"].get("view repeated", 0) > 0  # the agent did come back to a pose it had labelled from
-    assert s["config"]["agent"]["distinct_views"] is True
+    assert s["config"]["agent"]["label"]["distinct_views"] is True
 
 
 def test_mix_others_shows_each_value_beside_both_values_of_the_other_property(tmp_path):
@@ -165,7 +165,7 @@ def test_rebalance_sets_a_done_pair_within_reach_to_the_value_t_lacks(tmp_path):
         counts = [sum(1 for y in samples if y.type == t and y.prop == prop and y.positive == v and y.step <= x["iteration"])
                   for v in (positive, not positive)]
         assert counts[1] >= 2 * max(1, counts[0])  # it was the lopsided value that was left
-    assert s["config"]["agent"]["rebalance"] == 2.0
+    assert s["config"]["agent"]["label"]["rebalance"] == 2.0
 
 
 def test_other_objects_sets_a_second_object_of_a_done_pair_so_t_holds_both(tmp_path):
@@ -190,7 +190,7 @@ def test_other_objects_sets_a_second_object_of_a_done_pair_so_t_holds_both(tmp_p
         assert mine[0].positive == positive
         t = mine[0].type
         assert len({y.const for y in samples if y.type == t and y.prop == prop}) >= 2  # T holds both objects
-    assert s["config"]["agent"]["other_objects"] is True
+    assert s["config"]["agent"]["label"]["other_objects"] is True
 
 
 def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp_path):
@@ -234,7 +234,7 @@ def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_sur
 
     pos = {"a": (3.0, 0.0, 0.0), "b": (1.0, 0.0, 0.0)}
     agent = SimpleNamespace(
-        cfg=SimpleNamespace(refine="cycle", other_objects=False),
+        cfg=SimpleNamespace(refine=SimpleNamespace(mode="cycle"), label=SimpleNamespace(other_objects=False)),
         refined=RefineState(),
         anchorer=SimpleNamespace(by_name=lambda c: SimpleNamespace(position=pos[c])),
         obs=SimpleNamespace(pose=(0.0, 0.0, 0.0, 0.0)),
@@ -248,10 +248,10 @@ def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_sur
     cands = [(f"{p}|{o}|{v}", p, o, v) for o in ("a", "b") for v in (True, False)]
     assert r.pick(cands)[0] == f"{p}|b|True"  # none visited: the nearest
     assert {c[2] for c in r.candidates()} == {"b"}  # a's value is unknown: no candidate
-    agent.cfg.other_objects = True
+    agent.cfg.label.other_objects = True
     assert sorted(c[0] for c in r.candidates()) == sorted(c[0] for c in cands)
     assert r.pick(cands)[0] == f"{p}|a|True"  # other_objects: a, whose value is unknown, first
-    agent.cfg.other_objects = False
+    agent.cfg.label.other_objects = False
     agent.refined.visits = {f"{p}|b|True": 1, f"{p}|b|False": 1}
     assert r.pick(cands)[2] == "a"  # b visited: a, farther
     agent.refined.loss[f"{p}|a|True"] = 2.5
@@ -318,7 +318,9 @@ def _fake_looker(frames: int, look: str, horizon: float = 30.0, tilt: float = 15
         ops.append(name)
         agent.obs = types.SimpleNamespace(pose=tuple(pose))
 
-    cfg = types.SimpleNamespace(observe_frames=frames, observe_look=look, observe_tilt=tilt, seed=3)
+    from palop.config import AgentConfig
+
+    cfg = AgentConfig.short(observe_frames=frames, observe_look=look, observe_tilt=tilt, seed=3)
     agent = types.SimpleNamespace(cfg=cfg, iteration=17, op=op, sensed=lambda c: tuple(pose))
     agent.obs = types.SimpleNamespace(pose=tuple(pose))
     ex = Executor.__new__(Executor)
@@ -363,8 +365,10 @@ def test_observe_goes_to_its_viewpoints_on_the_lattice_of_the_moment():
         return False
 
     nav.navigate = navigate
-    cfg = types.SimpleNamespace(observe_budget=100, observe_viewpoints="spread", observe_views=3, observe_near=0.45,
-                                observe_far=1.4, mix_others=False, nav_budget=80)
+    from palop.config import AgentConfig
+
+    cfg = AgentConfig.short(observe_budget=100, observe_viewpoints="spread", observe_views=3, observe_near=0.45,
+                            observe_far=1.4, mix_others=False, nav_budget=80)
     ds = types.SimpleNamespace(count=lambda *a: 0)
     k = types.SimpleNamespace(clear_near=lambda: None, resolve=lambda c: c, objects={})
     agent = types.SimpleNamespace(cfg=cfg, k=k, nav=nav, ds=ds, iteration=0, sufficient=30)

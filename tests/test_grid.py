@@ -69,7 +69,7 @@ def test_the_same_agent_learns_the_grid_pairs_with_correct_labels(tmp_path):
     assert len(s["learned"]) >= 3, s["learned"]
     assert s["label_accuracy"] == 1.0 and s["labels_audited"] == s["samples"] > 50
     cfg = json.loads((tmp_path / "run" / "config.json").read_text())
-    assert cfg["close_to"] == "near" and cfg["run"]["agent"]["sufficient"] == 20  # the grid's recommendation
+    assert cfg["close_to"] == "near" and cfg["run"]["agent"]["observe"]["sufficient"] == 20  # the grid's recommendation
     acts = {json.loads(x).get("action", "").strip("()").split(" ")[0]
             for x in (tmp_path / "run" / "trace.jsonl").read_text().splitlines()}
     assert {"approach", "observe", "train"} <= acts and acts & {"switch_on", "unlatch", "paint"}
@@ -348,5 +348,5 @@ def test_pair_order_nearest_plans_for_one_pair_at_a_time(tmp_path):
             current = x["pair"].strip("()").split(", ")
         elif x["event"] == "action" and current and x["action"].startswith(("(observe", "(train")):
             assert current[0] in x["action"], (current, x["action"])
-    with pytest.raises(ConfigError, match="pair_order must be 'plan' or 'nearest'"):
+    with pytest.raises(ConfigError, match="agent.planning.pair_order: expected one of 'plan', 'nearest'"):
         run_agent(run_config("grid_0", 10, "all", env="grid", pair_order="alphabetical"), tmp_path / "bad")

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from palop.errors import ConfigError, UnknownNameError
+from palop.errors import ConfigError
 
 torch = pytest.importorskip("torch")
 
@@ -70,7 +70,7 @@ def test_resnet18_and_finetune_paths_train_and_reload(tmp_path):
         clf.save(tmp_path / f"{kind}.pt")
         again = load_classifier(tmp_path / f"{kind}.pt")
         assert np.allclose(again.predict_proba(x), clf.predict_proba(x), atol=1e-5)
-    with pytest.raises(UnknownNameError):
+    with pytest.raises(ConfigError, match="classifier.kind: unknown classifier .* did you mean 'resnet18'"):
         make_classifier("resnet81")
     with pytest.raises(ConfigError):
         make_classifier("resnet18").fit([], [])
@@ -89,7 +89,7 @@ def test_balance_weighs_classes_and_objects_and_changes_the_head():
     w = sample_weights(y, g, "objects+classes")
     assert w[:2].sum() == pytest.approx(w[2:].sum()) and w[2:8].sum() == pytest.approx(w[8:].sum())
     assert np.allclose(sample_weights(y, None, "objects"), 1.0)  # no groups: each crop alike
-    with pytest.raises(ConfigError, match="--balance"):
+    with pytest.raises(ConfigError, match="classifier.balance: expected one of 'none', 'classes', 'objects'"):
         ClassifierConfig(balance="equal").validate()
     # 5 positives among 95 negatives, the two overlapping: class weights move the boundary
     rng = np.random.default_rng(0)
@@ -132,7 +132,7 @@ def test_augmented_copies_are_smaller_partial_views_made_the_same_each_time():
     other = im.copy()
     other[0, 0] ^= 1  # another crop: other copies
     assert all(not np.array_equal(augment_crop(other, i), augment_crop(im, i)) for i in range(3))
-    with pytest.raises(ConfigError, match="--augment"):
+    with pytest.raises(ConfigError, match=r"classifier.augment: expected an integer >= 0 and <= 16"):
         ClassifierConfig(augment=17).validate()
     x = [rng.integers(0, 255, (20, 16, 3), dtype=np.uint8) for _ in range(6)]
     clf = make_classifier("resnet18", "t:p", epochs=1, input_size=32, batch_size=4, augment=2)
@@ -262,7 +262,7 @@ def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
 
     cfg = ClassifierConfig.from_spec("efficientnet-lite0-linear:layers=stages")
     assert cfg.layers == "stages"
-    with pytest.raises(ConfigError, match="layers must be one of head, stages"):
+    with pytest.raises(ConfigError, match="classifier.layers: expected one of 'head', 'stages'"):
         ClassifierConfig.from_spec("efficientnet-lite0-linear:layers=pixels").validate()
     rng = np.random.default_rng(0)
     crops = [np.full((24, 24, 3), 40 if i % 2 else 200, np.uint8) + rng.integers(0, 20, (24, 24, 3), dtype=np.uint8) for i in range(16)]
@@ -348,9 +348,9 @@ def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
                       ("resnet18:epochs", "key=value"), ("resnet18:kind=x", "key one of")):
         with pytest.raises(ConfigError, match=what):
             ClassifierConfig.from_spec(bad)
-    with pytest.raises(ConfigError, match="--balance"):
+    with pytest.raises(ConfigError, match="classifier.balance: expected one of 'none', 'classes', 'objects'"):
         RunConfig(classifier="efficientnet-lite0-linear:balance=equal").validate()
-    with pytest.raises(UnknownNameError):
+    with pytest.raises(ConfigError, match="classifier.kind: unknown classifier"):
         RunConfig(classifier="resnet81:epochs=2").validate()
 
 

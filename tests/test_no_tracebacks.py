@@ -124,13 +124,13 @@ def test_report_escapes_names_from_the_index(grid_run, tmp_path):
 
 
 def test_stale_temporary_ground_truth_folders_are_removed(tmp_path):
-    from palop.config import EnvConfig, RunConfig
+    from palop.config import EnvConfig, GroundTruthConfig, RunConfig
     from palop.pipeline import ground_truth_set
 
     stale = tmp_path / ".G-999999-1"  # a pid that does not run
     (stale / "images").mkdir(parents=True)
     (stale / "images" / "x.png").write_bytes(b"half")
-    g = ground_truth_set(RunConfig(env=EnvConfig("grid", "grid_0")), tmp_path / "G", poses=5, seed=1)
+    g = ground_truth_set(RunConfig(env=EnvConfig("grid", "grid_0"), groundtruth=GroundTruthConfig(poses=5)), tmp_path / "G", seed=1)
     assert g.is_dir() and not stale.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".G-")]
 
@@ -143,16 +143,19 @@ def test_experiment_exits_non_zero_when_a_cell_failed(tmp_path):
     cfg = tmp_path / "x.toml"
     cfg.write_text(f"""
 [experiment]
-scenes = ["bathroom_25"]
-variants = ["broken"]
-detectors = {{broken = "no-such-detector"}}
-gt_poses = 5
+scenes = ["grid_1"]
+methods = ["paper"]
+detectors = {{broken = "learned:/no/such/weights.pt"}}
 baseline = false
 out = "{tmp_path / 'out'}"
 [run]
 classifier = "none"
-[run.agent]
+[run.env]
+name = "grid"
+[run.agent.budget]
 iterations = 20
+[run.groundtruth]
+poses = 5
 """)
     r = runner.invoke(app, ["experiment", "run", str(cfg), "--workers", "1"])
-    assert r.exit_code == 1 and "failed bathroom_25/broken-0" in r.output, r.output
+    assert r.exit_code == 1 and "failed grid_1/paper-broken-0" in r.output, r.output

@@ -37,35 +37,23 @@ SHORTEN = {
     "palop run --scene kitchen_25 --pairs all --iterations 2000 --detector gt --out runs/k25": (
         "palop run --scene kitchen_25 --pairs all --iterations 600 --detector gt --out runs/k25"
     ),
-    "palop experiment run experiments/paper.toml  ": (
-        "palop experiment run experiments/paper.toml --scenes kitchen_25 --iterations 150 --seeds 0  "
+    "palop experiment run experiments/smoke.toml  ": (
+        "palop experiment run experiments/smoke.toml --iterations 150  "
     ),
-    "palop experiment run experiments/paper-recipe.toml  ": (
-        "palop experiment run experiments/paper-recipe.toml --scenes kitchen_25 --iterations 150 --seeds 0 "
-        "--variants gtd --no-baseline  "
+    "palop experiment run experiments/grid-methods.toml  ": (
+        "palop experiment run experiments/grid-methods.toml --iterations 150  "
     ),
-    "palop experiment run experiments/paper-refine.toml  ": (
-        "palop experiment run experiments/paper-refine.toml --scenes bathroom_25 --iterations 150 --seeds 0 "
-        "--variants gtd --no-baseline  "
+    "palop experiment run experiments/final.toml  ": (
+        "palop experiment run experiments/final.toml --scenes kitchen_25 --iterations 150 --seeds 0 "
+        "--variants palop-gtd,paper-gtd  "
     ),
-    "palop experiment run experiments/paper-reach.toml  ": (
-        "palop experiment run experiments/paper-reach.toml --scenes bedroom_25 --iterations 150 --seeds 0 "
-        "--variants gtd --no-baseline  "
+    "--variants palop-gtd --iterations 300": "--variants palop-gtd --iterations 150",
+    "palop experiment run experiments/development.toml --workers 2": (
+        "palop experiment run experiments/development.toml --workers 2 --scenes bathroom_20 --iterations 100 "
+        "--variants palop-gtd,palop-minus-rebalance-gtd --no-baseline"
     ),
-    "palop experiment run experiments/paper-mix.toml  ": (
-        "palop experiment run experiments/paper-mix.toml --scenes bedroom_25 --iterations 150 --seeds 0 "
-        "--variants gtd --no-baseline  "
-    ),
-    "palop experiment run experiments/paper-stages.toml  ": (
-        "palop experiment run experiments/paper-stages.toml --scenes bedroom_25 --iterations 150 --seeds 0 "
-        "--variants gtd --no-baseline  "
-    ),
-    "palop experiment run experiments/paper-rebalance.toml  ": (
-        "palop experiment run experiments/paper-rebalance.toml --scenes bedroom_25 --iterations 150 --seeds 0 "
-        "--variants gtd --no-baseline  "
-    ),
-    "palop experiment run experiments/nd-check.toml --workers 2": (
-        "palop experiment run experiments/nd-check.toml --workers 2 --scenes bathroom_25 --iterations 150"
+    "palop run --method paper --scene bathroom_21 --iterations 400 --out runs/b21-paper": (
+        "palop run --method paper --scene bathroom_21 --iterations 150 --out runs/b21-paper"
     ),
     "palop experiment noise-sweep --scene bathroom_25 --levels 0,0.1,0.2,0.4 --iterations 1000": (
         "palop experiment noise-sweep --scene bathroom_25 --levels 0,0.2 --iterations 150"
@@ -163,7 +151,9 @@ def test_the_toml_example_loads(tmp_path):
     p = tmp_path / "mine.toml"
     p.write_text(toml)
     cfg = load_config(p)
-    assert cfg.run.agent.iterations == 2000 and len(cfg.scenes) == 20
+    assert len(cfg.scenes) == 20 and cfg.variants[:2] == ["paper-gtd", "palop-gtd"]
+    assert all(rc.agent.budget.iterations == 2000 for rc in cfg.method_configs.values())
+    assert "palop-minus-rebalance-gtd" in cfg.variants
 
 
 def test_links_stay_inside_the_repository():
@@ -200,35 +190,12 @@ def _scratch(dst: Path) -> None:
             shutil.copy2(src, dst / f)
 
 
-def test_the_results_tables_are_generated_from_the_shipped_summary():
-    """The README's results tables are what `palop experiment summary --readme` makes of the
-    shipped summary its marker line names (docs/results/NAME/summary.json): a number typed by hand,
-    or a summary changed without the README (or the other way round), fails here."""
-    from palop.evaluate.table import paper_table
-    from palop.experiments.summary import README_BEGIN, README_END, render_results, replace_readme_block
-
-    text = README.read_text()
-    assert text.count(README_BEGIN) == 1 and text.count(README_END) == 1
-    marker = next(s for s in text.splitlines() if s.startswith(README_BEGIN))
-    shipped = re.search(r"from (docs/results/[\w.-]+/summary\.json)", marker)
-    assert shipped, f"the results-table marker names no docs/results/NAME/summary.json: {marker}"
-    summary = json.loads((ROOT / shipped.group(1)).read_text())
-    assert replace_readme_block(text, render_results(summary, paper_table())) == text
-
-
-def test_the_runs_table_is_generated_from_the_shipped_summaries():
-    """The README's table of protocol runs side by side is what `palop experiment runs --readme` makes
-    of the shipped summaries its marker line names, in that order."""
-    from palop.experiments.summary import RUNS_BEGIN, RUNS_END, render_runs, replace_readme_block
-
-    text = README.read_text()
-    assert text.count(RUNS_BEGIN) == 1 and text.count(RUNS_END) == 1
-    marker = next(s for s in text.splitlines() if s.startswith(RUNS_BEGIN))
-    shipped = re.findall(r"(docs/results/[\w.-]+)/summary\.json", marker)
-    assert shipped, f"the runs-table marker names no docs/results/NAME/summary.json: {marker}"
-    named = [(Path(p).name, json.loads((ROOT / p / "summary.json").read_text())) for p in shipped]
-    assert replace_readme_block(text, render_runs(named), "README.md", RUNS_BEGIN, RUNS_END) == text
-
+def test_the_results_tables_are_generated_from_the_shipped_summaries():
+    """The README's results table and its table of protocol runs are what scripts/readme_tables.py
+    makes of the shipped summaries their marker lines name: a number typed by hand, or a summary
+    changed without the README (or the other way round), fails here."""
+    r = subprocess.run([sys.executable, str(ROOT / "scripts/readme_tables.py"), "--check"], capture_output=True)
+    assert r.returncode == 0, "README.md's generated tables differ: run python scripts/readme_tables.py"
 
 
 def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():

@@ -153,7 +153,7 @@ def test_heldout_scenes_are_new_deterministic_layouts():
     a, b, c = generate_scene("kitchen_30"), generate_scene("kitchen_30"), generate_scene("kitchen_29")
     assert a.size == b.size and [o.pos for o in a.objects] == [o.pos for o in b.objects]
     assert a.size != c.size and a.split == "heldout"
-    assert expand_scenes(["heldout"], "scenes") == heldout_names(5) and len(heldout_names(5)) == 20
+    assert expand_scenes(["heldout"], "household", "scenes") == heldout_names(5) and len(heldout_names(5)) == 20
     assert generate_scene("bathroom_12345").split == "heldout"
 
 

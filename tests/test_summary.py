@@ -3,6 +3,9 @@
 import csv
 import json
 
+import importlib.util
+from pathlib import Path
+
 import pytest
 
 from typer.testing import CliRunner
@@ -10,19 +13,21 @@ from typer.testing import CliRunner
 from palop.cli import app
 from palop.errors import ConfigError
 from palop.experiments.summary import (
-    README_BEGIN,
-    README_END,
-    RUNS_BEGIN,
-    RUNS_END,
     cell_scores,
     compare,
     load_cells,
     pair_gap,
     render_results,
-    replace_readme_block,
     summarize,
     write_summary,
 )
+
+
+_spec = importlib.util.spec_from_file_location("readme_tables", Path(__file__).parents[1] / "scripts/readme_tables.py")
+readme_tables = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(readme_tables)
+README_BEGIN, README_END = readme_tables.RESULTS
+RUNS_BEGIN, RUNS_END = readme_tables.RUNS
 
 
 def _ev(rows):
@@ -89,12 +94,12 @@ def test_the_results_tables_and_the_readme_block(tmp_path):
     assert "| GTD (ground-truth detector) | 2 x 2 | 0.50 [0.50, 0.50] | 0.35 [0.30, 0.40] |" in md
     assert "| offline baseline | 2 x 1 |" in md and "0.81 / 0.84" in md  # the paper's baseline beside it
     assert "| dirty | 0.70 / 0.70 |" in md and "0.89 / 0.74" in md and "-0.35 [-0.50, -0.20] (0/2)" in md
-    text = f"# title\n{README_BEGIN} x` -->\nold table\n{README_END}\nafter\n"
-    new = replace_readme_block(text, md)
-    assert new.startswith(f"# title\n{README_BEGIN} x` -->\n| variant") and new.endswith(f"{README_END}\nafter\n")
+    text = f"# title\n{README_BEGIN} x -->\nold table\n{README_END}\nafter\n"
+    new = readme_tables.replace_block(text, md, README_BEGIN, README_END)
+    assert new.startswith(f"# title\n{README_BEGIN} x -->\n| variant") and new.endswith(f"{README_END}\nafter\n")
     assert "old table" not in new
-    with pytest.raises(ConfigError, match="no results-table block"):
-        replace_readme_block("# no markers\n", md, "R.md")
+    with pytest.raises(SystemExit, match="R.md: no block"):
+        readme_tables.replace_block("# no markers\n", md, README_BEGIN, README_END, "R.md")
 
 
 def test_the_pair_gap_splits_the_loss_to_the_baseline_by_pair_property_and_learning():
@@ -149,12 +154,10 @@ def test_experiment_summary_command_rescores_a_folder(tmp_path):
     root = tmp_path / "exp"
     _write_folder(root, _cells([0.8, 0.6], [0.9, 0.5]))
     assert len(load_cells(root)) == 6
-    readme = tmp_path / "R.md"
-    readme.write_text(f"{README_BEGIN} {root}` -->\n{README_END}\n")
-    r = CliRunner().invoke(app, ["experiment", "summary", str(root), "--readme", str(readme)])
+    r = CliRunner().invoke(app, ["experiment", "summary", str(root)])
     assert r.exit_code == 0, r.output
     assert json.loads((root / "summary.json").read_text())["variants"]["gtd"]["cells"] == 4
-    assert "| GTD (ground-truth detector) | 2 x 2 |" in readme.read_text() and "updated" in r.output
+    assert "| GTD (ground-truth detector) | 2 x 2 |" in r.output
     r = CliRunner().invoke(app, ["experiment", "summary", str(tmp_path / "none")])
     assert r.exit_code == 1 and "not an experiment folder" in r.output
 
@@ -169,11 +172,9 @@ def test_the_runs_table_puts_protocol_runs_side_by_side_from_their_summaries(tmp
     for root in (a, b):
         write_summary(root, load_cells(root))
     sa = json.loads((a / "summary.json").read_text())
-    readme = tmp_path / "R.md"
-    readme.write_text(f"before\n{RUNS_BEGIN} x` -->\nold\n{RUNS_END}\nafter\n")
-    r = CliRunner().invoke(app, ["experiment", "runs", str(a / "summary.json"), str(b), "--readme", str(readme)])
+    r = CliRunner().invoke(app, ["experiment", "runs", str(a / "summary.json"), str(b)])
     assert r.exit_code == 0, r.output
-    text = readme.read_text()
+    text = readme_tables.replace_block(f"before\n{RUNS_BEGIN} x -->\nold\n{RUNS_END}\nafter\n", r.output, RUNS_BEGIN, RUNS_END)
     assert "old" not in text and text.startswith("before\n") and text.endswith(f"{RUNS_END}\nafter\n")
     rows = [ln for ln in text.splitlines() if ln.startswith("| run-")]
     assert [ln.split(" | ")[0] for ln in rows] == ["| run-a", "| run-b"]
@@ -189,8 +190,8 @@ def test_the_runs_table_puts_protocol_runs_side_by_side_from_their_summaries(tmp
     (tmp_path / "bad.json").write_text("{")
     r = CliRunner().invoke(app, ["experiment", "runs", str(tmp_path / "bad.json")])
     assert r.exit_code == 1 and "bad.json: not JSON" in r.output
-    with pytest.raises(ConfigError, match="no runs-table block"):
-        replace_readme_block("# none\n", "x", "R.md", RUNS_BEGIN, RUNS_END)
+    with pytest.raises(SystemExit, match="no block"):
+        readme_tables.replace_block("# none\n", "x", RUNS_BEGIN, RUNS_END, "R.md")
 
 
 def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
@@ -200,8 +201,11 @@ def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
     from palop.learn import Dataset
     from palop.pipeline import run_scene
 
-    cfg = RunConfig(env=EnvConfig("grid", "grid_0"), agent=AgentConfig.short(iterations=400))
-    r = run_scene(cfg, tmp_path / "cell", gt_poses=60, retrain_final=True)
+    from palop.config import GroundTruthConfig, TrainConfig
+
+    cfg = RunConfig(env=EnvConfig("grid", "grid_0"), agent=AgentConfig.short(iterations=400),
+                    train=TrainConfig(retrain_final=True), groundtruth=GroundTruthConfig(poses=60))
+    r = run_scene(cfg, tmp_path / "cell")
     run = r["run"]
     assert (run / "models-agent").is_dir() and any((run / "models-agent").glob("*.pt"))
     ds = Dataset(run)

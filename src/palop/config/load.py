@@ -116,7 +116,7 @@ def upgrade_legacy(run: dict) -> dict:
     train or groundtruth table) in today's shape; today's tables are returned as they are."""
     run = dict(run)
     agent = run.get("agent")
-    if isinstance(agent, dict) and any(k in LEGACY_AGENT for k in agent):
+    if isinstance(agent, dict) and any(k in LEGACY_AGENT and not isinstance(v, dict) for k, v in agent.items()):
         new: dict[str, Any] = {}
         for k, v in agent.items():
             target = str(LEGACY_AGENT.get(k, k))
