@@ -105,74 +105,105 @@ class Registry(Generic[T]):
 # --- the four registries and their built-in parts (entry points by name: nothing is imported here) --
 
 ENVIRONMENTS: Registry[Any] = Registry("environment", "--env")
-ENVIRONMENTS.register(
-    "household",
-    "palop.envs.household:HouseholdEnv",
-    "the embedded MuJoCo household (120 scenes; needs the 'sim' extra)",
-    extra="sim",
-)
-ENVIRONMENTS.register(
-    "grid", "palop.envs.grid:GridEnv", "a room of lamps, crates and vases drawn with numpy (scenes grid_K)"
-)
-ENVIRONMENTS.register(
-    "ai2thor",
-    "palop.envs.ai2thor:AI2ThorEnv",
-    "AI2-THOR's Controller (needs the 'ai2thor' extra and a display or GPU)",
-    extra="ai2thor",
-)
-ENVIRONMENTS.register(
-    "camera",
-    "palop.envs.camera:CameraEnv",
-    "a camera moved by a person who answers the agent's requests",
-    extra="camera",
-)
-
 PLANNERS: Registry[Any] = Registry("planner", "--planner")
-PLANNERS.register(
-    "palop",
-    "palop.planning.incremental:IncrementalPlanner",
-    "fast replanning path: cached grounding, relevance pruning, Fast Downward search (default)",
-)
-PLANNERS.register(
-    "fd", "palop.planning.fast_downward:FastDownwardCLI", "the Fast Downward driver as a subprocess (lama-first)"
-)
-PLANNERS.register(
-    "fd-translate",
-    "palop.planning.fast_downward:FastDownwardTranslate",
-    "Fast Downward's translator in-process, piped to its search binary",
-)
-
 DETECTORS: Registry[Any] = Registry("detector", "--detector")
-DETECTORS.register(
-    "gt", "palop.perception.detector:GroundTruthDetector", "the simulator's instance segmentation (the paper's GTD)"
-)
-DETECTORS.register(
-    "noisy",
-    "palop.perception.noisy:NoisyDetector",
-    "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..",
-)
-DETECTORS.register(
-    "learned",
-    "palop.perception.learned:LearnedDetector",
-    "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]",
-    extra="learn",
-)
-
-# a kind is made with (config, pair, features) and gives an object with fit, predict_proba, save and
-# cfg.threshold, as palop.learn.classifiers.PropertyClassifier
+# a classifier kind is made with (config, pair, features) and gives an object with fit, predict_proba,
+# save and cfg.threshold, as palop.learn.classifiers.PropertyClassifier
 CLASSIFIERS: Registry[Any] = Registry("classifier", "--classifier")
-CLASSIFIERS.register(
-    "resnet18",
-    "palop.learn.classifiers:PropertyClassifier",
-    "ResNet-18 + linear head, fine-tuned (the paper's); from scratch unless ImageNet weights are cached",
+
+_CLASSIFIER = "palop.learn.classifiers:PropertyClassifier"
+BUILT_IN: tuple[tuple[Registry[Any], str, str, str, str | None], ...] = (
+    (
+        ENVIRONMENTS,
+        "household",
+        "palop.envs.household:HouseholdEnv",
+        "the embedded MuJoCo household (120 scenes; needs the 'sim' extra)",
+        "sim",
+    ),
+    (
+        ENVIRONMENTS,
+        "grid",
+        "palop.envs.grid:GridEnv",
+        "a room of lamps, crates and vases drawn with numpy (scenes grid_K)",
+        None,
+    ),
+    (
+        ENVIRONMENTS,
+        "ai2thor",
+        "palop.envs.ai2thor:AI2ThorEnv",
+        "AI2-THOR's Controller (needs the 'ai2thor' extra and a display or GPU)",
+        "ai2thor",
+    ),
+    (
+        ENVIRONMENTS,
+        "camera",
+        "palop.envs.camera:CameraEnv",
+        "a camera moved by a person who answers the agent's requests",
+        "camera",
+    ),
+    (
+        PLANNERS,
+        "palop",
+        "palop.planning.incremental:IncrementalPlanner",
+        "fast replanning path: cached grounding, relevance pruning, Fast Downward search (default)",
+        None,
+    ),
+    (
+        PLANNERS,
+        "fd",
+        "palop.planning.fast_downward:FastDownwardCLI",
+        "the Fast Downward driver as a subprocess (lama-first)",
+        None,
+    ),
+    (
+        PLANNERS,
+        "fd-translate",
+        "palop.planning.fast_downward:FastDownwardTranslate",
+        "Fast Downward's translator in-process, piped to its search binary",
+        None,
+    ),
+    (
+        DETECTORS,
+        "gt",
+        "palop.perception.detector:GroundTruthDetector",
+        "the simulator's instance segmentation (the paper's GTD)",
+        None,
+    ),
+    (
+        DETECTORS,
+        "noisy",
+        "palop.perception.noisy:NoisyDetector",
+        "ground truth with misses, false positives, confusions, jitter: noisy:RATE or noisy:miss=..,fp=..",
+        None,
+    ),
+    (
+        DETECTORS,
+        "learned",
+        "palop.perception.learned:LearnedDetector",
+        "palop's FCOS detector (the paper's ND): learned[:WEIGHTS]",
+        "learn",
+    ),
+    (
+        CLASSIFIERS,
+        "resnet18",
+        _CLASSIFIER,
+        "ResNet-18 + linear head, fine-tuned (the paper's); from scratch unless ImageNet weights are cached",
+        None,
+    ),
+    (
+        CLASSIFIERS,
+        "efficientnet-lite0",
+        _CLASSIFIER,
+        "EfficientNet-Lite0, ImageNet weights from PyPI, fine-tuned",
+        None,
+    ),
+    (
+        CLASSIFIERS,
+        "efficientnet-lite0-linear",
+        _CLASSIFIER,
+        "EfficientNet-Lite0 frozen, linear head on shared features",
+        None,
+    ),
 )
-CLASSIFIERS.register(
-    "efficientnet-lite0",
-    "palop.learn.classifiers:PropertyClassifier",
-    "EfficientNet-Lite0, ImageNet weights from PyPI, fine-tuned",
-)
-CLASSIFIERS.register(
-    "efficientnet-lite0-linear",
-    "palop.learn.classifiers:PropertyClassifier",
-    "EfficientNet-Lite0 frozen, linear head on shared features",
-)
+for _reg, _name, _target, _doc, _extra in BUILT_IN:
+    _reg.register(_name, _target, _doc, extra=_extra)

@@ -230,16 +230,33 @@ class RunDir:
         cfg = self.run_config()
         return cfg.env.scene if cfg is not None else None
 
-    def segments(self) -> tuple[int, int]:
-        """(segments started so far, iterations done) from the trace; lines cut by a kill are skipped."""
-        segs, its = 0, 0
-        if self.trace.exists():
-            for line in self.trace.read_text().splitlines():
+    def records(self):
+        """The trace's records, in order: each line that is a JSON object (a line cut by a kill, or
+        one that is not an object, is skipped; bytes that are not UTF-8 are replaced)."""
+        if not self.trace.exists():
+            return
+        with open(self.trace, encoding="utf-8", errors="replace") as fh:
+            for line in fh:
                 try:
                     rec = json.loads(line)
-                except json.JSONDecodeError:
+                except ValueError:
                     continue
-                if rec.get("event") == "start":
-                    segs += 1
-                its = max(its, int(rec.get("iteration", rec.get("iterations", 0)) or 0))
+                if isinstance(rec, dict):
+                    yield rec
+
+    def segments(self) -> tuple[int, int]:
+        """(segments started so far, iterations done) from the trace."""
+        segs, its = 0, 0
+        for rec in self.records():
+            if rec.get("event") == "start":
+                segs += 1
+            its = max(its, _int(rec.get("iteration", rec.get("iterations", 0))))
         return segs, its
+
+
+def _int(v: Any) -> int:
+    """An iteration count from a trace record: 0 for anything that is not a finite number."""
+    try:
+        return int(v or 0)
+    except (TypeError, ValueError, OverflowError):
+        return 0

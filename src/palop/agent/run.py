@@ -126,17 +126,9 @@ def make_trainer(classifier) -> Trainer | None:
 
 def _redone(rd: RunDir) -> int:
     """Iterations spent after a checkpoint by processes that were stopped, summed over the run."""
-    import json
+    from ..rundir import _int
 
-    total = 0
-    for line in rd.trace.read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if rec.get("event") == "resumed":
-            total += int(rec.get("redone", 0))
-    return total
+    return sum(_int(rec.get("redone")) for rec in rd.records() if rec.get("event") == "resumed")
 
 
 def _indexed(rd: RunDir) -> int:
@@ -318,21 +310,15 @@ def resume_run(out: Path, progress=None, trainer: Trainer | None = None) -> dict
 
 def trace_summary(run_dir: Path) -> dict:
     """What a run did, from its trace: actions and their outcomes, samples over iterations, segments."""
-    import json
-
-    p = RunDir(run_dir).trace
-    if not p.exists():
-        raise ConfigError(f"no trace in {run_dir} (expected {p})")
+    rd = RunDir(run_dir)
+    if not rd.trace.exists():
+        raise ConfigError(f"no trace in {run_dir} (expected {rd.trace})")
     actions: dict[str, dict[str, int]] = {}
     samples_over = []
     ends = []
     segs = 0
     total = 0
-    for line in p.read_text().splitlines():
-        try:
-            r = json.loads(line)
-        except json.JSONDecodeError:
-            continue
+    for r in rd.records():
         ev = r.get("event")
         if ev == "start":
             segs += 1

@@ -10,6 +10,11 @@ from ..config import DEFAULT_CLASSIFIER, G_SEED
 from ..rundir import RunDir
 from .common import app, fail, handled
 
+CLASSIFIER = typer.Option(
+    DEFAULT_CLASSIFIER,
+    "--classifier",
+    help="classifier kind (see `palop classifiers`), options after a colon: KIND:balance=objects,linear_weight_decay=0.1",
+)
 dataset_app = typer.Typer(no_args_is_help=True, help="A run's dataset T[t,p]: counts, export.")
 app.add_typer(dataset_app, name="dataset")
 
@@ -86,11 +91,7 @@ def collect_gt_cmd(
 @handled
 def train(
     run_dir: Path = typer.Argument(..., help="run directory (or a ground-truth set, for the baseline)"),
-    classifier: str = typer.Option(
-        DEFAULT_CLASSIFIER,
-        "--classifier",
-        help="classifier kind (see `palop classifiers`), options after a colon: KIND:balance=objects,linear_weight_decay=0.1",
-    ),
+    classifier: str = CLASSIFIER,
     epochs: int | None = typer.Option(
         None,
         "--epochs",
@@ -153,11 +154,7 @@ def evaluate(
 def baseline(
     train_gt: Path = typer.Argument(..., help="a second ground-truth set of the scene (another --seed)"),
     gt: Path = typer.Option(..., "--gt", help="the ground-truth set to evaluate on"),
-    classifier: str = typer.Option(
-        DEFAULT_CLASSIFIER,
-        "--classifier",
-        help="classifier kind (see `palop classifiers`), options after a colon: KIND:balance=objects,linear_weight_decay=0.1",
-    ),
+    classifier: str = CLASSIFIER,
 ) -> None:
     """The offline baseline: train on one ground-truth set, evaluate on another."""
     from ..evaluate.evaluation import offline_baseline

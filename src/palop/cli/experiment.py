@@ -25,6 +25,13 @@ def _names(text: str | None, flag: str) -> list[str] | None:
     return out
 
 
+def _keep(result: dict, path: Path | None) -> None:
+    """``--json FILE``: the result as data too."""
+    if path is not None:
+        path.write_text(json.dumps(result, indent=1))
+        typer.echo(f"wrote {path}")
+
+
 @experiment_app.command("run")
 @handled
 def experiment_run(
@@ -172,9 +179,7 @@ def experiment_compare(
     if not r["pairs"]:
         raise ConfigError(f"{a} and {b} have no (scene, seed) of variant {variant!r} in common (--variant)")
     typer.echo(render_compare(r, str(a), str(b), variant), nl=False)
-    if json_out is not None:
-        json_out.write_text(json.dumps(r, indent=1))
-        typer.echo(f"wrote {json_out}")
+    _keep(r, json_out)
 
 
 @experiment_app.command("gap")
@@ -202,9 +207,7 @@ def experiment_gap(
             "(add the folder or cells.csv with the other's cells, or --variant / --against)"
         )
     typer.echo(render_gap(r, variant, against, top), nl=False)
-    if json_out is not None:
-        json_out.write_text(json.dumps(r, indent=1))
-        typer.echo(f"wrote {json_out}")
+    _keep(r, json_out)
 
 
 @experiment_app.command("runs")

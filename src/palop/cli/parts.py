@@ -12,24 +12,32 @@ sim_app = typer.Typer(no_args_is_help=True, help="The embedded simulator: scenes
 app.add_typer(sim_app, name="sim")
 
 
-@app.command()
-@handled
-def envs() -> None:
-    """List the registered environments."""
-    from ..envs.registry import ENVIRONMENTS
+def _listing(kind: str) -> None:
+    """A registry's names and what each is, one a line (from palop.registry, so a part a user
+    registers is listed too)."""
+    from .. import registry
 
-    for n, doc in ENVIRONMENTS.docs().items():
-        typer.echo(f"{n:12s} {doc}")
+    reg = getattr(registry, kind)
+    docs = reg.docs()
+    width = max(map(len, docs), default=0) + 2
+    for n, doc in docs.items():
+        typer.echo(f"{n:{width}s}{doc}")
 
 
-@app.command()
-@handled
-def detectors() -> None:
-    """List the registered detectors (--detector NAME[:ARG])."""
-    from ..perception.detector import DETECTORS
+def _lister(kind: str):
+    def listing() -> None:
+        _listing(kind)
 
-    for n, doc in DETECTORS.docs().items():
-        typer.echo(f"{n:12s} {doc}")
+    return listing
+
+
+for _name, _kind, _what in (
+    ("envs", "ENVIRONMENTS", "the registered environments (--env NAME)"),
+    ("detectors", "DETECTORS", "the registered detectors (--detector NAME[:ARG])"),
+    ("classifiers", "CLASSIFIERS", "the property classifiers (--classifier KIND[:key=value,...])"),
+    ("planners", "PLANNERS", "the planner backends (--planner NAME)"),
+):
+    app.command(_name, help=f"List {_what}.")(_lister(_kind))
 
 
 @sim_app.command("scenes")
@@ -82,13 +90,3 @@ def sim_gallery(
     out.parent.mkdir(parents=True, exist_ok=True)
     gallery(out, tile, progress=lambda t, p: typer.echo(f"  {t} {p}", err=True))
     typer.echo(f"wrote {out}")
-
-
-@app.command()
-@handled
-def classifiers() -> None:
-    """List the property classifiers."""
-    from ..learn.classifiers import classifier_names
-
-    for n, doc in classifier_names().items():
-        typer.echo(f"{n:26s} {doc}")

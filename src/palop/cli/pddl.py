@@ -120,13 +120,3 @@ def plan(
     for line in r.lines():
         typer.echo(line)
     typer.echo(f"; {len(r)} steps, valid, {r.seconds * 1000:.1f} ms ({planner})")
-
-
-@app.command()
-@handled
-def planners() -> None:
-    """List the planner backends."""
-    from ..planning import planner_names
-
-    for n, doc in planner_names().items():
-        typer.echo(f"{n:14s} {doc}")

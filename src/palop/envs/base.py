@@ -9,14 +9,14 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..sim.motion import NAVIGATION
+
 __all__ = ["Observation", "Environment", "Action", "Binding", "SimulatorEnv", "NAVIGATION", "parse_action"]
 
 Action = dict[str, Any]
 # base-domain action name -> the low-level action that carries it out on an object in view; the
 # agent adds the object's screen point ("x", "y" in [0, 1]) and sends it as it is
 Binding = Mapping[str, Action]
-# the low-level moves every environment understands (AI2-THOR's names): the agent navigates with them
-NAVIGATION = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown")
 
 
 def parse_action(action: Action | str, known: tuple[str, ...], on_objects: Any) -> tuple[str, dict[str, Any]]:

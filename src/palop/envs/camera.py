@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, MissingDependencyError
-from .base import Action, Environment, Observation
+from .base import NAVIGATION, Action, Environment, Observation
 from .bindings import HOUSEHOLD_BINDING
 
 __all__ = [
@@ -208,16 +208,7 @@ class CameraEnv(Environment):
         if name == "Pass":
             return self._obs(name, True, "")
         what = REQUESTS[name]
-        if name in (
-            "MoveAhead",
-            "MoveBack",
-            "MoveLeft",
-            "MoveRight",
-            "RotateLeft",
-            "RotateRight",
-            "LookUp",
-            "LookDown",
-        ):
+        if name in NAVIGATION:
             text = f"Please {what}"
         else:
             oid = a.get("objectId")

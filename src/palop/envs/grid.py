@@ -31,12 +31,7 @@ class GridEnv(WorldEnv):
     agent_settings = {"sufficient": 20}
 
     def __init__(self, scene: str = "grid_0", **settings: Any) -> None:
-        try:
-            config = GridConfig(**settings)
-        except TypeError as e:
-            raise ConfigError(f"grid environment: {e} (settings: {', '.join(GridConfig.__dataclass_fields__)})") from e
-        config.validate()
-        super().__init__(scene, config)
+        super().__init__(scene, self.settings(GridConfig, settings, "grid"))
 
     def open_world(self, scene: str) -> GridWorld:
         return GridWorld(scene, self.config)

@@ -17,11 +17,12 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from ..errors import ConfigError, UnknownNameError
-from ..sim.motion import MOVES, camera_to_world, intrinsics, move, start_pose
+from ..sim.motion import MOVES, WorldSettings, camera_to_world, instance_at, intrinsics, move, start_pose
 
 __all__ = [
     "GridConfig",
@@ -61,28 +62,13 @@ def grid_scene_names(n: int = 20) -> list[str]:
 
 
 @dataclass
-class GridConfig:
+class GridConfig(WorldSettings):
     """Grid-world settings, named as the household simulator's (AI2-THOR's) where they mean the same."""
 
+    MAX_SIDE: ClassVar[int] = 1024
     width: int = 128
     height: int = 128
-    fieldOfView: float = 90.0
-    visibilityDistance: float = 1.5
-    gridSize: float = 0.25
-    rotateStepDegrees: float = 30.0
-    horizonStepDegrees: float = 30.0
     cameraHeight: float = 1.2
-    agentRadius: float = 0.2
-    minVisiblePixels: int = 20
-
-    def validate(self) -> None:
-        """Raise ConfigError naming the setting that is out of range."""
-        if not (16 <= self.width <= 1024 and 16 <= self.height <= 1024):
-            raise ConfigError(f"width/height must be 16..1024 pixels, got {self.width}x{self.height}")
-        if not 10 <= self.fieldOfView <= 170:
-            raise ConfigError(f"fieldOfView must be 10..170 degrees, got {self.fieldOfView}")
-        if self.gridSize <= 0 or self.rotateStepDegrees <= 0 or self.visibilityDistance <= 0:
-            raise ConfigError("gridSize, rotateStepDegrees and visibilityDistance must be positive")
 
 
 @dataclass
@@ -366,15 +352,7 @@ class GridWorld:
 
     def object_at(self, frame: GridFrame | None, x: float, y: float, radius: int = 3) -> int | None:
         """The object under the screen point (x, y) in [0, 1] (or the most frequent a few pixels around)."""
-        if frame is None or not (0 <= x <= 1 and 0 <= y <= 1):
-            return None
-        h, w = frame.instance.shape
-        c, r = min(int(x * w), w - 1), min(int(y * h), h - 1)
-        if frame.instance[r, c] >= 0:
-            return int(frame.instance[r, c])
-        patch = frame.instance[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
-        ids, n = np.unique(patch[patch >= 0], return_counts=True)
-        return int(ids[n.argmax()]) if len(ids) else None
+        return instance_at(frame.instance if frame is not None else None, x, y, radius)
 
     def metadata(self, frame: GridFrame | None = None) -> list[dict]:
         """Objects' ground truth, in the household simulator's keys."""

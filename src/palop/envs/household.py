@@ -18,7 +18,7 @@ class HouseholdEnv(WorldEnv):
     domain = "household"
 
     def __init__(self, scene: str = "kitchen_25", **settings) -> None:
-        super().__init__(scene, SimConfig(**settings))
+        super().__init__(scene, self.settings(SimConfig, settings, "household"))
 
     def open_world(self, scene: str) -> HouseSim:
         return HouseSim(scene, self.config)

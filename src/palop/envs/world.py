@@ -30,6 +30,18 @@ class WorldEnv(Environment):
         self._frame: Any = None
         self._step = 0
 
+    @staticmethod
+    def settings(cls: type, settings: dict[str, Any], env: str) -> Any:
+        """The world's settings dataclass from ``--env-option`` / ``env.settings``, checked: an unknown
+        name or a bad value is one ConfigError naming it and the names there are."""
+        try:
+            config = cls(**settings)
+        except TypeError as e:
+            names = ", ".join(f for f in cls.__dataclass_fields__)  # type: ignore[attr-defined]
+            raise ConfigError(f"{env} environment: {e} (settings: {names})") from None
+        config.validate()
+        return config
+
     @abstractmethod
     def open_world(self, scene: str) -> Any:
         """The world of ``scene`` (built once a scene; ``reset`` reuses it)."""

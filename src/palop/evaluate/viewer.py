@@ -53,13 +53,7 @@ def _inside(root: Path, rel: str) -> Path | None:
 def _actions(rd: RunDir) -> tuple[list[dict], list[dict]]:
     acts: list[dict] = []
     events: list[dict] = []
-    if not rd.trace.exists():
-        return acts, events
-    for line in rd.trace.read_text().splitlines():
-        try:
-            r = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a torn last line of a killed run
+    for r in rd.records():
         ev = r.get("event")
         if ev == "action":
             name = str(r.get("action", "")).strip("()").split(" ")[0]

@@ -22,27 +22,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from ..errors import ConfigError, LearnabilityError, NameClashError, PDDLError
-from .ast import (
-    Action,
-    And,
-    AndEffect,
-    Atom,
-    Condition,
-    Domain,
-    Effect,
-    Fact,
-    Forall,
-    ForallEffect,
-    Imply,
-    Literal,
-    Not,
-    Or,
-    Predicate,
-    Problem,
-    TypedName,
-    When,
-    effect_literals,
-)
+from . import ast
 from .normalize import base_action_name, expand_either
 from .pairs import Pair
 
@@ -98,8 +78,8 @@ class BaseEffects:
 class CompiledDomain:
     """A learning domain and what it takes to use it."""
 
-    domain: Domain
-    base: Domain
+    domain: ast.Domain
+    base: ast.Domain
     pairs: tuple[Pair, ...]
     encoding: str
     explored_for: str
@@ -107,7 +87,7 @@ class CompiledDomain:
     type_const: dict[str, str]
     value_const: dict[tuple[str, bool], str]
     exclusive: tuple[str, ...]
-    goal: Condition
+    goal: ast.Condition
     added: dict[str, list[str]] = field(default_factory=dict)
 
     # names -------------------------------------------------------------------------------
@@ -143,7 +123,7 @@ class CompiledDomain:
             first = a.params[0].name if a.params else None
             sets: list[tuple[str, bool]] = []
             prox = False
-            for lit in effect_literals(a.effect):
+            for lit in ast.effect_literals(a.effect):
                 if first is None or lit.atom.args != (first,):
                     continue
                 if lit.atom.pred == self.close_to and lit.positive:
@@ -154,12 +134,12 @@ class CompiledDomain:
         return out
 
     # problems ----------------------------------------------------------------------------
-    def derived_facts(self, facts: Iterable[Fact]) -> set[Fact]:
+    def derived_facts(self, facts: Iterable[ast.Fact]) -> set[ast.Fact]:
         """Facts the fast encoding computes from the state (``all_viewed``, ``free_P``)."""
         if self.encoding != "fast":
             return set()
         facts = set(facts)
-        out: set[Fact] = set()
+        out: set[ast.Fact] = set()
         for p in self.exclusive:
             if not any(f[0] == p for f in facts):
                 out.add((f"free_{p}",))
@@ -175,21 +155,21 @@ class CompiledDomain:
                     out.add(("all_viewed", tc, v))
         return out
 
-    def strict_domain(self) -> Domain:
+    def strict_domain(self) -> ast.Domain:
         """The domain as strict planners read it: no (either ...) parameter (one copy a type, named
         ``ACTION__TYPE``; :meth:`map_plan` maps copies back)."""
         return expand_either(self.domain)
 
     def problem(
-        self, objects: dict[str, str] | Iterable[TypedName], facts: Iterable[Fact], name: str = "learn"
-    ) -> Problem:
+        self, objects: dict[str, str] | Iterable[ast.TypedName], facts: Iterable[ast.Fact], name: str = "learn"
+    ) -> ast.Problem:
         """The learning problem for a symbolic state: objects (name -> type) and true facts."""
         if isinstance(objects, dict):
-            objs = tuple(TypedName(o, t) for o, t in sorted(objects.items()))
+            objs = tuple(ast.TypedName(o, t) for o, t in sorted(objects.items()))
         else:
             objs = tuple(objects)
         facts = frozenset(facts)
-        return Problem(name, self.domain.name, objs, facts | self.derived_facts(facts), self.goal)
+        return ast.Problem(name, self.domain.name, objs, facts | self.derived_facts(facts), self.goal)
 
     # plans -------------------------------------------------------------------------------
     def map_plan(self, plan: Iterable[tuple[str, tuple[str, ...]]]) -> list[PlanStep]:
@@ -211,24 +191,24 @@ class CompiledDomain:
 # --------------------------------------------------------------------------------------------
 
 
-def _param_admits(dom: Domain, param_type: str | tuple[str, ...], t: str) -> bool:
+def _param_admits(dom: ast.Domain, param_type: str | tuple[str, ...], t: str) -> bool:
     return dom.is_subtype(t, param_type)
 
 
-def _literal_types(action: Action, lit: Literal) -> str | tuple[str, ...] | None:
+def _literal_types(action: ast.Action, lit: ast.Literal) -> str | tuple[str, ...] | None:
     """The type of the (single) argument of a unary literal, from the action's variables."""
     arg = lit.atom.args[0]
     scopes = list(action.params)
 
-    def walk(e: Effect, bound: list[TypedName]) -> Iterable[tuple[Literal, list[TypedName]]]:
-        if isinstance(e, Literal):
+    def walk(e: ast.Effect, bound: list[ast.TypedName]) -> Iterable[tuple[ast.Literal, list[ast.TypedName]]]:
+        if isinstance(e, ast.Literal):
             yield e, bound
-        elif isinstance(e, AndEffect):
+        elif isinstance(e, ast.AndEffect):
             for p in e.parts:
                 yield from walk(p, bound)
-        elif isinstance(e, When):
+        elif isinstance(e, ast.When):
             yield from walk(e.effect, bound)
-        elif isinstance(e, ForallEffect):
+        elif isinstance(e, ast.ForallEffect):
             yield from walk(e.effect, bound + list(e.params))
 
     for l, bound in walk(action.effect, scopes):
@@ -239,7 +219,7 @@ def _literal_types(action: Action, lit: Literal) -> str | tuple[str, ...] | None
     return None
 
 
-def check_learnability(dom: Domain, pairs: Iterable[Pair]) -> None:
+def check_learnability(dom: ast.Domain, pairs: Iterable[Pair]) -> None:
     """Each pair needs an operator that makes p true and one that makes it false for type t."""
     problems: list[tuple[str, str, str]] = []
     types = dom.all_types()
@@ -257,7 +237,7 @@ def check_learnability(dom: Domain, pairs: Iterable[Pair]) -> None:
             continue
         makes: dict[bool, list[str]] = {True: [], False: []}
         for a in dom.actions.values():
-            for lit in effect_literals(a.effect):
+            for lit in ast.effect_literals(a.effect):
                 if lit.atom.pred != p:
                     continue
                 lt = _literal_types(a, lit)
@@ -274,13 +254,13 @@ def check_learnability(dom: Domain, pairs: Iterable[Pair]) -> None:
         raise LearnabilityError(problems)
 
 
-def _subtype_makers(dom: Domain, p: str, t: str, values: list[bool]) -> list[str]:
+def _subtype_makers(dom: ast.Domain, p: str, t: str, values: list[bool]) -> list[str]:
     """Operators that make ``p`` take a value for some strict subtypes of ``t`` (said in the error)."""
     out = []
     subs = [s for s in sorted(dom.all_types()) if s != t and dom.is_subtype(s, t)]
     for value in values:
         for a in dom.actions.values():
-            for lit in effect_literals(a.effect):
+            for lit in ast.effect_literals(a.effect):
                 if lit.atom.pred != p or lit.positive != value:
                     continue
                 lt = _literal_types(a, lit)
@@ -290,31 +270,33 @@ def _subtype_makers(dom: Domain, p: str, t: str, values: list[bool]) -> list[str
     return out
 
 
-def _add_known(e: Effect, props: set[str], value: dict[tuple[str, bool], str]) -> Effect:
-    if isinstance(e, Literal):
+def _add_known(e: ast.Effect, props: set[str], value: dict[tuple[str, bool], str]) -> ast.Effect:
+    if isinstance(e, ast.Literal):
         if e.atom.pred in props and len(e.atom.args) == 1:
             x = e.atom.args[0]
             p = e.atom.pred
             yes, no = value[(p, e.positive)], value[(p, not e.positive)]
-            return AndEffect((e, Literal(Atom("known", (x, yes)), True), Literal(Atom("known", (x, no)), False)))
+            return ast.AndEffect(
+                (e, ast.Literal(ast.Atom("known", (x, yes)), True), ast.Literal(ast.Atom("known", (x, no)), False))
+            )
         return e
-    if isinstance(e, AndEffect):
-        return AndEffect(tuple(_add_known(p, props, value) for p in e.parts))
-    if isinstance(e, When):
-        return When(e.cond, _add_known(e.effect, props, value))
-    if isinstance(e, ForallEffect):
-        return ForallEffect(e.params, _add_known(e.effect, props, value))
+    if isinstance(e, ast.AndEffect):
+        return ast.AndEffect(tuple(_add_known(p, props, value) for p in e.parts))
+    if isinstance(e, ast.When):
+        return ast.When(e.cond, _add_known(e.effect, props, value))
+    if isinstance(e, ast.ForallEffect):
+        return ast.ForallEffect(e.params, _add_known(e.effect, props, value))
     raise TypeError(e)
 
 
-def _exclusive_pred(e: Effect) -> str | None:
+def _exclusive_pred(e: ast.Effect) -> str | None:
     """P when ``e`` is ``forall (?x) (when (P ?x) (not (P ?x)))``."""
     if (
-        isinstance(e, ForallEffect)
+        isinstance(e, ast.ForallEffect)
         and len(e.params) == 1
-        and isinstance(e.effect, When)
-        and isinstance(e.effect.cond, Atom)
-        and isinstance(e.effect.effect, Literal)
+        and isinstance(e.effect, ast.When)
+        and isinstance(e.effect.cond, ast.Atom)
+        and isinstance(e.effect.effect, ast.Literal)
     ):
         v = e.params[0].name
         c, l = e.effect.cond, e.effect.effect
@@ -323,20 +305,20 @@ def _exclusive_pred(e: Effect) -> str | None:
     return None
 
 
-def _flatten(e: Effect) -> list[Effect]:
-    if isinstance(e, AndEffect):
+def _flatten(e: ast.Effect) -> list[ast.Effect]:
+    if isinstance(e, ast.AndEffect):
         return [x for p in e.parts for x in _flatten(p)]
     return [e]
 
 
-def _conj(*cs: Condition) -> Condition:
-    parts: list[Condition] = []
+def _conj(*cs: ast.Condition) -> ast.Condition:
+    parts: list[ast.Condition] = []
     for c in cs:
-        parts.extend(c.parts if isinstance(c, And) else [c])
-    return And(tuple(parts))
+        parts.extend(c.parts if isinstance(c, ast.And) else [c])
+    return ast.And(tuple(parts))
 
 
-def _make_exclusive(dom: Domain) -> tuple[dict[str, Action], list[str], list[str]]:
+def _make_exclusive(dom: ast.Domain) -> tuple[dict[str, ast.Action], list[str], list[str]]:
     """Replace exclusive forall/when effects by a free flag and a release action."""
     excl: set[str] = set()
     for a in dom.actions.values():
@@ -344,38 +326,40 @@ def _make_exclusive(dom: Domain) -> tuple[dict[str, Action], list[str], list[str
             p = _exclusive_pred(part)
             if p is not None:
                 excl.add(p)
-    actions: dict[str, Action] = {}
+    actions: dict[str, ast.Action] = {}
     for a in dom.actions.values():
         parts = _flatten(a.effect)
         kept = [x for x in parts if _exclusive_pred(x) not in excl]
         pre, extra = a.precondition, []
-        touched = {l.atom.pred: l.positive for l in effect_literals(AndEffect(tuple(kept))) if l.atom.pred in excl}
+        touched = {
+            l.atom.pred: l.positive for l in ast.effect_literals(ast.AndEffect(tuple(kept))) if l.atom.pred in excl
+        }
         for p in excl:
             cleared = any(_exclusive_pred(x) == p for x in parts)
             if touched.get(p) is True:
-                pre = _conj(pre, Atom(f"free_{p}", ()))
-                extra.append(Literal(Atom(f"free_{p}", ()), False))
+                pre = _conj(pre, ast.Atom(f"free_{p}", ()))
+                extra.append(ast.Literal(ast.Atom(f"free_{p}", ()), False))
             elif cleared:
-                pre = _conj(pre, Atom(f"free_{p}", ()))
+                pre = _conj(pre, ast.Atom(f"free_{p}", ()))
             elif touched.get(p) is False:
-                extra.append(Literal(Atom(f"free_{p}", ()), True))
-        actions[a.name] = Action(a.name, a.params, pre, AndEffect(tuple([*kept, *extra])), a.loc)
+                extra.append(ast.Literal(ast.Atom(f"free_{p}", ()), True))
+        actions[a.name] = ast.Action(a.name, a.params, pre, ast.AndEffect(tuple([*kept, *extra])), a.loc)
     release = []
     for p in sorted(excl):
         pt = dom.predicates[p].params[0].type
         name = f"release_{p}"
-        actions[name] = Action(
+        actions[name] = ast.Action(
             name,
-            (TypedName("?x", pt),),
-            Atom(p, ("?x",)),
-            AndEffect((Literal(Atom(p, ("?x",)), False), Literal(Atom(f"free_{p}", ()), True))),
+            (ast.TypedName("?x", pt),),
+            ast.Atom(p, ("?x",)),
+            ast.AndEffect((ast.Literal(ast.Atom(p, ("?x",)), False), ast.Literal(ast.Atom(f"free_{p}", ()), True))),
         )
         release.append(name)
     return actions, sorted(excl), release
 
 
 def compile_learning_domain(
-    base: Domain,
+    base: ast.Domain,
     pairs: Iterable[Pair],
     encoding: str = "fast",
     explored_for: str = "pair",
@@ -421,23 +405,28 @@ def compile_learning_domain(
         value_const[(p, False)] = f"{ppre}not_{p}"
 
     new_preds = {
-        "has_type": Predicate("has_type", (TypedName("?o", "object"), TypedName("?t", TYPE_META))),
-        "known": Predicate("known", (TypedName("?o", "object"), TypedName("?v", VALUE_META))),
-        "viewed": Predicate(
-            "viewed", (TypedName("?o", "object"), TypedName("?t", TYPE_META), TypedName("?v", VALUE_META))
+        "has_type": ast.Predicate("has_type", (ast.TypedName("?o", "object"), ast.TypedName("?t", TYPE_META))),
+        "known": ast.Predicate("known", (ast.TypedName("?o", "object"), ast.TypedName("?v", VALUE_META))),
+        "viewed": ast.Predicate(
+            "viewed", (ast.TypedName("?o", "object"), ast.TypedName("?t", TYPE_META), ast.TypedName("?v", VALUE_META))
         ),
-        "sufficient_obs": Predicate("sufficient_obs", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META))),
-        "learned": Predicate(
-            "learned", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META), TypedName("?w", VALUE_META))
+        "sufficient_obs": ast.Predicate(
+            "sufficient_obs", (ast.TypedName("?t", TYPE_META), ast.TypedName("?v", VALUE_META))
         ),
-        "explored_for": Predicate(
+        "learned": ast.Predicate(
+            "learned",
+            (ast.TypedName("?t", TYPE_META), ast.TypedName("?v", VALUE_META), ast.TypedName("?w", VALUE_META)),
+        ),
+        "explored_for": ast.Predicate(
             "explored_for",
-            (TypedName("?t", TYPE_META),) + ((TypedName("?v", VALUE_META),) if explored_for == "pair" else ()),
+            (ast.TypedName("?t", TYPE_META),) + ((ast.TypedName("?v", VALUE_META),) if explored_for == "pair" else ()),
         ),
     }
     if fast:
-        new_preds["all_viewed"] = Predicate("all_viewed", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META)))
-        new_preds["done"] = Predicate("done", (TypedName("?t", TYPE_META), TypedName("?v", VALUE_META)))
+        new_preds["all_viewed"] = ast.Predicate(
+            "all_viewed", (ast.TypedName("?t", TYPE_META), ast.TypedName("?v", VALUE_META))
+        )
+        new_preds["done"] = ast.Predicate("done", (ast.TypedName("?t", TYPE_META), ast.TypedName("?v", VALUE_META)))
 
     base_actions = dict(base.actions)
     exclusive: list[str] = []
@@ -445,10 +434,10 @@ def compile_learning_domain(
     if fast:
         base_actions, exclusive, aux = _make_exclusive(base)
         for p in exclusive:
-            new_preds[f"free_{p}"] = Predicate(f"free_{p}", ())
+            new_preds[f"free_{p}"] = ast.Predicate(f"free_{p}", ())
 
-    new_consts = [TypedName(c, TYPE_META) for c in type_const.values()] + [
-        TypedName(c, VALUE_META) for c in value_const.values()
+    new_consts = [ast.TypedName(c, TYPE_META) for c in type_const.values()] + [
+        ast.TypedName(c, VALUE_META) for c in value_const.values()
     ]
 
     # clash check
@@ -474,79 +463,83 @@ def compile_learning_domain(
     # observe's object is typed as the proximity predicate's argument, so that every atom is well typed
     # (FF refuses (close_to ?o) for an ?o of type object when close_to takes item)
     par_o, par_t, par_v, par_w = (
-        TypedName("?o", cp.params[0].type),
-        TypedName("?t", TYPE_META),
-        TypedName("?v", VALUE_META),
-        TypedName("?w", VALUE_META),
+        ast.TypedName("?o", cp.params[0].type),
+        ast.TypedName("?t", TYPE_META),
+        ast.TypedName("?v", VALUE_META),
+        ast.TypedName("?w", VALUE_META),
     )
-    actions: dict[str, Action] = {
-        n: Action(a.name, a.params, a.precondition, _add_known(a.effect, set(props), value_const), a.loc)
+    actions: dict[str, ast.Action] = {
+        n: ast.Action(a.name, a.params, a.precondition, _add_known(a.effect, set(props), value_const), a.loc)
         for n, a in base_actions.items()
     }
-    actions["observe"] = Action(
+    actions["observe"] = ast.Action(
         "observe",
         (par_o, par_t, par_v),
-        And(
+        ast.And(
             (
-                Not(Atom("viewed", ("?o", "?t", "?v"))),
-                Atom(close_to, ("?o",)),
-                Atom("known", ("?o", "?v")),
-                Atom("has_type", ("?o", "?t")),
+                ast.Not(ast.Atom("viewed", ("?o", "?t", "?v"))),
+                ast.Atom(close_to, ("?o",)),
+                ast.Atom("known", ("?o", "?v")),
+                ast.Atom("has_type", ("?o", "?t")),
             )
         ),
-        AndEffect((Literal(Atom("viewed", ("?o", "?t", "?v"))), Literal(Atom("sufficient_obs", ("?t", "?v"))))),
+        ast.AndEffect(
+            (ast.Literal(ast.Atom("viewed", ("?o", "?t", "?v"))), ast.Literal(ast.Atom("sufficient_obs", ("?t", "?v"))))
+        ),
     )
     if fast:
-        explore_pre: Condition = And((Atom("all_viewed", ("?t", "?v")), Not(Atom("sufficient_obs", ("?t", "?v")))))
+        explore_pre: ast.Condition = ast.And(
+            (ast.Atom("all_viewed", ("?t", "?v")), ast.Not(ast.Atom("sufficient_obs", ("?t", "?v"))))
+        )
     else:
-        x = TypedName("?x", "object")
-        explore_pre = And(
+        x = ast.TypedName("?x", "object")
+        explore_pre = ast.And(
             (
-                Forall((x,), Imply(Atom("has_type", ("?x", "?t")), Atom("viewed", ("?x", "?t", "?v")))),
-                Not(Atom("sufficient_obs", ("?t", "?v"))),
+                ast.Forall((x,), ast.Imply(ast.Atom("has_type", ("?x", "?t")), ast.Atom("viewed", ("?x", "?t", "?v")))),
+                ast.Not(ast.Atom("sufficient_obs", ("?t", "?v"))),
             )
         )
     eargs = ("?t", "?v") if explored_for == "pair" else ("?t",)
-    actions["explore_for"] = Action(
-        "explore_for", (par_t, par_v), explore_pre, AndEffect((Literal(Atom("explored_for", eargs)),))
+    actions["explore_for"] = ast.Action(
+        "explore_for", (par_t, par_v), explore_pre, ast.AndEffect((ast.Literal(ast.Atom("explored_for", eargs)),))
     )
-    actions["train"] = Action(
+    actions["train"] = ast.Action(
         "train",
         (par_t, par_v, par_w),
-        And((Atom("sufficient_obs", ("?t", "?v")), Atom("sufficient_obs", ("?t", "?w")))),
-        AndEffect((Literal(Atom("learned", ("?t", "?v", "?w"))),)),
+        ast.And((ast.Atom("sufficient_obs", ("?t", "?v")), ast.Atom("sufficient_obs", ("?t", "?w")))),
+        ast.AndEffect((ast.Literal(ast.Atom("learned", ("?t", "?v", "?w"))),)),
     )
 
     # goal
-    goal_parts: list[Condition] = []
+    goal_parts: list[ast.Condition] = []
     for pair in pairs:
         tc, yes, no = type_const[pair.type], value_const[(pair.prop, True)], value_const[(pair.prop, False)]
-        disjuncts: list[Condition] = [Atom("learned", (tc, yes, no))]
+        disjuncts: list[ast.Condition] = [ast.Atom("learned", (tc, yes, no))]
         if explored_for == "pair":
-            disjuncts += [Atom("explored_for", (tc, yes)), Atom("explored_for", (tc, no))]
+            disjuncts += [ast.Atom("explored_for", (tc, yes)), ast.Atom("explored_for", (tc, no))]
         else:
-            disjuncts.append(Atom("explored_for", (tc,)))
+            disjuncts.append(ast.Atom("explored_for", (tc,)))
         if fast:
             for i, d in enumerate(disjuncts):
                 name = f"reach_{pair.type}_{pair.prop}_{i}"
                 if name in base.actions:
                     raise NameClashError([("action", name)])
-                actions[name] = Action(name, (), d, AndEffect((Literal(Atom("done", (tc, yes))),)))
+                actions[name] = ast.Action(name, (), d, ast.AndEffect((ast.Literal(ast.Atom("done", (tc, yes))),)))
                 aux.append(name)
-            goal_parts.append(Atom("done", (tc, yes)))
+            goal_parts.append(ast.Atom("done", (tc, yes)))
         else:
-            goal_parts.append(Or(tuple(disjuncts)))
-    goal = And(tuple(goal_parts))
+            goal_parts.append(ast.Or(tuple(disjuncts)))
+    goal = ast.And(tuple(goal_parts))
 
     reqs = set(base.requirements) | {":strips", ":typing", ":negative-preconditions"}
     if not fast:
         reqs |= {":universal-preconditions", ":disjunctive-preconditions"}
-    elif not any(isinstance(x, (When, ForallEffect)) for a in actions.values() for x in _flatten(a.effect)):
+    elif not any(isinstance(x, (ast.When, ast.ForallEffect)) for a in actions.values() for x in _flatten(a.effect)):
         reqs.discard(":conditional-effects")
     types_map = dict(base.types)
     types_map[TYPE_META] = "object"
     types_map[VALUE_META] = "object"
-    dom = Domain(
+    dom = ast.Domain(
         name=f"{base.name}_learning",
         requirements=tuple(sorted(reqs)),
         types=types_map,
@@ -562,7 +555,7 @@ def compile_learning_domain(
         "actions": list(LEARNING_ACTIONS),
         "auxiliary_actions": aux,
         "known_effects_on": sorted(
-            a.name for a in base.actions.values() if any(l.atom.pred in props for l in effect_literals(a.effect))
+            a.name for a in base.actions.values() if any(l.atom.pred in props for l in ast.effect_literals(a.effect))
         ),
     }
     return CompiledDomain(

@@ -11,46 +11,25 @@ import re
 from pathlib import Path
 
 from ..errors import PDDLError
-from .ast import (
-    TRUE,
-    Action,
-    And,
-    AndEffect,
-    Atom,
-    Condition,
-    Domain,
-    Effect,
-    Exists,
-    Fact,
-    Forall,
-    ForallEffect,
-    Imply,
-    Literal,
-    Not,
-    Or,
-    Predicate,
-    Problem,
-    TypedName,
-    When,
-    is_variable,
-    type_set,
-)
+from . import ast
 from .sexpr import SAtom, SExpr, SList, parse_sexprs
 
 __all__ = ["parse_domain", "parse_problem", "read_domain", "read_problem"]
 
-_SUPPORTED_REQUIREMENTS = {
-    ":strips",
-    ":typing",
-    ":negative-preconditions",
-    ":disjunctive-preconditions",
-    ":equality",
-    ":existential-preconditions",
-    ":universal-preconditions",
-    ":quantified-preconditions",
-    ":conditional-effects",
-    ":adl",
-}
+# what :adl stands for (PDDL 2.1), and every requirement palop reads
+_ADL = frozenset(
+    {
+        ":strips",
+        ":typing",
+        ":negative-preconditions",
+        ":disjunctive-preconditions",
+        ":equality",
+        ":existential-preconditions",
+        ":universal-preconditions",
+        ":conditional-effects",
+    }
+)
+_SUPPORTED_REQUIREMENTS = {*_ADL, ":quantified-preconditions", ":adl"}
 
 
 # PDDL's names: a letter, then letters, digits, '-' and '_' (text is lower-cased by then). Names
@@ -98,8 +77,8 @@ class _Reader:
         return h.text
 
     # typed lists -------------------------------------------------------------------------
-    def typed_list(self, items: list[SExpr], variables: bool, either_ok: bool = True) -> list[TypedName]:
-        out: list[TypedName] = []
+    def typed_list(self, items: list[SExpr], variables: bool, either_ok: bool = True) -> list[ast.TypedName]:
+        out: list[ast.TypedName] = []
         pending: list[SAtom] = []
         i = 0
         while i < len(items):
@@ -119,18 +98,18 @@ class _Reader:
                     t: str | tuple[str, ...] = types if len(types) > 1 else types[0]
                 else:
                     t = self.name(tnode, "type name")
-                out.extend(TypedName(p.text, t, p.loc) for p in pending)
+                out.extend(ast.TypedName(p.text, t, p.loc) for p in pending)
                 pending = []
                 i += 2
                 continue
             w = self.name(it, "variable" if variables else "name", variable=variables)
-            if variables and not is_variable(w):
+            if variables and not ast.is_variable(w):
                 raise self.err(f"expected a variable starting with '?', found {w!r}", it)
-            if not variables and is_variable(w):
+            if not variables and ast.is_variable(w):
                 raise self.err(f"expected a name, found the variable {w!r}", it)
             pending.append(it)  # type: ignore[arg-type]
             i += 1
-        out.extend(TypedName(p.text, "object", p.loc) for p in pending)
+        out.extend(ast.TypedName(p.text, "object", p.loc) for p in pending)
         seen: set[str] = set()
         for tn, node in zip(out, [x for x in items if isinstance(x, SAtom) and x.text != "-"]):
             if tn.name in seen:
@@ -139,74 +118,74 @@ class _Reader:
         return out
 
     # conditions ---------------------------------------------------------------------------
-    def atom(self, node: SList, scope: set[str]) -> Atom:
+    def atom(self, node: SList, scope: set[str]) -> ast.Atom:
         pred = self.head(node)
         if pred != "=":
             self.name(node.items[0], "predicate name")
         args = []
         for a in node.items[1:]:
             w = self.name(a, "term", variable=True)
-            if is_variable(w) and w not in scope:
+            if ast.is_variable(w) and w not in scope:
                 raise self.err(f"variable {w!r} is not bound here", a)
             args.append(w)
-        return Atom(pred, tuple(args), node.loc)
+        return ast.Atom(pred, tuple(args), node.loc)
 
-    def condition(self, node: SExpr, scope: set[str]) -> Condition:
+    def condition(self, node: SExpr, scope: set[str]) -> ast.Condition:
         n = self.lst(node, "a condition")
         if not n.items:
-            return TRUE
+            return ast.TRUE
         h = self.head(n)
         rest = n.items[1:]
         if h == "and":
-            return And(tuple(self.condition(x, scope) for x in rest))
+            return ast.And(tuple(self.condition(x, scope) for x in rest))
         if h == "or":
-            return Or(tuple(self.condition(x, scope) for x in rest))
+            return ast.Or(tuple(self.condition(x, scope) for x in rest))
         if h == "not":
             if len(rest) != 1:
                 raise self.err("(not ...) takes exactly one condition", n)
-            return Not(self.condition(rest[0], scope))
+            return ast.Not(self.condition(rest[0], scope))
         if h == "imply":
             if len(rest) != 2:
                 raise self.err("(imply A B) takes exactly two conditions", n)
-            return Imply(self.condition(rest[0], scope), self.condition(rest[1], scope))
+            return ast.Imply(self.condition(rest[0], scope), self.condition(rest[1], scope))
         if h in ("forall", "exists"):
             if len(rest) != 2:
                 raise self.err(f"({h} (VARS) CONDITION) takes a variable list and a condition", n)
             params = tuple(self.typed_list(self.lst(rest[0], "a variable list").items, True))
             inner = self.condition(rest[1], scope | {p.name for p in params})
-            return Forall(params, inner) if h == "forall" else Exists(params, inner)
+            return ast.Forall(params, inner) if h == "forall" else ast.Exists(params, inner)
         if h in ("when", "increase", "decrease", "assign", "either"):
             raise self.err(f"{h!r} is not allowed in a condition", n)
         return self.atom(n, scope)
 
     # effects ------------------------------------------------------------------------------
-    def effect(self, node: SExpr, scope: set[str]) -> Effect:
+    def effect(self, node: SExpr, scope: set[str]) -> ast.Effect:
         n = self.lst(node, "an effect")
         if not n.items:
-            return AndEffect(())
+            return ast.AndEffect(())
         h = self.head(n)
         rest = n.items[1:]
         if h == "and":
-            return AndEffect(tuple(self.effect(x, scope) for x in rest))
+            return ast.AndEffect(tuple(self.effect(x, scope) for x in rest))
         if h == "not":
             if len(rest) != 1:
                 raise self.err("(not ...) takes exactly one atom", n)
             inner = self.lst(rest[0], "an atom")
-            return Literal(self.atom(inner, scope), positive=False)
+            return ast.Literal(self.atom(inner, scope), positive=False)
         if h == "when":
             if len(rest) != 2:
                 raise self.err("(when CONDITION EFFECT) takes a condition and an effect", n)
-            return When(self.condition(rest[0], scope), self.effect(rest[1], scope))
+            return ast.When(self.condition(rest[0], scope), self.effect(rest[1], scope))
         if h == "forall":
             if len(rest) != 2:
                 raise self.err("(forall (VARS) EFFECT) takes a variable list and an effect", n)
             params = tuple(self.typed_list(self.lst(rest[0], "a variable list").items, True))
-            return ForallEffect(params, self.effect(rest[1], scope | {p.name for p in params}))
+            return ast.ForallEffect(params, self.effect(rest[1], scope | {p.name for p in params}))
         if h in ("or", "imply", "exists"):
             raise self.err(f"{h!r} is not allowed in an effect", n)
         if h in ("increase", "decrease", "assign", "scale-up", "scale-down"):
             raise self.err(f"numeric effect {h!r} is not supported", n)
-        return Literal(self.atom(n, scope), positive=True)
+        return ast.Literal(self.atom(n, scope), positive=True)
 
 
 def _check_define(r: _Reader, exprs: list[SExpr], kind: str) -> SList:
@@ -226,12 +205,12 @@ def _check_define(r: _Reader, exprs: list[SExpr], kind: str) -> SList:
     return top
 
 
-def parse_domain(text: str, file: str | None = None) -> Domain:
+def parse_domain(text: str, file: str | None = None) -> ast.Domain:
     """Parse domain text. Raises :class:`PDDLError` with a location on malformed input."""
     r = _Reader(file)
     top = _check_define(r, parse_sexprs(text, file), "domain")
     name = r.name(r.lst(top.items[1], "").items[1], "domain name")
-    dom = Domain(name=name, source=file)
+    dom = ast.Domain(name=name, source=file)
     seen_sections: set[str] = set()
     for sec in top.items[2:]:
         s = r.lst(sec, "a domain section such as (:predicates ...)")
@@ -274,7 +253,7 @@ def parse_domain(text: str, file: str | None = None) -> Domain:
                 r.name(pl.items[0], "predicate name")
                 if pname in dom.predicates:
                     raise r.err(f"predicate {pname!r} is declared twice", pl)
-                dom.predicates[pname] = Predicate(pname, tuple(r.typed_list(pl.items[1:], True)))
+                dom.predicates[pname] = ast.Predicate(pname, tuple(r.typed_list(pl.items[1:], True)))
         elif key == ":action":
             act = _parse_action(r, s)
             if act.name in dom.actions:
@@ -289,13 +268,13 @@ def parse_domain(text: str, file: str | None = None) -> Domain:
     return dom
 
 
-def _parse_action(r: _Reader, s: SList) -> Action:
+def _parse_action(r: _Reader, s: SList) -> ast.Action:
     if len(s.items) < 2:
         raise r.err("(:action NAME ...) needs a name", s)
     name = r.name(s.items[1], "action name")
-    params: tuple[TypedName, ...] = ()
-    pre: Condition = TRUE
-    eff: Effect = AndEffect(())
+    params: tuple[ast.TypedName, ...] = ()
+    pre: ast.Condition = ast.TRUE
+    eff: ast.Effect = ast.AndEffect(())
     items = s.items[2:]
     if len(items) % 2:
         raise r.err(f"action {name!r}: keywords and values must come in pairs", s)
@@ -309,7 +288,7 @@ def _parse_action(r: _Reader, s: SList) -> Action:
             eff = r.effect(v, {p.name for p in params})
         else:
             raise r.err(f"unknown action keyword {kw!r} (expected :parameters, :precondition, :effect)", k)
-    return Action(name, params, pre, eff, loc=s.loc)
+    return ast.Action(name, params, pre, eff, loc=s.loc)
 
 
 def _at(r: _Reader, msg: str, loc) -> PDDLError:
@@ -318,7 +297,7 @@ def _at(r: _Reader, msg: str, loc) -> PDDLError:
     return PDDLError(msg, loc.file or r.file, loc.line, loc.column)
 
 
-def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
+def _check_domain(r: _Reader, dom: ast.Domain, top: SList) -> None:
     """Check that predicates used exist with the right arity and that types are declared."""
     types = dom.all_types()
 
@@ -328,7 +307,7 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
                 raise _at(r, f"{where}: unknown type {x!r}", tn.loc)
 
     names = {c.name for c in dom.constants}
-    const_types = {c.name: type_set(c.type) for c in dom.constants}
+    const_types = {c.name: ast.type_set(c.type) for c in dom.constants}
     for c in dom.constants:
         check_type(c, f"constant {c.name!r}")
     for p in dom.predicates.values():
@@ -358,47 +337,47 @@ def _check_domain(r: _Reader, dom: Domain, top: SList) -> None:
                 _check_args(r, dom, at, scope, const_types, f"action {act.name!r}")
 
 
-def _scoped_atoms(act) -> list[tuple[Atom, dict[str, tuple[str, ...]]]]:
+def _scoped_atoms(act) -> list[tuple[ast.Atom, dict[str, tuple[str, ...]]]]:
     """Every atom of an action's precondition and effect with the types of the variables in scope."""
-    out: list[tuple[Atom, dict[str, tuple[str, ...]]]] = []
-    top = {p.name: type_set(p.type) for p in act.params}
+    out: list[tuple[ast.Atom, dict[str, tuple[str, ...]]]] = []
+    top = {p.name: ast.type_set(p.type) for p in act.params}
 
     def cond(c, scope) -> None:
-        if isinstance(c, Atom):
+        if isinstance(c, ast.Atom):
             out.append((c, scope))
-        elif isinstance(c, Not):
+        elif isinstance(c, ast.Not):
             cond(c.cond, scope)
-        elif isinstance(c, (And, Or)):
+        elif isinstance(c, (ast.And, ast.Or)):
             for x in c.parts:
                 cond(x, scope)
-        elif isinstance(c, Imply):
+        elif isinstance(c, ast.Imply):
             cond(c.left, scope)
             cond(c.right, scope)
-        elif isinstance(c, (Forall, Exists)):
-            cond(c.cond, {**scope, **{p.name: type_set(p.type) for p in c.params}})
+        elif isinstance(c, (ast.Forall, ast.Exists)):
+            cond(c.cond, {**scope, **{p.name: ast.type_set(p.type) for p in c.params}})
 
     def eff(e, scope) -> None:
-        if isinstance(e, Literal):
+        if isinstance(e, ast.Literal):
             out.append((e.atom, scope))
-        elif isinstance(e, AndEffect):
+        elif isinstance(e, ast.AndEffect):
             for x in e.parts:
                 eff(x, scope)
-        elif isinstance(e, When):
+        elif isinstance(e, ast.When):
             cond(e.cond, scope)
             eff(e.effect, scope)
-        elif isinstance(e, ForallEffect):
-            eff(e.effect, {**scope, **{p.name: type_set(p.type) for p in e.params}})
+        elif isinstance(e, ast.ForallEffect):
+            eff(e.effect, {**scope, **{p.name: ast.type_set(p.type) for p in e.params}})
 
     cond(act.precondition, top)
     eff(act.effect, top)
     return out
 
 
-def _check_args(r: _Reader, dom: Domain, at: Atom, scope: dict, named: dict, where: str) -> None:
+def _check_args(r: _Reader, dom: ast.Domain, at: ast.Atom, scope: dict, named: dict, where: str) -> None:
     """Each argument's type must lie within the predicate's parameter type (what FF and VAL require)."""
     pd = dom.predicates[at.pred]
     for i, (arg, prm) in enumerate(zip(at.args, pd.params)):
-        have = scope.get(arg) if is_variable(arg) else named.get(arg)
+        have = scope.get(arg) if ast.is_variable(arg) else named.get(arg)
         if have is None:
             continue  # an undeclared name is reported by the caller's own check
         bad = [t for t in have if not dom.is_subtype(t, prm.type)]
@@ -413,21 +392,12 @@ def _check_args(r: _Reader, dom: Domain, at: Atom, scope: dict, named: dict, whe
 
 
 _IMPLIED = {
-    ":adl": {
-        ":strips",
-        ":typing",
-        ":negative-preconditions",
-        ":disjunctive-preconditions",
-        ":equality",
-        ":existential-preconditions",
-        ":universal-preconditions",
-        ":conditional-effects",
-    },
+    ":adl": set(_ADL),
     ":quantified-preconditions": {":existential-preconditions", ":universal-preconditions"},
 }
 
 
-def _warn_requirements(r: _Reader, dom: Domain, top: SList) -> None:
+def _warn_requirements(r: _Reader, dom: ast.Domain, top: SList) -> None:
     """Warn (PDDLWarning) for each feature the domain uses without declaring its requirement.
 
     Real domains often omit requirements and palop reads them anyway; strict readers may not.
@@ -444,36 +414,36 @@ def _warn_requirements(r: _Reader, dom: Domain, top: SList) -> None:
         used.add(":typing")
 
     def cond(c, in_pre: bool = True) -> None:
-        if isinstance(c, Not):
-            if not isinstance(c.cond, Atom) or c.cond.pred != "=":
+        if isinstance(c, ast.Not):
+            if not isinstance(c.cond, ast.Atom) or c.cond.pred != "=":
                 used.add(":negative-preconditions")
             cond(c.cond)
-        elif isinstance(c, Atom):
+        elif isinstance(c, ast.Atom):
             if c.pred == "=":
                 used.add(":equality")
-        elif isinstance(c, And):
+        elif isinstance(c, ast.And):
             for x in c.parts:
                 cond(x)
-        elif isinstance(c, (Or, Imply)):
+        elif isinstance(c, (ast.Or, ast.Imply)):
             used.add(":disjunctive-preconditions")
-            for x in c.parts if isinstance(c, Or) else (c.left, c.right):
+            for x in c.parts if isinstance(c, ast.Or) else (c.left, c.right):
                 cond(x)
-        elif isinstance(c, Forall):
+        elif isinstance(c, ast.Forall):
             used.add(":universal-preconditions")
             cond(c.cond)
-        elif isinstance(c, Exists):
+        elif isinstance(c, ast.Exists):
             used.add(":existential-preconditions")
             cond(c.cond)
 
     def eff(e) -> None:
-        if isinstance(e, When):
+        if isinstance(e, ast.When):
             used.add(":conditional-effects")
             cond(e.cond)
             eff(e.effect)
-        elif isinstance(e, ForallEffect):
+        elif isinstance(e, ast.ForallEffect):
             used.add(":conditional-effects")
             eff(e.effect)
-        elif isinstance(e, AndEffect):
+        elif isinstance(e, ast.AndEffect):
             for x in e.parts:
                 eff(x)
 
@@ -491,14 +461,14 @@ def _warn_requirements(r: _Reader, dom: Domain, top: SList) -> None:
         )
 
 
-def parse_problem(text: str, file: str | None = None, domain: Domain | None = None) -> Problem:
+def parse_problem(text: str, file: str | None = None, domain: ast.Domain | None = None) -> ast.Problem:
     """Parse problem text; with ``domain``, also check names against it."""
     r = _Reader(file)
     top = _check_define(r, parse_sexprs(text, file), "problem")
     name = r.name(r.lst(top.items[1], "").items[1], "problem name")
-    prob = Problem(name=name, domain_name="", source=file)
-    init: set[Fact] = set()
-    init_locs: dict[Fact, object] = {}
+    prob = ast.Problem(name=name, domain_name="", source=file)
+    init: set[ast.Fact] = set()
+    init_locs: dict[ast.Fact, object] = {}
     goal_node: SExpr | None = None
     for sec in top.items[2:]:
         s = r.lst(sec, "a problem section such as (:init ...)")
@@ -523,7 +493,7 @@ def parse_problem(text: str, file: str | None = None, domain: Domain | None = No
                     r.name(fl.items[0], "predicate name")
                 args = tuple(r.name(x, "object name", variable=True) for x in fl.items[1:])
                 for x, a in zip(fl.items[1:], args):
-                    if is_variable(a):
+                    if ast.is_variable(a):
                         raise r.err(f"variable {a!r} in :init (facts are ground)", x)
                 fact = (r.head(fl), *args)
                 init.add(fact)
@@ -547,20 +517,20 @@ def parse_problem(text: str, file: str | None = None, domain: Domain | None = No
     return prob
 
 
-def _check_problem(r: _Reader, prob: Problem, dom: Domain, top: SList, init_locs: dict) -> None:
+def _check_problem(r: _Reader, prob: ast.Problem, dom: ast.Domain, top: SList, init_locs: dict) -> None:
     from .ast import atoms_of
 
     if prob.domain_name != dom.name:
         raise r.err(f"the problem is for domain {prob.domain_name!r}, not {dom.name!r}", top)
     types = dom.all_types()
     names = {c.name for c in dom.constants}
-    obj_types = {c.name: type_set(c.type) for c in dom.constants}
+    obj_types = {c.name: ast.type_set(c.type) for c in dom.constants}
     for o in prob.objects:
         for t in o.type if isinstance(o.type, tuple) else (o.type,):
             if t not in types:
                 raise _at(r, f"object {o.name!r} has unknown type {t!r}", o.loc)
         names.add(o.name)
-        obj_types[o.name] = type_set(o.type)
+        obj_types[o.name] = ast.type_set(o.type)
     for f in sorted(prob.init, key=lambda f: (init_locs[f].line, init_locs[f].column)):
         loc = init_locs[f]
         pd = dom.predicates.get(f[0])
@@ -571,20 +541,20 @@ def _check_problem(r: _Reader, prob: Problem, dom: Domain, top: SList, init_locs
         for a in f[1:]:
             if a not in names:
                 raise _at(r, f"(:init): unknown object {a!r} in ({' '.join(f)})", loc)
-        _check_args(r, dom, Atom(f[0], tuple(f[1:]), loc), {}, obj_types, "(:init)")
+        _check_args(r, dom, ast.Atom(f[0], tuple(f[1:]), loc), {}, obj_types, "(:init)")
     for at, _ in atoms_of(prob.goal):
         if at.pred != "=" and at.pred not in dom.predicates:
             raise _at(r, f"(:goal): undeclared predicate {at.pred!r}", at.loc)
         for a in at.args:
             if not a.startswith("?") and a not in names:
                 raise _at(r, f"(:goal): unknown object {a!r}", at.loc)
-    goal_act = Action("goal", (), prob.goal)
+    goal_act = ast.Action("goal", (), prob.goal)
     for at, scope in _scoped_atoms(goal_act):
         if at.pred != "=" and dom.predicates[at.pred].arity == len(at.args):
             _check_args(r, dom, at, scope, obj_types, "(:goal)")
 
 
-def read_domain(path: str | Path) -> Domain:
+def read_domain(path: str | Path) -> ast.Domain:
     """Read and check a domain file; errors carry file, line and column."""
     p = Path(path)
     try:
@@ -594,7 +564,7 @@ def read_domain(path: str | Path) -> Domain:
     return parse_domain(text, str(p))
 
 
-def read_problem(path: str | Path, domain: Domain | None = None) -> Problem:
+def read_problem(path: str | Path, domain: ast.Domain | None = None) -> ast.Problem:
     """Read and check a problem file against its domain."""
     p = Path(path)
     try:

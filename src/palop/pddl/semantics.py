@@ -8,25 +8,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from itertools import product
 
-from .ast import (
-    Action,
-    And,
-    AndEffect,
-    Atom,
-    Condition,
-    Domain,
-    Effect,
-    Exists,
-    Fact,
-    Forall,
-    ForallEffect,
-    Imply,
-    Literal,
-    Not,
-    Or,
-    TypedName,
-    When,
-)
+from . import ast
 
 __all__ = ["Universe", "holds", "effect_delta", "apply_action", "ground_name"]
 
@@ -34,7 +16,7 @@ __all__ = ["Universe", "holds", "effect_delta", "apply_action", "ground_name"]
 class Universe:
     """The objects of a task (domain constants and problem objects) indexed by type."""
 
-    def __init__(self, domain: Domain, objects: Iterable[TypedName]) -> None:
+    def __init__(self, domain: ast.Domain, objects: Iterable[ast.TypedName]) -> None:
         self.domain = domain
         self.type_of: dict[str, tuple[str, ...]] = {}
         for o in [*domain.constants, *objects]:
@@ -63,63 +45,63 @@ class Universe:
         ts = self.type_of.get(obj)
         return ts is not None and any(self.domain.is_subtype(x, t) for x in ts)
 
-    def bindings(self, params: tuple[TypedName, ...]) -> Iterable[dict[str, str]]:
+    def bindings(self, params: tuple[ast.TypedName, ...]) -> Iterable[dict[str, str]]:
         """Every binding of the typed parameters to objects."""
         pools = [self.of_type(p.type) for p in params]
         for combo in product(*pools):
             yield {p.name: o for p, o in zip(params, combo)}
 
 
-def holds(c: Condition, state: frozenset[Fact] | set[Fact], b: Mapping[str, str], u: Universe) -> bool:
+def holds(c: ast.Condition, state: frozenset[ast.Fact] | set[ast.Fact], b: Mapping[str, str], u: Universe) -> bool:
     """Whether condition ``c`` holds in ``state`` under binding ``b`` (closed world)."""
-    if isinstance(c, Atom):
+    if isinstance(c, ast.Atom):
         if c.pred == "=":
             x, y = (b.get(a, a) for a in c.args)
             return x == y
         return c.ground(dict(b)) in state
-    if isinstance(c, Not):
+    if isinstance(c, ast.Not):
         return not holds(c.cond, state, b, u)
-    if isinstance(c, And):
+    if isinstance(c, ast.And):
         return all(holds(p, state, b, u) for p in c.parts)
-    if isinstance(c, Or):
+    if isinstance(c, ast.Or):
         return any(holds(p, state, b, u) for p in c.parts)
-    if isinstance(c, Imply):
+    if isinstance(c, ast.Imply):
         return (not holds(c.left, state, b, u)) or holds(c.right, state, b, u)
-    if isinstance(c, Forall):
+    if isinstance(c, ast.Forall):
         return all(holds(c.cond, state, {**b, **nb}, u) for nb in u.bindings(c.params))
-    if isinstance(c, Exists):
+    if isinstance(c, ast.Exists):
         return any(holds(c.cond, state, {**b, **nb}, u) for nb in u.bindings(c.params))
     raise TypeError(f"not a condition: {c!r}")
 
 
 def effect_delta(
-    e: Effect,
-    state: frozenset[Fact] | set[Fact],
+    e: ast.Effect,
+    state: frozenset[ast.Fact] | set[ast.Fact],
     b: Mapping[str, str],
     u: Universe,
-    adds: set[Fact] | None = None,
-    dels: set[Fact] | None = None,
-) -> tuple[set[Fact], set[Fact]]:
+    adds: set[ast.Fact] | None = None,
+    dels: set[ast.Fact] | None = None,
+) -> tuple[set[ast.Fact], set[ast.Fact]]:
     """The facts an effect adds and deletes, conditions evaluated in the state before it."""
     adds = set() if adds is None else adds
     dels = set() if dels is None else dels
-    if isinstance(e, Literal):
+    if isinstance(e, ast.Literal):
         (adds if e.positive else dels).add(e.atom.ground(dict(b)))
-    elif isinstance(e, AndEffect):
+    elif isinstance(e, ast.AndEffect):
         for p in e.parts:
             effect_delta(p, state, b, u, adds, dels)
-    elif isinstance(e, When):
+    elif isinstance(e, ast.When):
         if holds(e.cond, state, b, u):
             effect_delta(e.effect, state, b, u, adds, dels)
-    elif isinstance(e, ForallEffect):
+    elif isinstance(e, ast.ForallEffect):
         for nb in u.bindings(e.params):
             effect_delta(e.effect, state, {**b, **nb}, u, adds, dels)
     return adds, dels
 
 
 def apply_action(
-    action: Action, args: tuple[str, ...], state: frozenset[Fact] | set[Fact], u: Universe
-) -> frozenset[Fact]:
+    action: ast.Action, args: tuple[str, ...], state: frozenset[ast.Fact] | set[ast.Fact], u: Universe
+) -> frozenset[ast.Fact]:
     """The state after ``action(args)``; deletes first, then adds (PDDL semantics)."""
     b = {p.name: a for p, a in zip(action.params, args)}
     adds, dels = effect_delta(action.effect, state, b, u)

@@ -4,25 +4,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-from .ast import (
-    Action,
-    And,
-    AndEffect,
-    Atom,
-    Condition,
-    Domain,
-    Effect,
-    Exists,
-    Forall,
-    ForallEffect,
-    Imply,
-    Literal,
-    Not,
-    Or,
-    Problem,
-    TypedName,
-    When,
-)
+from . import ast
 
 __all__ = ["write_domain", "write_problem", "condition_text", "effect_text"]
 
@@ -31,7 +13,7 @@ def _type_text(t: str | tuple[str, ...]) -> str:
     return f"(either {' '.join(t)})" if isinstance(t, tuple) else t
 
 
-def typed_text(names: tuple[TypedName, ...] | list[TypedName]) -> str:
+def typed_text(names: tuple[ast.TypedName, ...] | list[ast.TypedName]) -> str:
     """``?a ?b - t ?c - u``, grouping consecutive names of one type."""
     parts: list[str] = []
     group: list[str] = []
@@ -47,43 +29,43 @@ def typed_text(names: tuple[TypedName, ...] | list[TypedName]) -> str:
     return " ".join(parts)
 
 
-def _atom(a: Atom) -> str:
+def _atom(a: ast.Atom) -> str:
     return f"({' '.join((a.pred, *a.args))})"
 
 
-def condition_text(c: Condition) -> str:
+def condition_text(c: ast.Condition) -> str:
     """A condition as PDDL text."""
-    if isinstance(c, Atom):
+    if isinstance(c, ast.Atom):
         return _atom(c)
-    if isinstance(c, Not):
+    if isinstance(c, ast.Not):
         return f"(not {condition_text(c.cond)})"
-    if isinstance(c, And):
+    if isinstance(c, ast.And):
         return "(and " + " ".join(condition_text(p) for p in c.parts) + ")" if c.parts else "(and)"
-    if isinstance(c, Or):
+    if isinstance(c, ast.Or):
         return "(or " + " ".join(condition_text(p) for p in c.parts) + ")"
-    if isinstance(c, Imply):
+    if isinstance(c, ast.Imply):
         return f"(imply {condition_text(c.left)} {condition_text(c.right)})"
-    if isinstance(c, Forall):
+    if isinstance(c, ast.Forall):
         return f"(forall ({typed_text(c.params)}) {condition_text(c.cond)})"
-    if isinstance(c, Exists):
+    if isinstance(c, ast.Exists):
         return f"(exists ({typed_text(c.params)}) {condition_text(c.cond)})"
     raise TypeError(f"not a condition: {c!r}")
 
 
-def effect_text(e: Effect) -> str:
+def effect_text(e: ast.Effect) -> str:
     """An effect as PDDL text."""
-    if isinstance(e, Literal):
+    if isinstance(e, ast.Literal):
         return _atom(e.atom) if e.positive else f"(not {_atom(e.atom)})"
-    if isinstance(e, AndEffect):
+    if isinstance(e, ast.AndEffect):
         return "(and " + " ".join(effect_text(p) for p in e.parts) + ")" if e.parts else "(and)"
-    if isinstance(e, When):
+    if isinstance(e, ast.When):
         return f"(when {condition_text(e.cond)} {effect_text(e.effect)})"
-    if isinstance(e, ForallEffect):
+    if isinstance(e, ast.ForallEffect):
         return f"(forall ({typed_text(e.params)}) {effect_text(e.effect)})"
     raise TypeError(f"not an effect: {e!r}")
 
 
-def _action_text(a: Action) -> str:
+def _action_text(a: ast.Action) -> str:
     return (
         f"  (:action {a.name}\n"
         f"    :parameters ({typed_text(a.params)})\n"
@@ -92,7 +74,7 @@ def _action_text(a: Action) -> str:
     )
 
 
-def write_domain(d: Domain) -> str:
+def write_domain(d: ast.Domain) -> str:
     """A domain as PDDL text that reads back to the same domain."""
     children: dict[str, list[str]] = defaultdict(list)
     for t, parent in d.types.items():
@@ -112,7 +94,7 @@ def write_domain(d: Domain) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_problem(p: Problem) -> str:
+def write_problem(p: ast.Problem) -> str:
     """A problem as PDDL text."""
     init = "\n    ".join(f"({' '.join(f)})" for f in sorted(p.init))
     objs = typed_text(p.objects)

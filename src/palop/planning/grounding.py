@@ -11,19 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import UnsupportedFeatureError
-from ..pddl.ast import (
-    Action,
-    And,
-    AndEffect,
-    Atom,
-    Condition,
-    Domain,
-    Effect,
-    Fact,
-    Literal,
-    Not,
-    Problem,
-)
+from ..pddl import ast
 from ..pddl.semantics import Universe
 
 __all__ = [
@@ -43,37 +31,37 @@ class GroundAction:
 
     name: str
     args: tuple[str, ...]
-    pre_pos: tuple[Fact, ...]
-    pre_neg: tuple[Fact, ...]
-    add: tuple[Fact, ...]
-    delete: tuple[Fact, ...]
+    pre_pos: tuple[ast.Fact, ...]
+    pre_neg: tuple[ast.Fact, ...]
+    add: tuple[ast.Fact, ...]
+    delete: tuple[ast.Fact, ...]
 
 
-def _literals(c: Condition, where: str) -> list[tuple[Atom, bool]]:
-    if isinstance(c, Atom):
+def _literals(c: ast.Condition, where: str) -> list[tuple[ast.Atom, bool]]:
+    if isinstance(c, ast.Atom):
         return [(c, True)]
-    if isinstance(c, Not) and isinstance(c.cond, Atom):
+    if isinstance(c, ast.Not) and isinstance(c.cond, ast.Atom):
         return [(c.cond, False)]
-    if isinstance(c, And):
+    if isinstance(c, ast.And):
         return [x for p in c.parts for x in _literals(p, where)]
     raise UnsupportedFeatureError(f"{where}: the fast path takes conjunctions of literals, not {type(c).__name__}")
 
 
-def _effects(e: Effect, where: str) -> list[Literal]:
-    if isinstance(e, Literal):
+def _effects(e: ast.Effect, where: str) -> list[ast.Literal]:
+    if isinstance(e, ast.Literal):
         return [e]
-    if isinstance(e, AndEffect):
+    if isinstance(e, ast.AndEffect):
         return [x for p in e.parts for x in _effects(p, where)]
     raise UnsupportedFeatureError(f"{where}: the fast path takes unconditional effects, not {type(e).__name__}")
 
 
-def static_predicates(d: Domain) -> set[str]:
+def static_predicates(d: ast.Domain) -> set[str]:
     """Predicates no action changes (pruned once in grounding)."""
     changed = {l.atom.pred for a in d.actions.values() for l in _effects(a.effect, a.name)}
     return set(d.predicates) - changed
 
 
-def strips_goal(goal: Condition) -> list[Fact]:
+def strips_goal(goal: ast.Condition) -> list[ast.Fact]:
     """A conjunctive positive goal as facts (the fast path's goal form)."""
     lits = _literals(goal, "goal")
     if any(not pos for _, pos in lits) or any(a.pred == "=" for a, _ in lits):
@@ -84,7 +72,9 @@ def strips_goal(goal: Condition) -> list[Fact]:
 class GroundTask:
     """Ground actions relevant to ``goal`` over ``universe`` given ``static`` facts."""
 
-    def __init__(self, domain: Domain, universe: Universe, static: frozenset[Fact], goal: list[Fact]) -> None:
+    def __init__(
+        self, domain: ast.Domain, universe: Universe, static: frozenset[ast.Fact], goal: list[ast.Fact]
+    ) -> None:
         self.static_preds = static_predicates(domain)
         self.goal = goal
         acts: list[GroundAction] = []
@@ -95,7 +85,7 @@ class GroundTask:
             {f for a in self.actions for f in a.pre_pos} - {f for a in self.actions for f in a.add}
         )
 
-    def possible_actions(self, init: frozenset[Fact]) -> list[GroundAction]:
+    def possible_actions(self, init: frozenset[ast.Fact]) -> list[GroundAction]:
         """Actions whose positive preconditions can ever hold from ``init`` (one-step check)."""
         missing = {f for f in self.non_addable_pre if f not in init}
         if not missing:
@@ -110,8 +100,8 @@ class GroundingTimeout(Exception):
 class _StaticIndex:
     """Static facts indexed by (predicate, bound positions) -> bound values -> values at a position."""
 
-    def __init__(self, static: frozenset[Fact]) -> None:
-        self.by_pred: dict[str, list[Fact]] = {}
+    def __init__(self, static: frozenset[ast.Fact]) -> None:
+        self.by_pred: dict[str, list[ast.Fact]] = {}
         for f in static:
             self.by_pred.setdefault(f[0], []).append(f)
         self._memo: dict[tuple, dict[tuple, set[str]]] = {}
@@ -129,7 +119,7 @@ class _StaticIndex:
 
 
 def _ground_action(
-    a: Action, u: Universe, static: frozenset[Fact], static_preds: set[str], deadline: float = float("inf")
+    a: ast.Action, u: Universe, static: frozenset[ast.Fact], static_preds: set[str], deadline: float = float("inf")
 ) -> list[GroundAction]:
     """Every binding of ``a`` whose static preconditions hold, as ground actions.
 
@@ -144,8 +134,8 @@ def _ground_action(
     params = list(a.params)
     names = [p.name for p in params]
     # check each literal as soon as its variables are bound
-    checks: list[list[tuple[Atom, bool]]] = [[] for _ in params]
-    always: list[tuple[Atom, bool]] = []
+    checks: list[list[tuple[ast.Atom, bool]]] = [[] for _ in params]
+    always: list[tuple[ast.Atom, bool]] = []
     # for each parameter: positive static literals that mention it (joins narrow its candidates)
     joins: list[list[tuple[str, tuple[str, ...], int]]] = [[] for _ in params]
     for at, pos in pre:
@@ -210,7 +200,7 @@ def _ground_action(
     return out
 
 
-def binding_estimate(a: Action, u: Universe) -> int:
+def binding_estimate(a: ast.Action, u: Universe) -> int:
     """The bindings a naive grounding of ``a`` would try: the product of its parameter pools."""
     n = 1
     for p in a.params:
@@ -218,14 +208,14 @@ def binding_estimate(a: Action, u: Universe) -> int:
     return n
 
 
-def _check(at: Atom, pos: bool, b: dict[str, str], static: frozenset[Fact]) -> bool:
+def _check(at: ast.Atom, pos: bool, b: dict[str, str], static: frozenset[ast.Fact]) -> bool:
     if at.pred == "=":
         x, y = (b.get(t, t) for t in at.args)
         return (x == y) == pos
     return (at.ground(b) in static) == pos
 
 
-def _relevant(acts: list[GroundAction], goal: list[Fact], deadline: float = float("inf")) -> list[GroundAction]:
+def _relevant(acts: list[GroundAction], goal: list[ast.Fact], deadline: float = float("inf")) -> list[GroundAction]:
     """Backward relevance: keep actions that add a needed atom or delete a must-be-false one.
 
     Raises GroundingTimeout after ``deadline`` (checked every 1024 actions indexed or kept).
@@ -233,8 +223,8 @@ def _relevant(acts: list[GroundAction], goal: list[Fact], deadline: float = floa
     import time
 
     need_true, need_false = set(goal), set()
-    by_add: dict[Fact, list[int]] = {}
-    by_del: dict[Fact, list[int]] = {}
+    by_add: dict[ast.Fact, list[int]] = {}
+    by_del: dict[ast.Fact, list[int]] = {}
     for i, a in enumerate(acts):
         if i % 1024 == 1023 and time.perf_counter() > deadline:
             raise GroundingTimeout("relevance")
@@ -264,7 +254,7 @@ def _relevant(acts: list[GroundAction], goal: list[Fact], deadline: float = floa
     return [acts[i] for i in sorted(keep)]
 
 
-def ground(domain: Domain, problem: Problem) -> GroundTask:
+def ground(domain: ast.Domain, problem: ast.Problem) -> GroundTask:
     """The grounding task of a problem (objects, static facts, goal), grounded lazily."""
     u = Universe(domain, problem.objects)
     sp = static_predicates(domain)

@@ -17,25 +17,14 @@ import numpy as np
 from ..errors import ConfigError, MissingDependencyError
 from .catalog import ACTIONS, TYPE_PROPERTIES
 from .gl import import_mujoco
-from .motion import MOVES, camera_to_world, intrinsics, move, start_pose
+from .motion import MOVES, WorldSettings, camera_to_world, instance_at, intrinsics, move, start_pose
 from .render import Offscreen
 from .scene import WALL_H, WALL_T, SceneSpec, generate_scene
 
 __all__ = ["SimConfig", "HouseSim", "Frame", "OBJECT_ACTIONS", "NAV_ACTIONS"]
 
 OBJECT_ACTIONS = {a: (prop, i == 0) for prop, pair in ACTIONS.items() for i, a in enumerate(pair)}
-NAV_ACTIONS = (
-    "MoveAhead",
-    "MoveBack",
-    "MoveLeft",
-    "MoveRight",
-    "RotateLeft",
-    "RotateRight",
-    "LookUp",
-    "LookDown",
-    "Teleport",
-    "Pass",
-)
+NAV_ACTIONS = MOVES
 ALREADY = {
     ("is_open", True): "already open",
     ("is_open", False): "already closed",
@@ -49,33 +38,12 @@ ALREADY = {
 
 
 @dataclass
-class SimConfig:
-    """Simulator settings (AI2-THOR's names)."""
+class SimConfig(WorldSettings):
+    """Simulator settings (AI2-THOR's names): the shared ones and what the renderer draws."""
 
-    width: int = 224
-    height: int = 224
-    fieldOfView: float = 90.0
-    visibilityDistance: float = 1.5
-    gridSize: float = 0.25
-    rotateStepDegrees: float = 30.0
-    horizonStepDegrees: float = 30.0
-    cameraHeight: float = 1.5
-    agentRadius: float = 0.2
     renderDepthImage: bool = True
     renderInstanceSegmentation: bool = True
-    minVisiblePixels: int = 20
     shadows: bool = False  # shadow maps cost about 4x on a CPU renderer; off unless asked for
-
-    def validate(self) -> None:
-        """Sizes and angles must be in range; the message names the flag."""
-        if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
-            raise ConfigError(
-                f"width/height must be 16..4096 pixels, got {self.width}x{self.height} (--width/--height)"
-            )
-        if not 10 <= self.fieldOfView <= 170:
-            raise ConfigError(f"fieldOfView must be 10..170 degrees, got {self.fieldOfView} (--fov)")
-        if self.gridSize <= 0 or self.rotateStepDegrees <= 0 or self.visibilityDistance <= 0:
-            raise ConfigError("gridSize, rotateStepDegrees and visibilityDistance must be positive")
 
 
 @dataclass
@@ -340,16 +308,8 @@ class HouseSim:
         return True, ""
 
     def object_at(self, frame: Frame | None, x: float, y: float, radius: int = 3) -> int | None:
-        """The object under the screen point (x, y) in [0, 1], or the most frequent within a few pixels."""
-        if frame is None or frame.instance is None or not (0 <= x <= 1 and 0 <= y <= 1):
-            return None
-        h, w = frame.instance.shape
-        c, r = min(int(x * w), w - 1), min(int(y * h), h - 1)
-        if frame.instance[r, c] >= 0:
-            return int(frame.instance[r, c])
-        patch = frame.instance[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
-        ids, n = np.unique(patch[patch >= 0], return_counts=True)
-        return int(ids[n.argmax()]) if len(ids) else None
+        """The object under the screen point (x, y) in [0, 1] (or the most frequent a few pixels around)."""
+        return instance_at(frame.instance if frame is not None else None, x, y, radius)
 
     def set_properties(self, i: int, props: dict[str, bool]) -> None:
         """Set an object's property values directly (ground-truth collection and tests, not the agent)."""

@@ -10,24 +10,64 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 
 __all__ = ["MOVES", "intrinsics", "camera_to_world", "move", "free_cells", "start_pose"]
 
-MOVES = (
-    "MoveAhead",
-    "MoveBack",
-    "MoveLeft",
-    "MoveRight",
-    "RotateLeft",
-    "RotateRight",
-    "LookUp",
-    "LookDown",
-    "Teleport",
-    "Pass",
-)
+# the low-level moves of every palop world and of AI2-THOR (its names): the agent navigates with them
+NAVIGATION = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown")
+MOVES = NAVIGATION + ("Teleport", "Pass")  # with the simulators' own: a teleport, a pass
+
+
+@dataclass
+class WorldSettings:
+    """The settings palop's worlds share, by AI2-THOR's names; each world sets its own defaults."""
+
+    width: int = 224
+    height: int = 224
+    fieldOfView: float = 90.0
+    visibilityDistance: float = 1.5
+    gridSize: float = 0.25
+    rotateStepDegrees: float = 30.0
+    horizonStepDegrees: float = 30.0
+    cameraHeight: float = 1.5
+    agentRadius: float = 0.2
+    minVisiblePixels: int = 20
+
+    MAX_SIDE: ClassVar[int] = 4096  # pixels
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the setting that is out of range (finite numbers, sane sizes)."""
+        from ..errors import ConfigError
+
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                if f.type in ("int", "float"):
+                    raise ConfigError(f"{f.name} must be a number, got {v!r}")
+                continue
+            if not math.isfinite(v):
+                raise ConfigError(f"{f.name} must be a finite number, got {v!r}")
+        side = self.MAX_SIDE
+        if not (16 <= self.width <= side and 16 <= self.height <= side):
+            raise ConfigError(f"width/height must be 16..{side} pixels, got {self.width}x{self.height}")
+        if not 10 <= self.fieldOfView <= 170:
+            raise ConfigError(f"fieldOfView must be 10..170 degrees, got {self.fieldOfView}")
+        if not (0.05 <= self.gridSize <= 5 and 0 < self.rotateStepDegrees <= 180 and 0 < self.horizonStepDegrees <= 90):
+            raise ConfigError(
+                "gridSize must be 0.05..5 m and rotateStepDegrees 0..180, horizonStepDegrees 0..90, got "
+                f"{self.gridSize}, {self.rotateStepDegrees}, {self.horizonStepDegrees}"
+            )
+        if not (0 < self.visibilityDistance <= 100 and 0.1 <= self.cameraHeight <= 3 and 0 <= self.agentRadius <= 1):
+            raise ConfigError(
+                "visibilityDistance must be 0..100 m, cameraHeight 0.1..3 m and agentRadius 0..1 m, got "
+                f"{self.visibilityDistance}, {self.cameraHeight}, {self.agentRadius}"
+            )
+        if self.minVisiblePixels < 0:
+            raise ConfigError(f"minVisiblePixels must be 0 or more, got {self.minVisiblePixels}")
 
 
 def intrinsics(width: int, height: int, fov: float) -> np.ndarray:
@@ -143,3 +183,17 @@ def start_pose(
         k = int(rng.integers(len(cells)))
     x, y = cells[k]
     return x, y, float(rng.integers(12)) * 30.0, 0.0
+
+
+def instance_at(instance: np.ndarray | None, x: float, y: float, radius: int = 3) -> int | None:
+    """The object index under the screen point (x, y) in [0, 1] of an instance image, or the most
+    frequent index within ``radius`` pixels of it; None off the image or where no object is."""
+    if instance is None or not (0 <= x <= 1 and 0 <= y <= 1):
+        return None
+    h, w = instance.shape
+    c, r = min(int(x * w), w - 1), min(int(y * h), h - 1)
+    if instance[r, c] >= 0:
+        return int(instance[r, c])
+    patch = instance[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
+    ids, n = np.unique(patch[patch >= 0], return_counts=True)
+    return int(ids[n.argmax()]) if len(ids) else None
