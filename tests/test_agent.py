@@ -228,7 +228,7 @@ def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp
 def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_survives_a_checkpoint(tmp_path):
     from types import SimpleNamespace
 
-    from palop.agent.checkpoint import VERSION, load_checkpoint, save_checkpoint
+    from palop.agent.checkpoint import decode, encode
     from palop.agent.refine import Refiner, RefineState
     from palop.pddl import Pair
 
@@ -256,8 +256,8 @@ def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_sur
     assert r.pick(cands)[2] == "a"  # b visited: a, farther
     agent.refined.loss[f"{p}|a|True"] = 2.5
     agent.refined.unreachable.add(f"{p}|a|False")
-    save_checkpoint(tmp_path / "c.pkl", {"version": VERSION, "refined": agent.refined})
-    back = load_checkpoint(tmp_path / "c.pkl")["refined"]
+    arrays: dict = {}
+    back = decode(json.loads(json.dumps(encode({"refined": agent.refined}, arrays, {}))), arrays, {})["refined"]
     assert back == agent.refined and back.report()["visits"] == 0
 
 

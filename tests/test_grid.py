@@ -306,21 +306,77 @@ def test_resume_after_kill_continues_the_episode(tmp_path):
 
 
 def test_a_checkpoint_cannot_carry_code(tmp_path):
+    """A checkpoint is data: a pickle where it should be (the old format, or a crafted one) is not
+    read, and a crafted document can name only the state classes, never a callable."""
+    import json
+    import os
     import pickle
 
-    from palop.agent.checkpoint import load_checkpoint
+    import numpy as np
+
+    from palop.agent.checkpoint import FORMAT, VERSION, load_checkpoint
 
     class Evil:
         def __reduce__(self):
-            return (os_system, ("echo pwned",))
+            return (os.system, (f"touch {tmp_path / 'pwned'}",))
 
-    import os
-
-    os_system = os.system
-    bad = tmp_path / "checkpoint.pkl"
+    bad = tmp_path / "checkpoint.npz"
     bad.write_bytes(pickle.dumps({"version": 1, "x": Evil()}))
     with pytest.raises(ConfigError, match="not a readable palop checkpoint"):
         load_checkpoint(bad)
+
+    def crafted(state, version=VERSION):
+        doc = json.dumps({"format": FORMAT, "version": version, "state": state}).encode()
+        np.savez(bad, state=np.frombuffer(doc, np.uint8))  # writes checkpoint.npz itself
+
+    for state, message in (
+        ({"__obj__": "system", "fields": {}}, "not a class a checkpoint holds"),
+        ({"__obj__": "os.system", "fields": {"cmd": "touch x"}}, "not a class a checkpoint holds"),
+        ({"__obj__": "Lattice", "fields": {"__class__": "x"}}, "not a field name"),
+        ({"__ref__": 3}, "before it holds it"),
+        ({"__array__": "a9"}, "does not hold"),
+        ({"__set__": [[1]]}, "not the agent's state"),
+        ({"iteration": 1}, "lacks part of the agent's state"),
+    ):
+        crafted(state)
+        with pytest.raises(ConfigError, match=message):
+            load_checkpoint(bad)
+    crafted({}, version=1)
+    with pytest.raises(ConfigError, match="another palop version"):
+        load_checkpoint(bad)
+    np.savez(bad, state=np.array([object()], dtype=object), allow_pickle=True)
+    with pytest.raises(ConfigError, match="not a readable palop checkpoint"):
+        load_checkpoint(bad)
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_a_checkpoint_holds_the_agents_state_as_data(tmp_path):
+    """The state written and read back is the same state: objects, shared references, arrays, sets,
+    tuples and dicts with tuple keys."""
+    import numpy as np
+
+    from palop.agent.checkpoint import load_checkpoint, save_checkpoint
+    from palop.agent.mapping import Lattice
+    from palop.agent.state import Counters
+    from palop.perception.anchoring import Anchor, Sighting
+    from palop.perception.detector import Detection
+
+    a = Anchor("cup_0", "cup", np.array([1.0, 2.0, 0.5]), 0.1)
+    sighting = Sighting(Detection("cup", (1, 2, 3, 4), np.eye(4, dtype=bool), 0.9, 3), a, np.zeros(3), 1.5)
+    state = {
+        "iteration": 7, "counters": Counters(iteration=7, actions={"observe": 2}), "nav": {"lattice": Lattice((0.5, 0.0), 30.0)},
+        "knowledge": {"state": {("has_type", "cup_0", "cup")}, "merges": [("a", "b", 3)]},
+        "agent": {"fail_count": {("cup_0", "open"): 2}, "beliefs": {"x": float("inf")}},
+        "anchors": [a], "sightings": [sighting],
+    }
+    save_checkpoint(tmp_path / "c.npz", state)
+    back = load_checkpoint(tmp_path / "c.npz")
+    assert back["counters"] == state["counters"] and back["knowledge"] == state["knowledge"]
+    assert back["agent"] == state["agent"] and back["nav"]["lattice"] == state["nav"]["lattice"]
+    assert back["sightings"][0].anchor is back["anchors"][0]  # one object, referred to twice
+    assert np.array_equal(back["sightings"][0].detection.mask, np.eye(4, dtype=bool))
+    assert np.array_equal(back["anchors"][0].position, a.position) and back["anchors"][0].name == "cup_0"
+    assert not list(tmp_path.glob(".*tmp"))  # the temporary file is gone
 
 
 @pytest.mark.parametrize("flags, message", [

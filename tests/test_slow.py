@@ -63,7 +63,7 @@ PY
 DRIVER=$!
 # kill a worker once some cell has checkpointed (mid-agent-run, not during its G collection)
 for i in $(seq 1 480); do
-  if ls "$1"/out/*/*/run/checkpoint.pkl >/dev/null 2>&1; then
+  if ls "$1"/out/*/*/run/checkpoint.npz >/dev/null 2>&1; then
     PID=$(pgrep -f "ray::_cell_job" | head -1 || true)
     if [ -n "$PID" ]; then kill -9 "$PID" && echo "KILLED_WORKER $PID"; break; fi
   fi

@@ -9,7 +9,7 @@ A run directory holds one agent run on one scene::
     map-K.npz        the occupancy map, path and anchors at the end of segment K
     summary.json     what the run did (counts, objects, pairs, label audit)
     frames.sqlite    small JPEG frames with the detections and anchors of each (``palop view``)
-    checkpoint.pkl   the episode's state after the last high-level action (resume continues from it)
+    checkpoint.npz   the episode's state after the last high-level action, as data (resume continues from it)
     evaluation.json  precision, recall, F1 per pair on a ground-truth set
     report.html      the run's report
     view.html        the run viewer (``palop view``)
@@ -90,7 +90,7 @@ class RunDir:
     CONFIG, TRACE, SUMMARY, DONE = "config.json", "trace.jsonl", "summary.json", "done.json"
     EVALUATION, REPORT, MODELS, DATASET = "evaluation.json", "report.html", "models", "dataset.sqlite"
     LOCK = ".lock"
-    CHECKPOINT = "checkpoint.pkl"
+    CHECKPOINT = "checkpoint.npz"
     FRAMES, VIEW = "frames.sqlite", "view.html"
 
     def __init__(self, root: Path | str) -> None:

@@ -16,7 +16,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -35,6 +35,7 @@ from .executor import Executor, OutOfBudget
 from .knowledge import Knowledge
 from .navigation import Navigator
 from .refine import Refiner, RefineState
+from .state import Counters
 
 __all__ = ["Agent", "Trainer", "RecordingTrainer", "OutOfBudget"]
 
@@ -61,16 +62,6 @@ class RecordingTrainer:
             "positives": dataset.count(pair.type, pair.prop, True),
             "negatives": dataset.count(pair.type, pair.prop, False),
         }
-
-
-@dataclass
-class _Counters:
-    iteration: int = 0
-    plans: int = 0
-    plan_seconds: float = 0.0
-    train_seconds: float = 0.0
-    actions: dict[str, int] = field(default_factory=dict)
-    failures: dict[str, int] = field(default_factory=dict)
 
 
 class Agent:
@@ -140,7 +131,7 @@ class Agent:
         self.anchorer = Anchorer(min_sightings=config.planning.min_sightings)
         self.k = Knowledge(self.c, alias=self.anchorer.alias)
         self.x = executor(self)
-        self.n = _Counters(iteration=start_iteration)
+        self.n = Counters(iteration=start_iteration)
         self.budget_end = start_iteration + config.budget.iterations
         self.repeat: tuple[str, int] = ("", 0)  # the last action and how often in a row it added nothing
         self.last_label_pose: dict[tuple[str, str], tuple] = {}

@@ -6,13 +6,26 @@ refiner take it through this protocol, not through the loop's class, so neither 
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 from ..config import AgentConfig
 from ..learn.datasets import Dataset
 
-__all__ = ["AgentState"]
+__all__ = ["AgentState", "Counters"]
+
+
+@dataclass
+class Counters:
+    """The episode's counts: iterations spent, plans made and their time, actions and failures."""
+
+    iteration: int = 0
+    plans: int = 0
+    plan_seconds: float = 0.0
+    train_seconds: float = 0.0
+    actions: dict[str, int] = field(default_factory=dict)
+    failures: dict[str, int] = field(default_factory=dict)
 
 
 class AgentState(Protocol):
@@ -25,7 +38,7 @@ class AgentState(Protocol):
     k: Any  # Knowledge: the symbolic state, objects, merges
     anchorer: Any
     nav: Any  # Navigator: map, lattice, frontiers
-    n: Any  # counters
+    n: Counters
     ds: Dataset
     x: Any  # the executor
     obs: Any
