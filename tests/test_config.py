@@ -234,3 +234,27 @@ def test_experiment_configs_are_checked_before_anything_runs(tmp_path, text, mes
 def test_shipped_experiments_load():
     for f in sorted(Path("experiments").glob("*.toml")):
         assert plan_cells(load_config(f)), f
+
+
+@pytest.mark.parametrize("method, order, explored", [("paper", "plan", "type"), ("palop", "nearest", "pair"), (None, "nearest", "pair")])
+def test_palop_run_runs_the_named_method(tmp_path, method, order, explored):
+    """`palop run --method NAME` saves (and so runs) that method's tree; no --method is palop."""
+    args = ["run", "--env", "grid", "--scene", "grid_1", "--iterations", "20", "--set", "classifier=none",
+            "--out", str(tmp_path / "r")] + (["--method", method] if method else [])
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    saved = from_dict(RunConfig, json.loads((tmp_path / "r" / "config.json").read_text())["run"])
+    assert saved.agent.planning.pair_order == order and saved.domain.explored_for == explored
+    assert saved.env.name == "grid" and saved.agent.budget.iterations == 20 and not saved.classifier.trains
+
+
+def test_the_report_names_the_runs_scene(tmp_path):
+    """The HTML report's first lines read the config through RunDir.run_config: the scene is named."""
+    pytest.importorskip("matplotlib")
+    from palop.agent import run_agent
+    from palop.evaluate.report import write_report
+
+    run_agent(resolve("paper", sets=["env.name=grid", "env.scene=grid_2", "agent.budget.iterations=40",
+                                     "classifier=none"]), tmp_path / "r")
+    page = write_report(tmp_path / "r").read_text()
+    assert "<li>scene: grid_2</li>" in page and "<li>environment: grid</li>" in page and "scene: None" not in page
