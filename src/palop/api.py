@@ -78,14 +78,5 @@ def learn_properties(
         name = tree["env.name"]
         if name not in ENVIRONMENTS:  # recorded in config.json; resuming needs it registered
             ENVIRONMENTS.register(name, type(env_obj), "registered by learn_properties")
-    cfg = build(layers)
-    return run_agent(
-        cfg,
-        Path(out),
-        pairs=pair_list,
-        progress=progress,
-        trainer=trainer,
-        env=env_obj,
-        detector=det_obj,
-        domain=dom_obj,
-    )
+    objects: dict[str, Any] = {"env": env_obj, "detector": det_obj, "domain": dom_obj}  # parts given as objects
+    return run_agent(build(layers), Path(out), pairs=pair_list, progress=progress, trainer=trainer, **objects)

@@ -31,6 +31,7 @@ from ..perception import Anchorer
 from ..perception.detector import DetectorLike
 from ..planning import Plan, make_planner
 from ..rundir import RunDir
+from . import sensing
 from .executor import Executor, OutOfBudget
 from .knowledge import Knowledge
 from .navigation import Navigator
@@ -338,7 +339,7 @@ class Agent:
             done = self.x.rebalance()
             if done is not None:
                 outcome += f"; {done}"
-        self._sense_symbolic()
+        sensing.sense_symbolic(self)
         added, removed = sorted(k.state - before), sorted(before - k.state)
         self._trace(
             {
@@ -398,110 +399,14 @@ class Agent:
         if self.trace_fh and not self.trace_fh.closed:
             self.trace_fh.close()
 
-    # --- sensing ----------------------------------------------------------------------------------
+    # --- sensing (palop.agent.sensing) --------------------------------------------------------------
     def sense(self, obs) -> None:
         """After each operation: map, detections, anchors, objects, crops, passive labels."""
-        k = self.k
-        self.nav.sense(obs)
-        dets = [d for d in self.detector.detect(obs) if d.type in self.types]
-        self.sightings, new = self.anchorer.update(dets, obs, self.n.iteration)
-        for keep, drop in self.anchorer.merged:
-            t = self.anchorer.by_name(keep.name).type
-            if k.merge(keep.name, drop.name, self.n.iteration, keep_type=t):
-                self.count("merge reset")
-            self.last_crop.pop(drop.name, None)
-        for a in self.anchorer.dropped:  # confirmed once, but not there when looked at again
-            if a.name in k.objects:
-                self.count("anchor dropped")
-                k.ignore(a.name)
-                k.ignored.discard(a.name)
-        for a in new:
-            k.add_object(a.name, a.type)
-        for s in self.sightings:
-            if s.anchor.name in k.objects:
-                x0, y0, x1, y1 = _expand(s.detection.box, obs.rgb.shape, 0.1)
-                self.last_crop[s.anchor.name] = (self.n.iteration, obs.rgb[y0:y1, x0:x1].copy())
-        if self.cfg.label.passive:
-            for s in self.sightings:
-                self.label(s, "passive")
-        if self.frames is not None:
-            self.frames.record(self.n.iteration, obs, self.sightings, dets)
+        sensing.sense(self, obs)
 
     def label(self, s, source: str, props: list[str] | None = None) -> int:
         """Save crops of a sighted object for each property whose value the agent knows."""
-        a, k = s.anchor, self.k
-        if a.name not in k.objects or a.name in k.ignored or a.name == self.x.tentative:
-            return 0
-        pose = tuple(round(float(v), 3) for v in self.obs.pose)
-        added = 0
-        for prop in props or self.props_of.get(a.type, []):
-            val = k.known_value(a.name, prop)
-            if val is None:
-                continue
-            key = (a.name, prop)
-            if source == "passive" and self.last_label_pose.get(key) == (pose, val):
-                continue  # the same view of the same state: not a new sample
-            self.last_label_pose[key] = (pose, val)
-            if self.cfg.label.distinct_views:
-                view = (a.name, prop, val, pose)
-                if view in self.labelled_views:
-                    self.count("view repeated")
-                    continue  # seen from here before, in this state: the same picture
-                self.labelled_views.add(view)
-            d = s.detection
-            x0, y0, x1, y1 = _expand(d.box, self.obs.rgb.shape, 0.1)
-            crop = self.obs.rgb[y0:y1, x0:x1]
-            truth = self.audit(self.obs, d, prop) if self.audit else None
-            sid = self.ds.add(
-                run=self.run,
-                scene=self.scene or "",
-                segment=self.segment,
-                step=self.n.iteration,
-                const=a.name,
-                type=a.type,
-                prop=prop,
-                positive=val,
-                crop=crop,
-                box=(x0, y0, x1, y1),
-                pose=pose,
-                detector=self.detector.name,
-                source=source,
-                truth=truth,
-            )
-            added += sid is not None
-        return added
-
-    def _sense_symbolic(self) -> None:
-        """After a high-level action: the real counts decide sufficient_obs.
-
-        explored_for(t, v) records that exploring could not make T[t,v] sufficient; when later
-        sightings make it sufficient after all (labels come from every frame), the atom is withdrawn
-        and the pair is open again, so the agent goes on to collect the other value and train.
-        """
-        for p in self.pairs:
-            for pos in (True, False):
-                self.k.set_sufficient(p.type, p.prop, pos, self.ds.count(p.type, p.prop, pos) >= self.sufficient)
-        self._believe()
-
-    def _believe(self) -> None:
-        """Learned classifiers in sensing: for an object whose value the agent does not know, a trained
-        rho[t,p] sets its belief p(o) from the latest crop (not known(o, .), so it never labels data)."""
-        models = getattr(self.trainer, "models", {})
-        for p in self.pairs:
-            clf = models.get(f"{p.type}:{p.prop}")
-            if clf is None:
-                continue
-            for o, t in self.k.objects.items():
-                if t != p.type or self.k.known_value(o, p.prop) is not None or o not in self.last_crop:
-                    continue
-                if (o, p.prop) in self.k.acted:
-                    continue  # the agent set this value itself: what it did outranks what it sees
-                it, crop = self.last_crop[o]
-                if it < self.n.iteration - 50:
-                    continue  # not seen lately
-                q = float(clf.predict_proba([crop], keys=[f"live:{o}:{it}"])[0])
-                self.beliefs[f"{o}:{p.prop}"] = q
-                self.k.believe(o, p.prop, q > clf.cfg.threshold)
+        return sensing.label(self, s, source, props)
 
     # --- the summary ------------------------------------------------------------------------------
     def summary(self, stop: str, seconds: float) -> dict:
@@ -537,15 +442,3 @@ class Agent:
             "refined": self.refined.report(),
             "config": asdict(self.cfg),
         }
-
-
-def _expand(box, shape, margin: float) -> tuple[int, int, int, int]:
-    x0, y0, x1, y1 = box
-    mw, mh = (x1 - x0) * margin, (y1 - y0) * margin
-    h, w = shape[:2]
-    return (
-        max(int(x0 - mw), 0),
-        max(int(y0 - mh), 0),
-        min(int(math.ceil(x1 + mw)), w),
-        min(int(math.ceil(y1 + mh)), h),
-    )

@@ -55,6 +55,18 @@ class AgentState(Protocol):
     planner: Any
     aux: set
     refined: Any
+    # what sensing reads and keeps
+    detector: Any
+    types: set[str]
+    sightings: list
+    frames: Any
+    last_label_pose: dict
+    labelled_views: set
+    audit: Any
+    beliefs: dict[str, float]
+    run: str
+    scene: str | None
+    segment: int
 
     @property
     def iteration(self) -> int: ...

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from ..errors import ConfigError
@@ -17,15 +18,8 @@ class GridEnv(WorldEnv):
 
     actions = NAVIGATION + ("Teleport", "Pass") + tuple(OBJECT_ACTIONS)
     object_actions = OBJECT_ACTIONS
-    # the grid base domain's object actions (domains/grid.pddl) -> the world's own
-    binding = {
-        "switch_on": {"action": "SwitchOn"},
-        "switch_off": {"action": "SwitchOff"},
-        "unlatch": {"action": "Unlatch"},
-        "latch": {"action": "Latch"},
-        "paint": {"action": "Paint"},
-        "scrub": {"action": "Scrub"},
-    }
+    # the grid base domain's object actions (domains/grid.pddl) are the world's own, in snake case
+    binding = {re.sub(r"(?<!^)(?=[A-Z])", "_", a).lower(): {"action": a} for a in OBJECT_ACTIONS}
     domain = "grid"
     # colours and shapes this plain are learned from a few crops: 20 a value keeps a run to a few hundred steps
     agent_settings = {"sufficient": 20}
