@@ -32,10 +32,25 @@ _FLAGS = {
 
 
 def _obj(oid, otype, centre, size, color, **props):
+    # metadata "position" is the transform's pivot, at the bottom of the object (a fridge's is on the
+    # floor); its centre is the axisAlignedBoundingBox's (ObjectMetadata, AxisAlignedBoundingBox)
+    cx, cy, cz = centre
+    half = [v / 2 for v in size]
+    corners = [
+        {"x": cx + sx * half[0], "y": cy + sy * half[1], "z": cz + sz * half[2]}
+        for sx in (-1, 1)
+        for sy in (-1, 1)
+        for sz in (-1, 1)
+    ]
     o = {
         "objectId": oid,
         "objectType": otype,
-        "position": dict(zip("xyz", centre)),
+        "position": {"x": cx, "y": cy - half[1], "z": cz},
+        "axisAlignedBoundingBox": {
+            "center": dict(zip("xyz", centre)),
+            "size": dict(zip("xyz", size)),
+            "cornerPoints": [[c["x"], c["y"], c["z"]] for c in corners],
+        },
         "size": size,
         "color": color,
         "rotation": {"x": 0.0, "y": 0.0, "z": 0.0},
@@ -61,6 +76,20 @@ OBJECTS = [  # against the walls of a 5 m x 5 m room, the small ones on furnitur
     _obj("Bowl|-00.50|+00.72|-02.15", "Bowl", (-0.5, 0.72, -2.15), (0.45, 0.24, 0.45), (40, 70, 190),
          isDirty=False, isFilledWithLiquid=True),
 ]
+# a kitchen corner with a microwave on a second counter (FakeController(room="kitchen")): the object
+# whose properties the object rules couple
+KITCHEN = OBJECTS + [
+    _obj("CounterTop|-02.10|+00.45|-00.60", "CounterTop", (-2.1, 0.45, -0.6), (0.7, 0.9, 0.9), (120, 90, 60)),
+    _obj("Microwave|-02.05|+01.05|-00.60", "Microwave", (-2.05, 1.05, -0.6), (0.5, 0.3, 0.45), (225, 225, 230),
+         isOpen=False, isToggled=False),
+]
+# CanToggleOnOff.MustBeClosedToTurnOn and CanOpen_Object.MustBeOffToOpen: the only lists that couple two
+# properties, each naming SimObjType.Microwave
+MUST_BE_CLOSED_TO_TURN_ON = {"Microwave"}
+MUST_BE_OFF_TO_OPEN = {"Microwave"}
+# actions whose parameter is a ServerAction: the dispatcher fills its fields and drops keys it does not
+# have (ActionDispatcher), so unknown arguments are ignored; the others' unexpected arguments fail
+UNTYPED = {"LookUp", "LookDown", "DirtyObject", "CleanObject", "FillObjectWithLiquid", "EmptyLiquidFromObject"}
 _STATE = {
     "OpenObject": ("isOpen", True),
     "CloseObject": ("isOpen", False),
@@ -127,15 +156,9 @@ class FakeController:
         renderDepthImage=False,
         renderInstanceSegmentation=False,
         states=None,
+        room="room",
         **unity_initialization_parameters,
     ):
-        # Unity's Initialize (BaseFPSAgentController): with snapToGrid, rotations must keep the agent on
-        # the grid's axes; the Controller's start() raises when Initialize fails
-        if snapToGrid and rotateStepDegrees % 90:
-            raise ValueError(
-                f"Initialize: rotateStepDegrees={rotateStepDegrees} is not supported with snapToGrid=True "
-                "(rotation steps on the grid are multiples of 90)"
-            )
         # controller.py: platform is a class of ai2thor.platform (its name() and validate() are called)
         self.platform = None if platform is None else platform.name()
         self.w, self.h = width, height
@@ -144,14 +167,20 @@ class FakeController:
         self.depth_on, self.seg_on = renderDepthImage, renderInstanceSegmentation
         self.init_params = dict(unity_initialization_parameters)
         self.states = states or {}  # a test's starting values: {objectType: {"isOpen": True, ...}}
+        self.room = {"room": OBJECTS, "kitchen": KITCHEN}[room]
         self.calls = []
         self.last_event = None
         self.reset(scene or "FloorPlan1")
 
     # --- controller.py --------------------------------------------------------------------------
     def reset(self, scene=None, **init_params):
-        self.scene = scene or self.scene
-        self.objects = copy.deepcopy(OBJECTS)
+        self.scene = scene or getattr(self, "scene", None)
+        # Controller.reset steps Initialize with raise_for_failure=True: a refusal is a RuntimeError
+        # carrying Unity's message (BaseFPSAgentController.Initialize checks these settings)
+        refused = self._initialize_refusal()
+        if refused:
+            raise RuntimeError(refused)
+        self.objects = copy.deepcopy(self.room)
         for o in self.objects:
             o.update(self.states.get(o["objectType"], {}))
         self.agent = {
@@ -161,6 +190,18 @@ class FakeController:
             "isStanding": True,
         }
         return self._event(True, "", action="Initialize")
+
+    def _initialize_refusal(self):
+        if self.snap and self.rotate_step % 90:
+            return (
+                f"Invalid rotate step degrees for agent: {self.rotate_step}; with snapToGrid=True "
+                "rotations must be multiples of 90"
+            )
+        if not 0 < self.fov < 180:
+            return f"fov must be set to (0, 180) noninclusive, got {self.fov}"
+        if not 0 < self.grid <= 5:
+            return f"grid size must be in the range (0,5], got {self.grid}"
+        return ""
 
     def stop(self):
         self.calls.append("stop")
@@ -188,7 +229,9 @@ class FakeController:
         if name not in _ARGS:
             return self._event(False, f"Invalid action: {name}", "InvalidAction", action=name)
         extra = set(kw) - _ARGS[name]
-        if extra:
+        if extra and name in UNTYPED:  # a ServerAction's unknown keys are dropped
+            kw = {k: v for k, v in kw.items() if k in _ARGS[name]}
+        elif extra:
             return self._event(False, f"{name}: unexpected argument(s) {sorted(extra)}", "InvalidArgument", action=name)
         a = self.agent
         if name == "GetReachablePositions":
@@ -248,28 +291,51 @@ class FakeController:
         return self._event(True, "", action="Teleport")
 
     def _object_action(self, name, kw):
+        force = bool(kw.get("forceAction"))
         if "objectId" in kw:
             target = next((o for o in self.objects if o["objectId"] == kw["objectId"]), None)
-            if target is None:
-                return self._event(False, f"Object ID appears to be invalid: {kw['objectId']}", action=name)
-        elif "x" in kw and "y" in kw:  # a screen point: the object the ray through it hits
-            k = int(self._ident[min(int(kw["y"] * self.h), self.h - 1), min(int(kw["x"] * self.w), self.w - 1)])
-            target = self.objects[k] if k >= 0 else None
-            if target is None:
-                return self._event(False, "No object found at the screen point", action=name)
+            if target is None:  # getInteractableSimObjectFromId
+                return self._thrown(f"objectId: {kw['objectId']} is not the objectId on any object in the scene!", name)
+            if not force and not self._visible(target):
+                return self._thrown("Target object not found within the specified visibility.", name)
+        elif "x" in kw and "y" in kw:  # getInteractableSimObjectFromXY: the object the ray through the point hits
+            x, y = float(kw["x"]), float(kw["y"])
+            if not (0 <= x <= 1 and 0 <= y <= 1):
+                return self._thrown("x/y must be in [0:1]", name)
+            r, c = min(int(y * self.h), self.h - 1), min(int(x * self.w), self.w - 1)
+            k = int(self._ident[r, c])
+            if k < 0:
+                return self._thrown(f"No SimObject found at (x: {x}, y: {1.0 - y})", name)
+            target = self.objects[k]
+            eye = self._camera()[0]
+            hit = self._hit[r, c]
+            if not force and math.hypot(hit[0] - eye[0], hit[2] - eye[2]) > self.visibility:  # assertPosInView
+                return self._thrown(
+                    f"Target sim object: ({target['objectId']}) at screen coordinate: ({x}, {1.0 - y}) is beyond "
+                    f"your visibilityDistance: {self.visibility}!\nHint: Ignore this check by passing in "
+                    "forceAction=True or update visibility distance, call "
+                    "controller.reset(visibilityDistance=<new visibility distance>).",
+                    name,
+                )
         else:
             return self._event(False, f"{name} needs objectId or x and y", "MissingArguments", action=name)
         key, val = _STATE[name]
         if not target[_FLAGS[key]]:
             return self._event(False, f"{target['objectId']} is not {_FLAGS[key]}", action=name)
-        if not kw.get("forceAction") and not self._visible(target):  # forceAction skips the visibility check
-            return self._event(False, f"{target['objectId']} is not interactable (not visible or too far)", action=name)
+        if name == "ToggleObjectOn" and target["objectType"] in MUST_BE_CLOSED_TO_TURN_ON and target["isOpen"]:
+            return self._event(False, "Target must be closed to Toggle On!", action=name)  # ToggleObject
+        if name == "OpenObject" and target["objectType"] in MUST_BE_OFF_TO_OPEN and target["isToggled"]:
+            return self._event(False, "Target must be OFF to open!", action=name)  # OpenObject
         if name == "FillObjectWithLiquid":  # FillObjectWithLiquid: a liquid must be named
             if kw.get("fillLiquid") is None:
                 return self._event(False, "Missing Liquid string for FillObject action", action=name)
             if kw["fillLiquid"] not in LIQUIDS:
                 return self._event(False, f"fillLiquid must be one of {LIQUIDS}", action=name)
+            if target["isFilledWithLiquid"]:
+                return self._event(False, f"{target['objectId']} is already Filled!", action=name)
             target["fillLiquid"] = kw["fillLiquid"]
+        if name == "EmptyLiquidFromObject" and not target["isFilledWithLiquid"]:
+            return self._event(False, "object already empty", action=name)
         # OpenObject / CloseObject (openObject in PhysicsRemoteFPSAgentController, CanOpen_Object) set the
         # openness without checking the current one: opening an open fridge succeeds. Toggling and
         # dirtying check it (CanToggleOnOff, Dirty) and fail when the state already holds.
@@ -281,12 +347,18 @@ class FakeController:
             target["fillLiquid"] = None
         return self._event(True, "", action=name)
 
+    def _thrown(self, message, action):
+        """An exception thrown inside an action: the agent manager reports its message and its stack
+        (errorMessage = message + " trace: " + StackTrace)."""
+        trace = f"  at BaseFPSAgentController.{action} () [0x00000] in <fake>:0"
+        return self._event(False, f"{message} trace: {trace}", action=action)
+
     # --- geometry ---------------------------------------------------------------------------------
     def _free(self, x, z):
         if abs(x) > ROOM - AGENT_RADIUS or abs(z) > ROOM - AGENT_RADIUS:
             return False
         for o in self.objects:
-            p, s = o["position"], o["size"]
+            p, s = _centre(o), o["size"]
             if abs(x - p["x"]) < s[0] / 2 + AGENT_RADIUS and abs(z - p["z"]) < s[2] / 2 + AGENT_RADIUS:
                 return False
         return True
@@ -327,7 +399,7 @@ class FakeController:
                 hit = (d > 0) & (d < t)
                 t[hit], ident[hit] = d[hit], -2 - axis
             for k, o in enumerate(self.objects):  # boxes, by the slab method
-                c, s = np.array([o["position"][q] for q in "xyz"]), np.array(o["size"]) / 2
+                c, s = np.array([_centre(o)[q] for q in "xyz"]), np.array(o["size"]) / 2
                 lo, hi = (c - s - eye) / rays, (c + s - eye) / rays
                 tmin = np.minimum(lo, hi).max(axis=-1)
                 tmax = np.maximum(lo, hi).min(axis=-1)
@@ -345,7 +417,15 @@ class FakeController:
             col = (10 * (k + 1), 100, 200)
             seg[m] = col
             colors.append({"name": o["objectId"], "color": list(col)})
+        # metadata["colors"] also lists a colour for each object class and for the room's structures
+        # (AgentManager's segmentation colours); only object ids are objects
+        for name, where, col in (("Floor", ident == -3, (30, 30, 30)), ("Walls", (ident == -2) | (ident == -4), (50, 50, 50))):
+            seg[where] = col  # the floor and ceiling planes (y), the walls (x and z)
+            colors.append({"name": name, "color": list(col)})
+        for k, otype in enumerate(sorted({o["objectType"] for o in self.objects})):
+            colors.append({"name": otype, "color": [250 - k, 10, 10]})
         depth = np.where(np.isfinite(t), t, 10.0).astype(np.float32)
+        self._hit = eye[None, None] + np.where(np.isfinite(t), t, 10.0)[..., None] * rays
         return rgb.clip(0, 255).astype(np.uint8), depth, seg, ident, colors
 
     @staticmethod
@@ -366,7 +446,7 @@ class FakeController:
         if not (self._ident == self.objects.index(o)).any():
             return False
         eye = self._camera()[0]
-        p = o["position"]
+        p = _centre(o)
         return math.dist(eye, (p["x"], p["y"], p["z"])) - max(o["size"]) / 2 <= self.visibility
 
     def _event(self, ok, err, code="", ret=None, action=""):
@@ -376,7 +456,7 @@ class FakeController:
         objs = []
         for k, o in enumerate(self.objects):
             md = {key: copy.deepcopy(v) for key, v in o.items() if key not in ("color", "size")}
-            p = o["position"]
+            p = _centre(o)
             dist = math.dist(eye, (p["x"], p["y"], p["z"]))
             md["visible"] = bool((ident == k).any() and dist - max(o["size"]) / 2 <= self.visibility)
             md["distance"] = float(dist)
@@ -405,3 +485,8 @@ class FakeController:
             np.flip(seg, 0).copy() if self.seg_on else None,
         )
         return self.last_event
+
+
+def _centre(o):
+    """An object's centre: its axis-aligned bounding box's (metadata position is the pivot)."""
+    return o["axisAlignedBoundingBox"]["center"]

@@ -33,6 +33,10 @@ class OutOfBudget(Exception):
     """The iteration budget is spent (raised inside a low-level loop, caught by the main loop)."""
 
 
+# an environment's answer when the object is out of its reach, unless it names its own (reach_errors)
+REACH_ERRORS = ("too far",)
+
+
 class Executor:
     """Carries out the plan's actions for an :class:`~palop.agent.state.AgentState`."""
 
@@ -40,6 +44,8 @@ class Executor:
         self.a = agent
         self.effects = agent.c.base_effects()
         self.binding = dict(getattr(agent.env, "binding", {}) or {})
+        # what the environment answers when an object is out of its reach (Environment.reach_errors)
+        self.reach_errors = tuple(w.lower() for w in getattr(agent.env, "reach_errors", REACH_ERRORS))
         self.fail_count: dict[str, int] = {}
         self.others_tried: set[tuple[str, str]] = set()  # (object, property) ``other_objects`` acted on
         self.tentative: str | None = None  # the object of an action whose effect is not yet confirmed
@@ -113,7 +119,7 @@ class Executor:
             return self.fail(const, "not visible")
         obs = self.a.op({**self.binding[name], **_aim(s.detection.mask)})
         nearer = ""
-        if not obs.success and "too far" in obs.error and nav.approach(const, 0.3, 0.8):
+        if not obs.success and self.out_of_reach(obs.error) and nav.approach(const, 0.3, 0.8):
             # out of the environment's reach (a large object's centre is farther than its side): go nearer, once
             nearer = ", after going nearer"  # in the outcome, so `palop trace` counts the retries
             s = self.a.sensed(const)
@@ -129,6 +135,11 @@ class Executor:
             return "already (" + obs.error.split("already", 1)[1].strip() + ")" + nearer
         self._undo(const, sets)
         return self.fail(const, obs.error)
+
+    def out_of_reach(self, error: str) -> bool:
+        """True when a failed action's answer says the object was out of the environment's reach."""
+        text = (error or "").lower()
+        return any(w in text for w in getattr(self, "reach_errors", REACH_ERRORS))
 
     def _undo(self, const: str, sets) -> None:
         for prop, _ in sets:

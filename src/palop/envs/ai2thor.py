@@ -18,8 +18,26 @@ What the adapter takes care of:
   MissingArguments, AmbiguousAction and InvalidArgument; the adapter returns a failed observation.
 - **What an action tells**: ``OpenObject`` on an open object succeeds (no "already" answer), so the
   agent learns a value from its own successful action (the state after it is the action's effect),
-  never from an error message; "already ..." answers, where AI2-THOR gives them (toggling, dirtying),
-  tell the same value.
+  never from an error message; "already ..." answers, where AI2-THOR gives them (toggling, dirtying,
+  "... is already Filled!", "object already empty"), tell the same value.
+- **Coupled rules**: a Microwave must be closed to turn on (``CanToggleOnOff.MustBeClosedToTurnOn``,
+  "Target must be closed to Toggle On!") and off to open (``CanOpen_Object.MustBeOffToOpen``, "Target
+  must be OFF to open!"); they are the only such lists in the object rules, and among palop's types
+  only the Microwave is on them (a stove knob drives its burner, neither is a palop type).
+  :meth:`AI2ThorEnv.can_hold` says so (G draws only states an object can hold: never open and on),
+  and :meth:`AI2ThorEnv.set_properties` turns off and closes before it turns on and opens.
+- **Out of reach**: the answers that mean it (``reach_errors``: "... is beyond your
+  visibilityDistance", "... is not currently Visible to Agent", "Target object not found within the
+  specified visibility", "... obstructed ...") send the agent nearer once, as palop's own "too far".
+- **Error text**: an error thrown inside Unity comes with " trace: " and its stack; the adapter keeps
+  the message before it.
+- **Starting**: a refused ``Initialize`` surfaces from the Controller as ``RuntimeError`` (its
+  ``reset`` steps Initialize with ``raise_for_failure``): a settings error (``ConfigError``); a
+  missing build ("Invalid commit_id ...", a ``ValueError`` of ``Controller.find_build``, or "No build
+  exists") and a Unity that cannot start: ``MissingDependencyError``.
+- **Positions**: an object's metadata ``position`` is its transform's pivot (a fridge's at the
+  floor); where the centre is meant (G's views aim at it) the adapter takes the centre of its
+  ``axisAlignedBoundingBox``.
 - **Frames** come read-only from ai2thor; the adapter copies them.
 - ``platform`` may be given by name (``"CloudRendering"``), looked up in ``ai2thor.platform``.
 
@@ -90,6 +108,22 @@ THOR_TYPES = {
 THOR_PROPERTIES = {"is_open": "isOpen", "toggled": "isToggled", "dirty": "isDirty", "filled": "isFilledWithLiquid"}
 # the metadata flag that says whether a property applies to an object at all
 THOR_FLAGS = {"is_open": "openable", "toggled": "toggleable", "dirty": "dirtyable", "filled": "canFillWithLiquid"}
+# the object rules that couple two properties (Unity: CanToggleOnOff.MustBeClosedToTurnOn and
+# CanOpen_Object.MustBeOffToOpen name only SimObjType.Microwave): states no such object can hold
+COUPLED: dict[str, tuple[dict[str, bool], ...]] = {"microwave": ({"is_open": True, "toggled": True},)}
+# what an object action answers when the object is out of reach (BaseFPSAgentController:
+# getInteractableSimObjectFromId, getInteractableSimObjectFromXY, screenToWorldTarget)
+REACH_ERRORS = (
+    "beyond your visibilitydistance",
+    "not currently visible to agent",
+    "not found within the specified visibility",
+    "obstructed",
+    "occluded",
+    "too far",
+)
+# what the RuntimeErrors that controller.py raises itself at a start say (a crash, CloudRendering's
+# probes, an empty build); any other RuntimeError at a start is Initialize's own refusal
+MACHINE_ERRORS = ("Error encountered when running action", "vulkaninfo", "nvidia-smi", "Vulkan device", "No scenes")
 # the Controller raises ValueError for these error codes (ai2thor controller.py, Controller.step)
 RAISING_ERROR_CODES = ("InvalidAction", "MissingArguments", "AmbiguousAction", "InvalidArgument")
 NAV = ("MoveAhead", "MoveBack", "MoveLeft", "MoveRight", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Pass")
@@ -137,6 +171,7 @@ class AI2ThorEnv(Environment):
     actions = NAV + OBJECT + ("Teleport",)
     binding = HOUSEHOLD_BINDING
     domain = "household"
+    reach_errors = REACH_ERRORS
 
     def __init__(
         self,
@@ -194,14 +229,31 @@ class AI2ThorEnv(Environment):
         try:
             self.controller = Controller(scene=self.scene, **kw)
         except Exception as e:  # noqa: BLE001 - ai2thor raises many kinds when Unity cannot start
-            kind = ConfigError if isinstance(e, ValueError) else MissingDependencyError
-            raise kind(
-                f"AI2-THOR did not start ({type(e).__name__}: {e}) with settings {self.settings}. It needs its "
-                "Unity build (downloaded from the network on the first start) and a display (an X server with "
-                "GLX) or, headless, a GPU with platform='CloudRendering' (palop run --env ai2thor --env-option "
-                "platform=CloudRendering). palop's own simulator runs anywhere: --env household"
-            ) from e
+            raise self._start_error(e) from e
         return self.controller
+
+    def _start_error(self, e: Exception) -> Exception:
+        """What a failed start means (controller.py 5.0.0): a ``RuntimeError`` carrying Unity's own
+        message is a refused Initialize (``reset`` steps it with ``raise_for_failure``): the settings;
+        "Invalid commit_id" (``ValueError``) or "No build exists" is a missing build, and anything
+        else (a timeout, a crash, no display) a Unity that cannot run here."""
+        text = str(e)
+        missing_build = "Invalid commit_id" in text or "No build exists" in text
+        # the RuntimeErrors controller.py raises itself: the machine, not the settings
+        machine = any(w in text for w in MACHINE_ERRORS) or isinstance(e, TimeoutError)
+        if isinstance(e, RuntimeError) and not machine and not missing_build and text:
+            return ConfigError(
+                f"AI2-THOR refused its settings at Initialize: {_message(text)} (settings: {self.settings}; "
+                "change them with --env-option KEY=VALUE)"
+            )
+        if isinstance(e, ValueError) and not missing_build:  # the Controller's own checks: a scene, a setting
+            return ConfigError(f"AI2-THOR refused to start: {_message(text)}")
+        return MissingDependencyError(
+            f"AI2-THOR did not start ({type(e).__name__}: {_message(text)}) with settings {self.settings}. It "
+            "needs its Unity build (downloaded from the network on the first start) and a display (an X server "
+            "with GLX) or, headless, a GPU with platform='CloudRendering' (palop run --env ai2thor --env-option "
+            "platform=CloudRendering). palop's own simulator runs anywhere: --env household"
+        )
 
     # --- conversion -----------------------------------------------------------------------------
     def _observe(self, ev, action: str) -> Observation:
@@ -244,7 +296,7 @@ class AI2ThorEnv(Environment):
             (float(ag["position"]["x"]), float(ag["position"]["z"]), yaw, hor),
             action,
             bool(md.get("lastActionSuccess", True)),
-            md.get("errorMessage", "") or "",
+            _message(md.get("errorMessage", "") or ""),
             self._step,
             ids,
             types,
@@ -296,7 +348,7 @@ class AI2ThorEnv(Environment):
                 raise ConfigError(f"AI2-THOR refused {name}: {e}") from e
             self.event = last
             obs = self._observe(last, name)
-            return replace(obs, success=False, error=str(e) or obs.error or f"{name} refused")
+            return replace(obs, success=False, error=_message(str(e)) or obs.error or f"{name} refused")
         self._step += 1
         return self._observe(self.event, name)
 
@@ -307,7 +359,7 @@ class AI2ThorEnv(Environment):
         out = []
         for o in self.event.metadata.get("objects", []):
             t = THOR_TYPES.get(o["objectType"], o["objectType"].lower())
-            p = o["position"]
+            p = _centre(o)
             out.append(
                 {
                     "objectId": o["objectId"],
@@ -332,13 +384,31 @@ class AI2ThorEnv(Environment):
         t = THOR_TYPES.get(o["objectType"], o["objectType"].lower())
         return t, {k: bool(o.get(v)) for k, v in THOR_PROPERTIES.items() if o.get(THOR_FLAGS[k])}
 
+    def can_hold(self, object_type: str, props: dict[str, bool]) -> bool:
+        """False for a combination the object rules forbid (:data:`COUPLED`: a microwave open and on)."""
+        return not any(all(props.get(k) == v for k, v in bad.items()) for bad in COUPLED.get(object_type, ()))
+
     def set_properties(self, object_id: str, props: dict[str, bool]) -> None:
-        """Set values with the bound object actions, by objectId and ``forceAction`` (no need to see it)."""
+        """Set values with the bound object actions, by objectId and ``forceAction`` (no need to see it).
+
+        Changes to false go first (close, turn off), then changes to true: so a coupled object reaches
+        every state it can hold (a microwave is turned off before it opens, closed before it turns on);
+        a state it cannot hold is a ConfigError before anything is sent."""
         if self.controller is None or self.event is None:
             raise ConfigError("call reset() first")
         obj = next((o for o in self.event.metadata["objects"] if o["objectId"] == object_id), None)
         if obj is None:
             raise ConfigError(f"no object {object_id!r} in {self.scene}")
+        for prop in props:
+            if prop not in THOR_FLAGS or not obj.get(THOR_FLAGS[prop]):
+                raise ConfigError(f"{object_id} has no property {prop!r}")
+        t = THOR_TYPES.get(obj["objectType"], obj["objectType"].lower())
+        current = {k: bool(obj.get(v)) for k, v in THOR_PROPERTIES.items() if obj.get(THOR_FLAGS[k])}
+        if not self.can_hold(t, {**current, **props}):
+            raise ConfigError(
+                f"{object_id}: a {t} cannot hold {props} (AI2-THOR's object rules: a microwave must be closed "
+                "to turn on and off to open)"
+            )
         action_for = {
             (p, True): a
             for a, p in (("open", "is_open"), ("toggle_on", "toggled"), ("dirty", "dirty"), ("fill", "filled"))
@@ -349,16 +419,15 @@ class AI2ThorEnv(Environment):
                 for a, p in (("close", "is_open"), ("toggle_off", "toggled"), ("clean", "dirty"), ("empty", "filled"))
             }
         )
-        for prop, value in props.items():
-            if prop not in THOR_FLAGS or not obj.get(THOR_FLAGS[prop]):
-                raise ConfigError(f"{object_id} has no property {prop!r}")
-            if bool(obj.get(THOR_PROPERTIES[prop])) == bool(value):
+        for prop, value in sorted(props.items(), key=lambda kv: bool(kv[1])):  # false first
+            if current[prop] == bool(value):
                 continue
             a = dict(self.binding[action_for[(prop, bool(value))]])
             self.event = self.controller.step(action=a.pop("action"), objectId=object_id, forceAction=True, **a)
             if not self.event.metadata.get("lastActionSuccess", False):
                 raise ConfigError(
-                    f"AI2-THOR could not set {prop}={value} on {object_id}: {self.event.metadata.get('errorMessage')}"
+                    f"AI2-THOR could not set {prop}={value} on {object_id}: "
+                    f"{_message(self.event.metadata.get('errorMessage') or '')}"
                 )
 
     def _reachable(self) -> list[tuple[float, float]]:
@@ -390,3 +459,15 @@ class AI2ThorEnv(Environment):
             finally:
                 self.controller = None
         self.event = None
+
+
+def _message(text: str) -> str:
+    """An error's message without the " trace: ..." (a stack) that errors thrown inside Unity carry."""
+    return text.split(" trace: ", 1)[0].strip()
+
+
+def _centre(o: dict) -> dict:
+    """An object's centre: its axis-aligned bounding box's (``position`` is its transform's pivot)."""
+    box = o.get("axisAlignedBoundingBox") or {}
+    c = box.get("center")
+    return c if isinstance(c, dict) and {"x", "y", "z"} <= set(c) else o["position"]

@@ -74,6 +74,8 @@ class Environment(ABC):
     binding: Binding = {}
     domain: str | None = None  # the shipped base domain this environment's binding is written for
     agent_settings: dict[str, Any] = {}  # AgentConfig values this environment recommends (used when unset)
+    # words of an object action's error that mean "out of reach" (the agent goes nearer once and retries)
+    reach_errors: tuple[str, ...] = ("too far",)
 
     @abstractmethod
     def reset(self, seed: int = 0, scene: str | None = None) -> Observation: ...
@@ -92,6 +94,10 @@ class Environment(ABC):
 @runtime_checkable
 class SimulatorEnv(Protocol):
     """Powers only a simulator has, for ground-truth sets, detector data and the label audit.
+
+    A simulator whose objects cannot hold every combination of their properties (AI2-THOR's microwave
+    is never open and on at once) says which it can with ``can_hold(object_type, props) -> bool``;
+    ground-truth collection then draws only states the object can hold.
 
     The agent never uses them; :func:`palop.evaluate.groundtruth.collect_gt`, the detector's data
     collection and the audit of the agent's labels do.

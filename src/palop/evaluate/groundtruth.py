@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config.tree import G_SEED
 from ..errors import ConfigError, PalopError
 from ..learn.datasets import Dataset
 from ..perception import GroundTruthDetector
@@ -34,7 +35,7 @@ def collect_gt(
     scene: str,
     out: Path,
     poses: int = 600,
-    seed: int = 7,
+    seed: int = G_SEED,
     reshuffle: int = 5,
     min_pixels: int = 40,
     aim_fraction: float = 0.7,
@@ -134,7 +135,7 @@ def gt_views(sim, objs: list[dict], rng, poses: int, reshuffle: int = 5, aim_fra
         if k % reshuffle == 0:
             values = {}
             for o in objs:
-                values[o["objectId"]] = {p: bool(rng.random() < 0.5) for p in o["properties"]}
+                values[o["objectId"]] = _draw(sim, o, rng)
                 sim.set_properties(o["objectId"], values[o["objectId"]])
         aim = bool(rng.random() < aim_fraction)
         tgt = objs[int(rng.integers(len(objs)))]["position"]
@@ -155,10 +156,21 @@ def gt_views(sim, objs: list[dict], rng, poses: int, reshuffle: int = 5, aim_fra
         yield k, values, (float(x), float(y), float(yaw), float(hor))
 
 
+def _draw(sim, o: dict, rng) -> dict[str, bool]:
+    """Each property of ``o`` true or false with even odds, drawn again while the simulator says the
+    object cannot hold the combination (``can_hold``; a simulator without it holds any)."""
+    can_hold = getattr(sim, "can_hold", None)
+    for _ in range(64):
+        v = {p: bool(rng.random() < 0.5) for p in o["properties"]}
+        if can_hold is None or can_hold(o["objectType"], v):
+            return v
+    raise ConfigError(f"{o['objectId']}: no combination of {sorted(o['properties'])} that the object can hold")
+
+
 def replay_gt(
     scene: str,
     poses: int = 600,
-    seed: int = 7,
+    seed: int = G_SEED,
     reshuffle: int = 5,
     aim_fraction: float = 0.7,
     env: str = "household",
