@@ -142,7 +142,32 @@ def test_an_altered_index_cannot_reach_outside_the_run(tmp_path):
     con.commit()
     con.close()
     ds = Dataset(tmp_path / "run")
+    with pytest.raises(ConfigError, match="not a plain name"):
+        ds.export_imagefolder(tmp_path / "export")
+    con = sqlite3.connect(tmp_path / "run" / "dataset.sqlite")
+    con.execute("UPDATE samples SET type='cup' WHERE id=1")
+    con.commit()
+    con.close()
     with pytest.raises(ConfigError, match="outside"):
+        ds.export_imagefolder(tmp_path / "export")
+    ds.close()
+    assert not any((tmp_path / "export").rglob("*.png"))
+
+
+def test_an_images_folder_that_links_out_of_the_run_is_not_read(tmp_path):
+    """A run folder is data: an images/ that is a symlink elsewhere is refused, not followed."""
+    import shutil
+
+    from palop.errors import ConfigError
+
+    ds = Dataset.open(tmp_path / "run")
+    _add(ds, 2)
+    ds.close()
+    elsewhere = tmp_path / "elsewhere"
+    shutil.move(tmp_path / "run" / "images", elsewhere)
+    (tmp_path / "run" / "images").symlink_to(elsewhere)
+    ds = Dataset(tmp_path / "run")
+    with pytest.raises(ConfigError, match="link out of the run"):
         ds.export_imagefolder(tmp_path / "export")
     ds.close()
     assert not any((tmp_path / "export").rglob("*.png"))

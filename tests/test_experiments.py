@@ -119,3 +119,48 @@ def test_tiny_experiment_on_ray_local_then_resume_and_a_failed_cell(tmp_path):
     before = (out / "grid_1" / "paper-gtd-0" / "done.json").stat().st_mtime
     agg2 = run_experiment(cfg, executor="local", workers=1)
     assert agg2["done"] == 2 and (out / "grid_1" / "paper-gtd-0" / "done.json").stat().st_mtime == before
+
+
+def test_kill_9_of_the_parent_leaves_no_worker_and_a_rerun_finishes(tmp_path):
+    """`palop experiment run --workers 2` killed with -9 mid-cell: its workers die with it (the parent-
+    death signal), so nothing keeps running or holds a cell's lock, and the same command then finishes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    p = tmp_path / "grid.toml"
+    p.write_text(GRID_METHODS)
+    cmd = [sys.executable, "-m", "palop.cli", "experiment", "run", str(p), "--out", str(tmp_path / "e"),
+           "--workers", "2", "--set", "agent.budget.iterations=120", "--set", "groundtruth.poses=20"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.time()
+    while len(list((tmp_path / "e").glob("*/*/cell.json"))) < 2 and time.time() - t0 < 120:
+        time.sleep(0.2)
+    assert len(list((tmp_path / "e").glob("*/*/cell.json"))) >= 2, "no cell started"
+
+    def children(pid: int) -> set[int]:
+        out: set[int] = set()
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as fh:
+                out |= {int(x) for x in fh.read().split()}
+        return out | {g for c in list(out) if os.path.exists(f"/proc/{c}") for g in children(c)}
+
+    workers = children(proc.pid)
+    assert workers, "the pool has no worker processes"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    time.sleep(5)
+
+    def alive(pid: int) -> bool:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                return fh.read().split(")")[-1].split()[0] != "Z"  # a zombie is dead, not yet reaped
+        except FileNotFoundError:
+            return False
+
+    assert not [w for w in workers if alive(w)], "workers outlived their parent"
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert len(list((tmp_path / "e").glob("*/*/done.json"))) == 4

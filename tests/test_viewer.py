@@ -80,7 +80,20 @@ def test_run_text_is_escaped_in_the_page(grid_runs, tmp_path):
     run, _ = grid_runs
     bad, _ = _with_first_action(run, tmp_path / "bad", outcome="</script><img src=x onerror=alert(1)>")
     page = write_view(bad).read_text()
-    assert "</script><img" not in page and "<\\/script><img" in page
+    assert "</script><img" not in page and "\\u003c/script>\\u003cimg" in page
+
+
+@needs_chromium
+def test_a_comment_opener_in_the_run_does_not_kill_the_viewer(grid_runs, tmp_path):
+    """A trace string holding "<!--<script>" (which, unescaped, opens a script-data comment that swallows
+    the page's own script) leaves the viewer running: its frame counter still moves."""
+    run, _ = grid_runs
+    bad, r = _with_first_action(run, tmp_path / "bad", outcome="<!--<script>")
+    page = write_view(bad)
+    assert "<!--<script>" not in page.read_text()
+    dom = _dom(page, f"it={r['iteration']}")
+    assert _field(dom, r'id="js-errors"[^>]*>(.*?)</pre>').strip() == ""
+    assert f'<span id="it">{r["iteration"]}</span>' in dom and "&lt;!--&lt;script&gt;" in dom
 
 
 def _dom(page, fragment=""):

@@ -260,3 +260,19 @@ def _int(v: Any) -> int:
         return int(v or 0)
     except (TypeError, ValueError, OverflowError):
         return 0
+
+
+def die_with_parent() -> None:
+    """In a worker process: be killed when the parent dies, even by ``kill -9`` (Linux's parent-death
+    signal; elsewhere, nothing), so no orphan keeps running, memory and cell locks after it."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    except OSError:  # not glibc: no parent-death signal here
+        return
+    PR_SET_PDEATHSIG = 1
+    libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() == 1:  # the parent died before the signal was armed
+        os._exit(1)

@@ -266,7 +266,9 @@ def write_view(
     """Write the viewer of ``run_dir`` (default ``RUN/view.html``); returns its path."""
     data = view_data(run_dir, max_frames, max_thumbs, thumb)
     out = Path(out) if out else RunDir(run_dir).view
-    blob = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    # every "<" as its JSON escape: no run name or trace text can close the script ("</script>") or
+    # open an HTML comment ("<!--") that hides the rest of the page from the parser
+    blob = json.dumps(data, separators=(",", ":")).replace("<", "\\u003c")
     page = _PAGE.replace("/*DATA*/", blob)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(page, encoding="utf-8")

@@ -50,7 +50,7 @@ from ..config import (
     read_toml,
 )
 from ..errors import ConfigError, MissingDependencyError
-from ..rundir import RunDir, write_json
+from ..rundir import RunDir, die_with_parent, write_json
 
 __all__ = [
     "Cell",
@@ -482,7 +482,7 @@ def run_experiment(
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=die_with_parent) as ex:
                 for f in as_completed([ex.submit(_cell_job, (cfg, c)) for c in todo]):
                     took(f.result())
     else:

@@ -250,6 +250,8 @@ class Dataset:
         An index is data from disk: a name such as ``../../etc/hostname`` in it must not make palop
         read (or copy) a file elsewhere.
         """
+        if self.images.is_symlink() or not self.images.resolve().is_relative_to(self.root.resolve()):
+            raise ConfigError(f"{self.images} is a link out of the run {self.root}; refusing to read through it")
         p = (self.root / rel).resolve()
         if not p.is_relative_to(self.images.resolve()):
             raise ConfigError(
@@ -263,8 +265,17 @@ class Dataset:
         out = Path(out)
         if out.exists() and any(out.iterdir()):
             raise ConfigError(f"{out} exists and is not empty; choose another --imagefolder directory")
+        import re
+
         n = 0
+        name = re.compile(r"[a-z][a-z0-9_-]*")
         for s in self.samples():
+            for part in (s.type, s.prop, s.value):  # index strings become folder names: plain names only
+                if not name.fullmatch(part):
+                    raise ConfigError(
+                        f"{self.root / RunDir.DATASET}: sample {s.id} names {part!r}, not a plain name; "
+                        "the index was altered or is not palop's"
+                    )
             d = out / f"{s.type}-{s.prop}" / s.value
             d.mkdir(parents=True, exist_ok=True)
             src = self.file_path(s.file)

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..pddl import Pair
-from ..rundir import RunDir
+from ..rundir import RunDir, die_with_parent
 from .classifiers import CLASSIFIERS, ClassifierConfig, FeatureCache, PropertyClassifier
 from .datasets import Dataset
 
@@ -173,7 +173,7 @@ def train_run(
         return out
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=die_with_parent) as ex:
         for rs in ex.map(_train_group, jobs):
             for r in rs:
                 out.append(r)
