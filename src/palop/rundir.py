@@ -35,10 +35,9 @@ _NAME = re.compile(r"[a-z][a-z0-9_-]*")
 
 def write_json(path: Path, data: Any, indent: int = 1) -> None:
     """Write JSON atomically (a temporary file renamed over the target)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=indent, default=str))
-    os.replace(tmp, path)
+    from .safeio import atomic_write
+
+    atomic_write(path, json.dumps(data, indent=indent, default=str))
 
 
 class RunLockedError(ConfigError):
@@ -59,8 +58,10 @@ class RunLock:
     def __enter__(self) -> RunLock:
         import fcntl
 
+        from .safeio import open_nofollow
+
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(self.path, "a+")
+        fh = open_nofollow(self.path)
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

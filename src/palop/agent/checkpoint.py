@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -186,16 +185,9 @@ def save_checkpoint(path: Path, state: dict) -> None:
     arrays: dict[str, np.ndarray] = {}
     doc = {"format": FORMAT, "version": VERSION, "state": encode(state, arrays, {})}
     arrays["state"] = np.frombuffer(json.dumps(doc, allow_nan=False).encode(), np.uint8)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)  # type: ignore[arg-type]
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    from ..safeio import atomic_write
+
+    atomic_write(path, lambda fh: np.savez(fh, **arrays))  # type: ignore[arg-type]
 
 
 def load_checkpoint(path: Path) -> dict:

@@ -304,15 +304,20 @@ class Agent:
     def _save_map(self) -> None:
         m = self.nav.map
         conf = [a for a in self.anchorer.anchors if a.name in self.k.objects]
-        np.savez_compressed(
+        from ..safeio import atomic_write
+
+        atomic_write(
             RunDir(self.run_dir).map(self.segment),
-            grid=m.grid,
-            res=m.res,
-            x0=m.x0,
-            y0=m.y0,
-            path=np.array(self.nav.path),
-            anchor_names=np.array([a.name for a in conf]),
-            anchor_pos=np.array([a.position for a in conf]).reshape(-1, 3),
+            lambda fh: np.savez_compressed(
+                fh,
+                grid=m.grid,
+                res=m.res,
+                x0=m.x0,
+                y0=m.y0,
+                path=np.array(self.nav.path),
+                anchor_names=np.array([a.name for a in conf]),
+                anchor_pos=np.array([a.position for a in conf]).reshape(-1, 3),
+            ),
         )
 
     def step_plan(self, r: Plan) -> None:

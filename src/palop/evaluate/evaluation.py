@@ -26,9 +26,9 @@ def variant_of(detector: str) -> str:
 
 
 def _write(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    from ..safeio import atomic_write
+
+    atomic_write(path, json.dumps(data, indent=1, sort_keys=True))
 
 
 def evaluate_run(

@@ -197,11 +197,13 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
         "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}"
         "td,th{border:1px solid #ccc;padding:2px 6px}img{margin:1px}"
     )
-    out.write_text(
+    from ..safeio import atomic_write
+
+    return atomic_write(
+        out,
         f"<!doctype html><html><head><meta charset='utf-8'><title>palop {html.escape(run_dir.name)}</title>"
-        f"<style>{style}</style></head><body>{''.join(parts)}</body></html>"
+        f"<style>{style}</style></head><body>{''.join(parts)}</body></html>",
     )
-    return out
 
 
 def screenshot(page: Path, out: Path, width: int = 1200, height: int | None = None, fragment: str = "") -> Path:

@@ -270,10 +270,9 @@ def write_view(
     # open an HTML comment ("<!--") that hides the rest of the page from the parser
     blob = json.dumps(data, separators=(",", ":")).replace("<", "\\u003c")
     page = _PAGE.replace("/*DATA*/", blob)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(page, encoding="utf-8")
-    tmp.replace(out)
-    return out
+    from ..safeio import atomic_write
+
+    return atomic_write(out, page)
 
 
 _PAGE = """<!DOCTYPE html>

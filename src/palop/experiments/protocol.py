@@ -445,7 +445,7 @@ def _cell_job(args) -> dict:
             "error": f"{type(e).__name__}: {e}",
             "traceback": traceback.format_exc(),
         }
-        (cdir / "failed.json").write_text(json.dumps(rec, indent=1))
+        write_json(cdir / "failed.json", rec)
         return rec
 
 
@@ -553,9 +553,11 @@ def aggregate(cfg: ExperimentConfig) -> dict:
     write_json(root / "aggregate.json", out)
     out["summary"] = write_summary(root, scored)["variants"]  # every variant on every present pair
     if by_variant:
-        (root / "table.md").write_text(render_table(tab, "md", with_paper=True))
-        (root / "table.tex").write_text(render_table(tab, "latex"))
-        (root / "table.csv").write_text(render_table(tab, "csv"))
+        from ..safeio import atomic_write
+
+        atomic_write(root / "table.md", render_table(tab, "md", with_paper=True))
+        atomic_write(root / "table.tex", render_table(tab, "latex"))
+        atomic_write(root / "table.csv", render_table(tab, "csv"))
     return out
 
 

@@ -152,9 +152,11 @@ def write_tables(root: Path, cells: list[dict]) -> dict:
     for c in cells:
         by_variant.setdefault(c["variant"], []).append(c["evaluation"])
     tab = build_table(by_variant)
-    (root / "table.md").write_text(render_table(tab, "md", with_paper=True))
-    (root / "table.tex").write_text(render_table(tab, "latex"))
-    (root / "table.csv").write_text(render_table(tab, "csv"))
+    from ..safeio import atomic_write
+
+    atomic_write(root / "table.md", render_table(tab, "md", with_paper=True))
+    atomic_write(root / "table.tex", render_table(tab, "latex"))
+    atomic_write(root / "table.csv", render_table(tab, "csv"))
     return tab
 
 
@@ -173,10 +175,10 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
         },
         "per_cell": [{k: c[k] for k in ("scene", "seed", "variant", "scores")} for c in cells],
     }
-    tmp = root / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1))
-    tmp.replace(root / "summary.json")
-    with open(root / "cells.csv.tmp", "w", newline="") as fh:
+    from ..safeio import atomic_file, atomic_write
+
+    atomic_write(root / "summary.json", json.dumps(summary, indent=1))
+    with atomic_file(root / "cells.csv", binary=False) as fh:
         w = csv.writer(fh)
         w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL)
         for c in cells:
@@ -197,7 +199,6 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
                         *(r.get(k) for k in CELLS_CSV_OPTIONAL),
                     ]
                 )
-    (root / "cells.csv.tmp").replace(root / "cells.csv")
     return summary
 
 

@@ -427,9 +427,9 @@ class PropertyClassifier:
             raise ConfigError("nothing to save: the classifier is not trained")
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(data, tmp)
-        tmp.replace(path)
+        from ..safeio import atomic_write
+
+        atomic_write(path, lambda fh: torch.save(data, fh))
 
     @classmethod
     def load(cls, path: Path, features: FeatureCache | None = None) -> PropertyClassifier:

@@ -64,12 +64,9 @@ class Sample:
 def _write_png(path: Path, rgb: np.ndarray) -> None:
     from PIL import Image
 
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        Image.fromarray(rgb).save(fh, format="PNG")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    from ..safeio import atomic_write
+
+    atomic_write(path, lambda fh: Image.fromarray(rgb).save(fh, format="PNG"))
 
 
 class Dataset:
@@ -102,15 +99,16 @@ class Dataset:
         return ds
 
     def repair(self) -> int:
-        """Delete this dataset's own temporary files (``*.png.tmp`` a killed writer left); returns how many.
+        """Delete this dataset's own temporary files (``.NAME.png.PID.HEX.tmp``, or ``*.png.tmp`` of older
+        palops, that a killed writer left); returns how many.
 
         Nothing else is deleted: a PNG that no row refers to (renamed into place just before a kill)
         is harmless and is overwritten if the same sample is saved again; a file of anyone else's
         under ``images/`` is left alone.
         """
         removed = 0
-        for p in self.images.rglob("*.png.tmp"):
-            if p.is_file():
+        for p in [*self.images.rglob("*.png.tmp"), *self.images.rglob(".*.png.*.tmp")]:
+            if p.is_file() and not p.is_symlink():
                 p.unlink()
                 removed += 1
         return removed

@@ -117,7 +117,9 @@ class TorchTrainer:
                 "config": asdict(self.cfg),
             }
         )
-        path.with_suffix(".json").write_text(json.dumps(rec, indent=1))
+        from ..safeio import atomic_write
+
+        atomic_write(path.with_suffix(".json"), json.dumps(rec, indent=1))
         return rec
 
 

@@ -1,0 +1,85 @@
+"""The one way palop writes a file: never through a link, never outside the folder it names.
+
+Every file palop writes in a run or experiment folder goes through :func:`atomic_write`: the data go
+to a new temporary file beside the target, opened with ``O_CREAT | O_EXCL | O_NOFOLLOW`` (a name
+planted there, a link included, makes the open fail instead of writing elsewhere), flushed, synced
+and renamed over the target. A target that is a symlink is refused: the rename would replace the
+link, but a folder that holds links where palop writes has been tampered with, and saying so is
+better than guessing. :func:`open_nofollow` opens a file to append or lock the same way.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+from .errors import ConfigError
+
+__all__ = ["atomic_write", "atomic_file", "open_nofollow", "UnsafePathError"]
+
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+
+
+class UnsafePathError(ConfigError):
+    """A path palop would write is a link (or its temporary name is taken): refused, nothing written."""
+
+
+def _check_target(path: Path) -> None:
+    if path.is_symlink():
+        raise UnsafePathError(f"{path} is a symbolic link; palop does not write through links (remove it)")
+
+
+@contextmanager
+def atomic_file(path: Path | str, binary: bool = True) -> Iterator[IO[Any]]:
+    """A file handle whose contents replace ``path`` atomically when the block ends without error."""
+    path = Path(path)
+    _check_target(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
+    except FileExistsError:
+        raise UnsafePathError(f"{tmp} exists already; refusing to write {path} through it") from None
+    ok = False
+    try:
+        handle = os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")
+        with handle as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        _check_target(path)
+        os.replace(tmp, path)
+        ok = True
+    finally:
+        if not ok:
+            tmp.unlink(missing_ok=True)
+
+
+def atomic_write(path: Path | str, data: bytes | str | Callable[[IO[Any]], None]) -> Path:
+    """Write ``data`` (bytes, text, or a function that writes to a binary handle) to ``path`` atomically."""
+    path = Path(path)
+    binary = not isinstance(data, str)
+    with atomic_file(path, binary=binary) as fh:
+        if callable(data):
+            data(fh)
+        else:
+            fh.write(data)
+    return path
+
+
+def open_nofollow(path: Path | str, mode: str = "a+") -> IO[Any]:
+    """Open ``path`` to append (and read), creating it, without following a link at it."""
+    path = Path(path)
+    flags = os.O_RDWR | os.O_CREAT | os.O_APPEND | _NOFOLLOW
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as e:
+        if path.is_symlink():
+            raise UnsafePathError(
+                f"{path} is a symbolic link; palop does not write through links (remove it)"
+            ) from None
+        raise ConfigError(f"cannot open {path}: {e.strerror or e}") from None
+    return os.fdopen(fd, mode, encoding="utf-8")
