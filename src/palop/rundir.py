@@ -28,7 +28,7 @@ from typing import Any
 
 from .errors import ConfigError
 
-__all__ = ["RunDir", "RunLock", "RunLockedError", "write_json"]
+__all__ = ["RunDir", "RunLock", "RunLockedError", "write_json", "to_int", "die_with_parent"]
 
 _NAME = re.compile(r"[a-z][a-z0-9_-]*")
 
@@ -231,6 +231,17 @@ class RunDir:
         cfg = self.run_config()
         return cfg.env.scene if cfg is not None else None
 
+    def load_map(self, path: Path) -> Any:
+        """A map file of the run (``np.load`` without pickles), or a ConfigError naming it."""
+        import zipfile
+
+        import numpy as np
+
+        try:
+            return np.load(path, allow_pickle=False)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+            raise ConfigError(f"{path}: not a readable map of the run ({type(e).__name__})") from None
+
     def records(self):
         """The trace's records, in order: each line that is a JSON object (a line cut by a kill, or
         one that is not an object, is skipped; bytes that are not UTF-8 are replaced)."""
@@ -251,11 +262,11 @@ class RunDir:
         for rec in self.records():
             if rec.get("event") == "start":
                 segs += 1
-            its = max(its, _int(rec.get("iteration", rec.get("iterations", 0))))
+            its = max(its, to_int(rec.get("iteration", rec.get("iterations", 0))))
         return segs, its
 
 
-def _int(v: Any) -> int:
+def to_int(v: Any) -> int:
     """An iteration count from a trace record: 0 for anything that is not a finite number."""
     try:
         return int(v or 0)

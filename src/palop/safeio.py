@@ -19,7 +19,9 @@ from typing import IO, Any
 
 from .errors import ConfigError
 
-__all__ = ["atomic_write", "atomic_file", "open_nofollow", "UnsafePathError"]
+__all__ = ["atomic_write", "atomic_file", "open_nofollow", "read_text", "UnsafePathError", "MAX_TEXT"]
+
+MAX_TEXT = 64 * 1024 * 1024  # bytes: the largest text input (a PDDL file, a pairs file) palop reads
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
@@ -83,3 +85,22 @@ def open_nofollow(path: Path | str, mode: str = "a+") -> IO[Any]:
             ) from None
         raise ConfigError(f"cannot open {path}: {e.strerror or e}") from None
     return os.fdopen(fd, mode, encoding="utf-8")
+
+
+def read_text(path: Path | str, what: str = "file", limit: int = MAX_TEXT) -> str:
+    """A UTF-8 text file, read whole: a ConfigError naming it when it is missing, not a regular file
+    (``/dev/zero``, a folder), larger than ``limit`` bytes, or not UTF-8 (with the byte offset)."""
+    path = Path(path)
+    try:
+        if not path.is_file():
+            raise ConfigError(f"{path}: not a regular file (a {what} is read from a file)")
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as e:
+        raise ConfigError(f"cannot read {what} {path}: {e.strerror or e}") from None
+    if len(data) > limit:
+        raise ConfigError(f"{path}: larger than {limit // (1024 * 1024)} MiB, the most a {what} may be")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start}: {data[e.start : e.start + 1]!r})") from None

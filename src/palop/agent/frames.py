@@ -103,19 +103,27 @@ def read_frames(path: Path, limit: int | None = None) -> list[dict]:
         return []
     db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     try:
-        its = [r[0] for r in db.execute("SELECT iteration FROM frames ORDER BY iteration")]
-        if limit is not None and len(its) > limit:
-            keep = {its[int(i * (len(its) - 1) / max(limit - 1, 1))] for i in range(limit)}
-        else:
-            keep = set(its)
-        out = []
-        for it, seg, w, h, jpeg, meta in db.execute(
-            "SELECT iteration, segment, width, height, jpeg, meta FROM frames ORDER BY iteration"
-        ):
-            if it in keep:
-                out.append(
-                    {"iteration": it, "segment": seg, "width": w, "height": h, "jpeg": jpeg, "meta": json.loads(meta)}
-                )
-        return out
+        return _read_frames(db, limit)
+    except (sqlite3.Error, ValueError, TypeError) as e:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"{path}: not a readable frame index ({type(e).__name__}: {e})") from None
     finally:
         db.close()
+
+
+def _read_frames(db, limit: int | None) -> list[dict]:
+    its = [r[0] for r in db.execute("SELECT iteration FROM frames ORDER BY iteration")]
+    if limit is not None and len(its) > limit:
+        keep = {its[int(i * (len(its) - 1) / max(limit - 1, 1))] for i in range(limit)}
+    else:
+        keep = set(its)
+    out = []
+    for it, seg, w, h, jpeg, meta in db.execute(
+        "SELECT iteration, segment, width, height, jpeg, meta FROM frames ORDER BY iteration"
+    ):
+        if it in keep:
+            out.append(
+                {"iteration": it, "segment": seg, "width": w, "height": h, "jpeg": jpeg, "meta": json.loads(meta)}
+            )
+    return out

@@ -126,9 +126,9 @@ def make_trainer(classifier) -> Trainer | None:
 
 def _redone(rd: RunDir) -> int:
     """Iterations spent after a checkpoint by processes that were stopped, summed over the run."""
-    from ..rundir import _int
+    from ..rundir import to_int
 
-    return sum(_int(rec.get("redone")) for rec in rd.records() if rec.get("event") == "resumed")
+    return sum(to_int(rec.get("redone")) for rec in rd.records() if rec.get("event") == "resumed")
 
 
 def _indexed(rd: RunDir) -> int:
@@ -310,6 +310,8 @@ def resume_run(out: Path, progress=None, trainer: Trainer | None = None) -> dict
 
 def trace_summary(run_dir: Path) -> dict:
     """What a run did, from its trace: actions and their outcomes, samples over iterations, segments."""
+    from ..rundir import to_int
+
     rd = RunDir(run_dir)
     if not rd.trace.exists():
         raise ConfigError(f"no trace in {run_dir} (expected {rd.trace})")
@@ -323,18 +325,18 @@ def trace_summary(run_dir: Path) -> dict:
         if ev == "start":
             segs += 1
         elif ev == "action":
-            name = r["action"].strip("()").split()[0]
-            kind = r["outcome"].split(" (")[0].split(";")[0]
+            name = (str(r.get("action", "")).strip("()").split() or ["?"])[0]
+            kind = str(r.get("outcome", "")).split(" (")[0].split(";")[0]
             actions.setdefault(name, {}).setdefault(kind, 0)
             actions[name][kind] += 1
-            total += r.get("samples_added", 0)
-            samples_over.append((r["iteration"], total))
+            total += to_int(r.get("samples_added"))
+            samples_over.append((to_int(r.get("iteration")), total))
         elif ev == "refine":  # a visit of the refine phase after the goal
             kind = "samples" if r.get("samples_added") else "no view"
             actions.setdefault("refine", {}).setdefault(kind, 0)
             actions["refine"][kind] += 1
-            total += r.get("samples_added", 0)
-            samples_over.append((r["iteration"], total))
+            total += to_int(r.get("samples_added"))
+            samples_over.append((to_int(r.get("iteration")), total))
         elif ev == "end":
             ends.append(r)
     return {

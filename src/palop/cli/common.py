@@ -45,11 +45,19 @@ def handled(fn: F) -> F:
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        import sqlite3
+
         try:
             return fn(*args, **kwargs)
         except PalopError as e:
             typer.echo(f"error: {e}", err=True)
             raise typer.Exit(getattr(e, "code", 1)) from None
+        except (OSError, sqlite3.Error, UnicodeError) as e:
+            # what the machine or a damaged file said, where no stage named it: one line, with the file
+            name = getattr(e, "filename", None)
+            where = f" ({name})" if name else ""
+            typer.echo(f"error: {getattr(e, 'strerror', None) or e}{where}", err=True)
+            raise typer.Exit(1) from None
 
     return wrapper  # type: ignore[return-value]
 

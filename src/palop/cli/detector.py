@@ -18,7 +18,7 @@ def detector_collect(
     split: str = typer.Option("train", "--split", help="train, val or test"),
     out: Path | None = typer.Option(None, "--out", help="default data/detection/SPLIT"),
     frames: int = typer.Option(50, "--frames", min=1, help="frames a scene"),
-    seed: int = typer.Option(0, "--seed", help="seed of the poses (another seed, other frames)"),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="seed of the poses (another seed, other frames)"),
 ) -> None:
     """Images with boxes and types from the simulator's masks, as COCO JSON."""
     from rich.progress import Progress

@@ -66,14 +66,16 @@ def sim_scenes(
 def sim_render(
     scene: str = typer.Argument(..., help="scene name, e.g. kitchen_25 (see `palop sim scenes`)"),
     out: Path = typer.Option(Path("scene.png"), "-o", "--out", help="PNG file to write"),
-    width: int = typer.Option(640, "--width", help="image width, pixels"),
-    height: int = typer.Option(480, "--height", help="image height, pixels"),
-    fov: float = typer.Option(90.0, "--fov", help="vertical field of view, degrees"),
-    seed: int = typer.Option(0, "--seed", help="seed of the camera pose and the property values"),
+    width: int = typer.Option(640, "--width", min=16, max=4096, help="image width, pixels"),
+    height: int = typer.Option(480, "--height", min=16, max=4096, help="image height, pixels"),
+    fov: float = typer.Option(90.0, "--fov", min=10, max=170, help="vertical field of view, degrees"),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**31 - 1, help="seed of the camera pose and the property values"),
 ) -> None:
     """Render one view of a scene to a PNG."""
     from ..sim.gallery import render_scene
 
+    if out.suffix.lower() != ".png":
+        raise fail(f"-o {out}: the render is a PNG; give a file name ending in .png")
     render_scene(scene, out, width, height, seed, fov)
     typer.echo(f"wrote {out}")
 

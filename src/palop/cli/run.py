@@ -205,8 +205,8 @@ def trace(run_dir: Path = typer.Argument(..., help="run directory")) -> None:
     if t["end"]:
         end = t["end"]
         typer.echo(
-            f"  end: {end['stop']} at iteration {end['iterations']}, {end['samples']} samples, "
-            f"{len(end['learned'])} pairs learned"
+            f"  end: {end.get('stop')} at iteration {end.get('iterations')}, {end.get('samples')} samples, "
+            f"{len(end.get('learned') or [])} pairs learned"
         )
 
 

@@ -170,7 +170,7 @@ def write_report(run_dir: Path, out: Path | None = None, max_crops: int = 8) -> 
         # --- the map and the path ---------------------------------------------------------------
         maps = rd.maps()
         if maps:
-            m = np.load(maps[-1])
+            m = rd.load_map(maps[-1])
             g = m["grid"]
             ii, jj = np.nonzero(g)
             if len(ii):

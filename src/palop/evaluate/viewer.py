@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..rundir import RunDir
+from ..rundir import RunDir, to_int
 
 __all__ = ["write_view", "view_data"]
 
@@ -50,6 +50,10 @@ def _inside(root: Path, rel: str) -> Path | None:
     return p if p.is_relative_to((root / "images").resolve()) else None
 
 
+def _list(v) -> list:
+    return v if isinstance(v, list) else []
+
+
 def _actions(rd: RunDir) -> tuple[list[dict], list[dict]]:
     acts: list[dict] = []
     events: list[dict] = []
@@ -57,29 +61,29 @@ def _actions(rd: RunDir) -> tuple[list[dict], list[dict]]:
         ev = r.get("event")
         if ev == "action":
             name = str(r.get("action", "")).strip("()").split(" ")[0]
-            it = int(r.get("iteration", 0))
+            it = to_int(r.get("iteration"))
             acts.append(
                 {
-                    "i0": it - int(r.get("ops", 0)),
+                    "i0": it - to_int(r.get("ops")),
                     "i1": it,
                     "name": name,
                     "kind": name if name in LEARNING_ACTIONS else "base",
                     "action": str(r.get("action", "")),
                     "outcome": str(r.get("outcome", "")),
-                    "plan": [str(x) for x in r.get("plan", [])][:8],
+                    "plan": [str(x) for x in _list(r.get("plan"))][:8],
                     "plan_length": r.get("plan_length"),
-                    "added": [str(x) for x in r.get("added", [])],
-                    "removed": [str(x) for x in r.get("removed", [])],
-                    "samples_added": r.get("samples_added", 0),
+                    "added": [str(x) for x in _list(r.get("added"))],
+                    "removed": [str(x) for x in _list(r.get("removed"))],
+                    "samples_added": to_int(r.get("samples_added")),
                     "pose": r.get("pose"),
                 }
             )
         elif ev == "refine":  # a refine visit after the goal (palop.agent.refine)
-            it = int(r.get("iteration", 0))
+            it = to_int(r.get("iteration"))
             loss = r.get("held_out_loss")
             acts.append(
                 {
-                    "i0": it - int(r.get("ops", 0)),
+                    "i0": it - to_int(r.get("ops")),
                     "i1": it,
                     "name": "refine",
                     "kind": "refine",
@@ -90,7 +94,7 @@ def _actions(rd: RunDir) -> tuple[list[dict], list[dict]]:
                     "plan_length": None,
                     "added": [],
                     "removed": [],
-                    "samples_added": r.get("samples_added", 0),
+                    "samples_added": to_int(r.get("samples_added")),
                     "pose": None,
                 }
             )
@@ -111,7 +115,7 @@ def _map(rd: RunDir) -> dict | None:
     maps = rd.maps()
     if not maps:
         return None
-    m = np.load(maps[-1])
+    m = rd.load_map(maps[-1])
     grid = m["grid"]
     rgb = np.full(grid.shape + (3,), 235, np.uint8)  # unknown
     rgb[grid == 1] = (255, 255, 255)  # free

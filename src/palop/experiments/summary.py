@@ -355,7 +355,7 @@ def load_cells(root: Path) -> list[dict]:
             if not ev_path.exists():
                 ev_path = done.parent / ("run" if cell["kind"] == "agent" else "") / "evaluation.json"
             ev = json.loads(ev_path.read_text())
-        except (json.JSONDecodeError, KeyError, OSError) as e:
+        except (json.JSONDecodeError, KeyError, OSError, TypeError, AttributeError) as e:
             raise ConfigError(f"{done}: not a finished palop cell ({type(e).__name__}: {e})") from e
         cells.append({"scene": cell["scene"], "seed": cell["seed"], "variant": ev["variant"], "evaluation": ev})
     if not cells:

@@ -441,8 +441,16 @@ class PropertyClassifier:
             raise ConfigError(
                 f"{path} is not a readable palop weights file ({type(e).__name__}); retrain it with palop train"
             ) from e
-        config: dict[str, object] = {"layers": "head", **data["config"]}  # saved before the field: the last layer's
-        c = cls(ClassifierConfig(**config), data["pair"], features)  # type: ignore[arg-type]
+        if not isinstance(data, dict) or not {"config", "pair", "history", "pretrained"} <= set(data):
+            raise ConfigError(
+                f"{path} is not a palop classifier (no config, pair or history); retrain it with palop train"
+            )
+        try:
+            config: dict[str, object] = {"layers": "head", **data["config"]}  # saved before the field: the last layer's
+            cfg = ClassifierConfig(**config)  # type: ignore[arg-type]
+        except TypeError as e:
+            raise ConfigError(f"{path}: its classifier config is not palop's ({e})") from None
+        c = cls(cfg, data["pair"], features)
         c.history, c.pretrained = data["history"], data["pretrained"]
         if "head" in data:
             c.head = data["head"]

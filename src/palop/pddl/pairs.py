@@ -56,11 +56,15 @@ def parse_pairs(text: str, file: str | None = None) -> list[Pair]:
 
 def read_pairs(path: str | Path) -> list[Pair]:
     """Pairs from a pairs file (TYPE PROPERTY a line, # comments)."""
+    from ..errors import ConfigError
+    from ..safeio import read_text
+
     p = Path(path)
     try:
-        return parse_pairs(p.read_text(), str(p))
-    except OSError as e:
-        raise PDDLError(f"cannot read pairs file: {e.strerror}", str(p)) from e
+        text = read_text(p, "pairs file")
+    except ConfigError as e:
+        raise PDDLError(str(e).removeprefix(f"{p}: "), str(p)) from None
+    return parse_pairs(text, str(p))
 
 
 def format_pairs(pairs: list[Pair]) -> str:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ..errors import PDDLError
+from ..errors import ConfigError, PDDLError
 from . import ast
 from .sexpr import SAtom, SExpr, SList, parse_sexprs
 
@@ -556,19 +556,23 @@ def _check_problem(r: _Reader, prob: ast.Problem, dom: ast.Domain, top: SList, i
 
 def read_domain(path: str | Path) -> ast.Domain:
     """Read and check a domain file; errors carry file, line and column."""
+    from ..safeio import read_text
+
     p = Path(path)
     try:
-        text = p.read_text()
-    except OSError as e:
-        raise PDDLError(f"cannot read domain file: {e.strerror}", str(p)) from e
+        text = read_text(p, "domain file")
+    except ConfigError as e:
+        raise PDDLError(str(e).removeprefix(f"{p}: "), str(p)) from None
     return parse_domain(text, str(p))
 
 
 def read_problem(path: str | Path, domain: ast.Domain | None = None) -> ast.Problem:
     """Read and check a problem file against its domain."""
+    from ..safeio import read_text
+
     p = Path(path)
     try:
-        text = p.read_text()
-    except OSError as e:
-        raise PDDLError(f"cannot read problem file: {e.strerror}", str(p)) from e
+        text = read_text(p, "problem file")
+    except ConfigError as e:
+        raise PDDLError(str(e).removeprefix(f"{p}: "), str(p)) from None
     return parse_problem(text, str(p), domain)

@@ -228,7 +228,12 @@ def load_detector(weights: Path, fuse: bool = True):
             f"no detector weights at {weights}: train them with `palop detector train` "
             "(see the README, section 'The learned detector')"
         )
-    data = torch.load(weights, map_location="cpu", weights_only=True)
+    try:
+        data = torch.load(weights, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises several kinds for a file that is not its
+        raise ConfigError(f"{weights} is not a readable detector weights file ({type(e).__name__})") from None
+    if not isinstance(data, dict) or not {"size", "categories", "state_dict"} <= set(data):
+        raise ConfigError(f"{weights} is not palop's detector weights (no size, categories or state_dict)")
     arch = {**DEFAULT_ARCH, **data.get("arch", {}), "size": data["size"]}
     trained_only = data.get("backbone") == _BACKBONE
     model = build_detector(len(data["categories"]) + 1, pretrained=trained_only, arch=arch)
