@@ -3,7 +3,9 @@
 Each run is a subprocess (`palop.agent.run_agent`, the default config but for the scene and the
 budget); the killed one is stopped at k random iterations (seeded) and resumed each time until it
 ends. Reported: samples lost (samples the killed process had reported saved that the index does not
-hold after the kill), samples and pairs learned of both, their ratios, label accuracy of both.
+hold after the kill), samples stored twice (a step's view of an object and property held by two
+segments: what a resume took again without rolling the first back), samples and pairs learned of
+both, their ratios, label accuracy of both.
 
     python benchmarks/resume.py [--quick] [--scenes grid_3,bathroom_25] [--kills 4]
 """
@@ -35,6 +37,19 @@ def progress(p):
 cfg = RunConfig(env=EnvConfig(env, scene), agent=AgentConfig.short(iterations=iterations), classifier="none")
 run_agent(cfg, out, progress=progress, resume=(out / "config.json").exists())
 """
+
+
+def _twice(out: Path) -> int:
+    """Samples whose step, object and property another segment holds too: stored again by a resume."""
+    import sqlite3
+
+    con = sqlite3.connect(f"file:{out / 'dataset.sqlite'}?mode=ro", uri=True)
+    try:
+        q = ("SELECT COUNT(*) FROM samples a JOIN samples b ON a.step = b.step AND a.const = b.const "
+             "AND a.prop = b.prop AND a.segment > b.segment")
+        return int(con.execute(q).fetchone()[0])
+    finally:
+        con.close()
 
 
 def _count(out: Path) -> int:
@@ -73,7 +88,8 @@ def run(script: Path, env: str, scene: str, iterations: int, out: Path, kill_at:
         if not killed:
             break
     s = json.loads((out / "summary.json").read_text())
-    return {"kills": kills, "samples_lost": lost, "samples": s["samples"], "learned": len(s["learned"]),
+    return {"kills": kills, "samples_lost": lost, "samples_twice": _twice(out), "samples": s["samples"],
+            "learned": len(s["learned"]),
             "iterations": s["iterations"], "label_accuracy": s["label_accuracy"], "stop": s["stop"]}
 
 
@@ -111,13 +127,14 @@ def main() -> None:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     res = {"kills": sum(r["killed"]["kills"] for r in rows), "samples_lost": sum(r["killed"]["samples_lost"] for r in rows),
+           "samples_twice": sum(r["killed"]["samples_twice"] for r in rows),
            "resume_sample_ratio": min(r["sample_ratio"] for r in rows),
            "resume_learned_ratio": min(r["learned_ratio"] for r in rows)}
-    print(f"kills {res['kills']}, samples lost {res['samples_lost']}, worst sample ratio {res['resume_sample_ratio']:.2f}, "
+    print(f"kills {res['kills']}, samples lost {res['samples_lost']}, stored twice {res['samples_twice']}, worst sample ratio {res['resume_sample_ratio']:.2f}, "
           f"worst learned ratio {res['resume_learned_ratio']:.2f}")
     write_json(a.out if not a.quick else a.out.with_name("resume-quick.json"),
                {"machine": machine(), "quick": a.quick, "rows": rows, **res})
-    print(result_line(kills=res["kills"], samples_lost=res["samples_lost"],
+    print(result_line(kills=res["kills"], samples_lost=res["samples_lost"], samples_twice=res["samples_twice"],
                       resume_sample_ratio=res["resume_sample_ratio"], resume_learned_ratio=res["resume_learned_ratio"]))
 
 

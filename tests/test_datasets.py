@@ -204,3 +204,19 @@ def test_a_truncated_crop_is_skipped_and_counted_not_fatal(tmp_path):
     rec = TorchTrainer().train(Pair("cup", "dirty"), ds, tmp_path / "run")
     ds.close()
     assert rec["trained"] and rec["skipped_unreadable"] == 1 and rec["skipped_example"] == first.file
+
+
+def test_rollback_removes_what_a_stopped_segment_saved_after_its_checkpoint(tmp_path):
+    """A resume from the checkpoint at step 5 drops segment 0's steps 6-9 (rows, counts, crops), which
+    the resumed segment takes again: nothing is stored twice; steps up to 5 and later segments stay."""
+    ds = Dataset.open(tmp_path / "run")
+    for step in range(10):
+        _add(ds, step, positive=step % 2 == 0)
+    files = {s.step: ds.file_path(s.file) for s in ds.samples()}
+    assert ds.rollback(after_step=5, before_segment=1) == 4
+    assert sorted(s.step for s in ds.samples()) == [0, 1, 2, 3, 4, 5] and len(ds) == 6
+    assert ds.count("cup", "dirty", True) == 3 and ds.count("cup", "dirty", False) == 3
+    assert all(files[s].exists() for s in range(6)) and not any(files[s].exists() for s in range(6, 10))
+    assert ds.rollback(after_step=5, before_segment=1) == 0
+    ds.close()
+    assert len(Dataset(tmp_path / "run")) == 6  # the index says the same after a reopen

@@ -465,3 +465,26 @@ def test_disjointness_is_proximity_of_poses_and_can_fail(tmp_path):
     assert check_disjoint(G, fewd) == brute(few) >= 1
     for x in (G, T, far, fewd):
         x.close()
+
+
+def test_an_incomplete_ground_truth_set_is_refused_and_training_takes_the_runs_lock(tmp_path):
+    """A G whose collection was stopped (no 'complete' marker) is not scored against; `palop train`
+    under a live run stops with the holder's pid instead of rewriting its models."""
+    from helpers import run_config
+
+    from palop.agent import run_agent
+    from palop.errors import ConfigError
+    from palop.evaluate.evaluation import evaluate_run
+    from palop.evaluate.groundtruth import COMPLETE, collect_gt
+    from palop.learn.train import train_run
+    from palop.rundir import RunDir, RunLockedError
+
+    run_agent(run_config("grid_0", 40, "lamp:lit", env="grid"), tmp_path / "run")
+    collect_gt("grid_0", tmp_path / "G", poses=8, env="grid")
+    assert (tmp_path / "G" / COMPLETE).exists()
+    (tmp_path / "G" / COMPLETE).unlink()  # as a collection killed midway leaves it
+    with pytest.raises(ConfigError, match="not complete"):
+        evaluate_run(tmp_path / "run", tmp_path / "G")
+    with RunDir(tmp_path / "run").lock():
+        with pytest.raises(RunLockedError, match="pid"):
+            train_run(tmp_path / "run")

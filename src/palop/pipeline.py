@@ -49,7 +49,6 @@ def ground_truth_set(
             env=config.env.name,
             settings=dict(config.env.settings),
         )
-        (tmp / GT_COMPLETE).write_text("")
         try:
             os.rename(tmp, out)
         except OSError:  # another process made it first

@@ -254,6 +254,7 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
         if checkpoint is not None and hasattr(trainer, "restore"):
             trainer.restore(rd.root)  # the classifiers trained before the stop set beliefs again
         ds = Dataset.open(rd.root)
+        rolled = ds.rollback(int(checkpoint["iteration"]), segment) if checkpoint is not None else 0
         agent = None
         frames = None
         if config.agent.record.every:
@@ -286,7 +287,15 @@ def _run(rd, config, pairs, progress, resume, trainer, env, detector, executor, 
             )
             agent._trace({"event": "start", "iteration": done, "scene": config.env.scene, "env": config.env.name})
             if checkpoint is not None:
-                agent._trace({"event": "resumed", "iteration": done, "from": "checkpoint", "redone": redone})
+                agent._trace(
+                    {
+                        "event": "resumed",
+                        "iteration": done,
+                        "from": "checkpoint",
+                        "redone": redone,
+                        "rolled_back": rolled,
+                    }
+                )
             summary = agent.run_loop(resume=checkpoint)
             summary["config"] = config.to_dict()
             summary["iterations_redone"] = _redone(rd)

@@ -46,6 +46,13 @@ def evaluate_run(
     for d, what in ((run_dir, "run"), (gt_dir, "ground-truth")):
         if not RunDir(d).dataset.exists():
             raise ConfigError(f"no dataset in {d} (expected {RunDir(d).dataset}; is it a {what} directory?)")
+    from .groundtruth import COMPLETE
+
+    if not (gt_dir / COMPLETE).exists():
+        raise ConfigError(
+            f"the ground-truth set {gt_dir} is not complete (no {COMPLETE!r} marker: its collection was stopped); "
+            "collect it again into a new folder (palop collect-gt)"
+        )
     T, G = Dataset(run_dir), Dataset(gt_dir)
     try:
         g_scenes, g_sources = G.scenes_and_sources()

@@ -31,6 +31,9 @@ class SharedFrameError(PalopError):
     pass
 
 
+COMPLETE = "complete"  # the marker a ground-truth set holds once every pose was taken
+
+
 def collect_gt(
     scene: str,
     out: Path,
@@ -117,7 +120,11 @@ def collect_gt(
                     )
             if progress:
                 progress(k + 1, poses, len(ds))
-        return {f"{t}:{p}:{'+' if v else '-'}": n for (t, p, v), n in sorted(ds.counts().items())}
+        counts = {f"{t}:{p}:{'+' if v else '-'}": n for (t, p, v), n in sorted(ds.counts().items())}
+        from ..safeio import atomic_write
+
+        atomic_write(out / COMPLETE, "")  # last: a stopped collection leaves a G that evaluation refuses
+        return counts
     finally:
         ds.close()
         sim.close()

@@ -176,6 +176,30 @@ class Dataset:
         self._counts[key] = self._counts.get(key, 0) + 1
         return int(cur.lastrowid or 0)
 
+    def rollback(self, after_step: int, before_segment: int) -> int:
+        """Delete what earlier segments saved after step ``after_step``: a stopped process's samples
+        past its last checkpoint, which the resumed episode takes again (so nothing is stored twice).
+        Their crops go too, unless another row still names the file. Returns how many rows went."""
+        rows = self.db.execute(
+            "SELECT id, file, type, prop, positive FROM samples WHERE step > ? AND segment < ?",
+            (int(after_step), int(before_segment)),
+        ).fetchall()
+        if not rows:
+            return 0
+        self.db.execute("BEGIN")  # one transaction: a kill here leaves every row or none
+        self.db.executemany("DELETE FROM samples WHERE id=?", [(r[0],) for r in rows])
+        self.db.execute("COMMIT")
+        for _, _, t, p, pos in rows:
+            key = (t, p, bool(pos))
+            self._counts[key] = self._counts.get(key, 0) - 1
+        for f in {r[1] for r in rows}:
+            if not self.db.execute("SELECT 1 FROM samples WHERE file=?", (f,)).fetchone():
+                try:
+                    self.file_path(f).unlink(missing_ok=True)
+                except ConfigError:  # a name outside images/: never touched
+                    pass
+        return len(rows)
+
     # --- reading ----------------------------------------------------------------------------
     def count(self, type: str, prop: str, positive: bool) -> int:
         """Samples of (type, prop) with the value ``positive``."""

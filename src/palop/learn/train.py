@@ -143,10 +143,18 @@ def train_run(
     workers: int | None = None,
     progress: Callable[[dict], None] | None = None,
 ) -> list[dict]:
-    """Train every pair of a run that has both values in T; pairs of one type share a worker (and its features)."""
+    """Train every pair of a run that has both values in T; pairs of one type share a worker (and its features).
+
+    It holds the run's lock while it writes ``models/``: a live run, or a second training, stops it
+    with the holder's pid."""
     run_dir = Path(run_dir)
     if not RunDir(run_dir).dataset.exists():
         raise ConfigError(f"no dataset in {run_dir} (expected {RunDir(run_dir).dataset})")
+    with RunDir(run_dir).lock():
+        return _train_run(run_dir, config, pairs, workers, progress)
+
+
+def _train_run(run_dir: Path, config, pairs, workers, progress) -> list[dict]:
     cfg = config or ClassifierConfig()
     cfg.validate()
     ds = Dataset(run_dir)
