@@ -166,10 +166,8 @@ def test_an_images_folder_that_links_out_of_the_run_is_not_read(tmp_path):
     elsewhere = tmp_path / "elsewhere"
     shutil.move(tmp_path / "run" / "images", elsewhere)
     (tmp_path / "run" / "images").symlink_to(elsewhere)
-    ds = Dataset(tmp_path / "run")
-    with pytest.raises(ConfigError, match="link out of the run"):
-        ds.export_imagefolder(tmp_path / "export")
-    ds.close()
+    with pytest.raises(ConfigError, match="symbolic link"):
+        Dataset(tmp_path / "run")
     assert not any((tmp_path / "export").rglob("*.png"))
 
 

@@ -83,3 +83,36 @@ classifier = "none"
     assert outside.read_text() == "keep"
     assert all(t.is_symlink() for t in targets)  # refused, not replaced
     assert os.stat(outside).st_nlink == 1
+
+
+@pytest.mark.parametrize("name", ["trace.jsonl", "dataset.sqlite", "frames.sqlite", "images", "models"])
+def test_a_resume_refuses_a_run_whose_files_are_links(tmp_path, name):
+    """The files a resumed run appends to or opens for writing (the trace, the SQLite indexes, the
+    crop and model folders), planted as links, stop the resume before anything is written there."""
+    import shutil
+
+    from helpers import run_config
+
+    from palop.agent import run_agent
+
+    outside = tmp_path / "outside"
+    run_agent(run_config("grid_0", 30, "lamp:lit", env="grid"), tmp_path / "run")
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    cfg["run"]["agent"]["budget"]["iterations"] = 200  # budget left: the run can be resumed
+    (tmp_path / "run" / "config.json").write_text(json.dumps(cfg))
+    target = tmp_path / "run" / name
+    if target.is_dir():
+        shutil.move(target, outside)
+    elif target.exists():
+        shutil.move(target, outside)
+    else:
+        outside.write_text("keep")
+    before = sorted(p.name for p in outside.iterdir()) if outside.is_dir() else outside.read_bytes()
+    target.symlink_to(outside)
+    try:  # refused, or (a run that never writes there: models without training) nothing written there
+        run_agent(run_config("grid_0", 60, "lamp:lit", env="grid"), tmp_path / "run", resume=True)
+        assert name == "models"
+    except ConfigError as e:
+        assert "symbolic link" in str(e)
+    after = sorted(p.name for p in outside.iterdir()) if outside.is_dir() else outside.read_bytes()
+    assert after == before

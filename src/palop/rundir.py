@@ -165,6 +165,8 @@ class RunDir:
         for n in (type_name, prop):
             if not _NAME.fullmatch(n):
                 raise ConfigError(f"{n!r} is not a PDDL name, so it cannot name a model file in {self.models}")
+        if self.models.is_symlink():
+            raise ConfigError(f"{self.models} is a symbolic link; palop does not write through links (remove it)")
         return self.models / f"{type_name}-{prop}.pt"
 
     def map(self, segment: int) -> Path:

@@ -32,6 +32,10 @@ class FrameRecorder:
 
     def __init__(self, path: Path, every: int = 1, size: int = 128, quality: int = 70, segment: int = 0) -> None:
         self.path, self.every, self.size, self.quality, self.segment = Path(path), every, size, quality, segment
+        if self.path.is_symlink():
+            from ..errors import ConfigError
+
+            raise ConfigError(f"{self.path} is a symbolic link; palop does not write through links (remove it)")
         self.db = sqlite3.connect(self.path)
         # WAL with normal sync: a commit survives the process being killed; frames are a diagnostic,
         # so a power cut may cost the last ones (the dataset itself syncs fully)

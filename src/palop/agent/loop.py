@@ -145,7 +145,11 @@ class Agent:
         self.obs: Any = None
         self.nav: Navigator = None  # type: ignore[assignment]  # made by run_loop at the episode's start
         self.sightings: list = []
-        self.trace_fh = trace if trace is not None else open(RunDir(self.run_dir).trace, "a", buffering=1)
+        if trace is None:
+            from ..safeio import open_nofollow
+
+            trace = open_nofollow(RunDir(self.run_dir).trace, "a")
+        self.trace_fh = trace
         self.focus: int | None = None  # pair_order = "nearest": the index of the pair plans are for
         self.goal_parts = self._goal_parts()  # the goal's part for each pair (pair_order = "nearest")
 

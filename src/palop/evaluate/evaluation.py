@@ -48,11 +48,6 @@ def evaluate_run(
             raise ConfigError(f"no dataset in {d} (expected {RunDir(d).dataset}; is it a {what} directory?)")
     from .groundtruth import COMPLETE
 
-    if not (gt_dir / COMPLETE).exists():
-        raise ConfigError(
-            f"the ground-truth set {gt_dir} is not complete (no {COMPLETE!r} marker: its collection was stopped); "
-            "collect it again into a new folder (palop collect-gt)"
-        )
     T, G = Dataset(run_dir), Dataset(gt_dir)
     try:
         g_scenes, g_sources = G.scenes_and_sources()
@@ -60,6 +55,11 @@ def evaluate_run(
             raise ConfigError(
                 f"{gt_dir} is not a ground-truth set (its samples come from {', '.join(sorted(g_sources))}); "
                 "make one with palop collect-gt (--gt)"
+            )
+        if not (gt_dir / COMPLETE).exists():
+            raise ConfigError(
+                f"the ground-truth set {gt_dir} is not complete (no {COMPLETE!r} marker: its collection was "
+                "stopped); collect it again into a new folder (palop collect-gt)"
             )
         t_scenes, _ = T.scenes_and_sources()
         if g_scenes and t_scenes and not (t_scenes <= g_scenes):

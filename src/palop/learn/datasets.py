@@ -76,6 +76,9 @@ class Dataset:
         self.root = Path(root)
         self.images = self.root / "images"
         self.images.mkdir(parents=True, exist_ok=True)
+        for p in (self.root / RunDir.DATASET, self.images):
+            if p.is_symlink():
+                raise ConfigError(f"{p} is a symbolic link; palop does not write through links (remove it)")
         self.db = sqlite3.connect(self.root / RunDir.DATASET, isolation_level=None)
         try:
             self.db.execute("PRAGMA journal_mode=WAL")
@@ -148,6 +151,8 @@ class Dataset:
             return None
         if not path.exists():  # one crop can carry several properties of its object
             path.parent.mkdir(parents=True, exist_ok=True)
+            if not path.parent.resolve().is_relative_to(self.root.resolve()):
+                raise ConfigError(f"{path.parent} leads out of the run {self.root} (a link); nothing written")
             _write_png(path, crop)
         cur = self.db.execute(
             "INSERT INTO samples (run, scene, segment, step, const, type, prop, value, positive, x0, y0, x1, y1,"
