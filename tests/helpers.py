@@ -57,3 +57,29 @@ def run_config(scene="bathroom_25", iterations=500, pairs="all", env="household"
 
     return RunConfig(env=EnvConfig(env, scene), domain=DomainConfig(pairs=pairs),
                      agent=AgentConfig.short(iterations=iterations, **agent), detector=detector, classifier=classifier)
+
+
+def grid_experiment(path, out, iterations=40, poses=10, detectors='["gt"]', baseline="false", classifier="none",
+                    extra=""):
+    """A one-cell grid experiment file (the paper's method on grid_1) for tests; returns its path."""
+    from pathlib import Path
+
+    path = Path(path)
+    path.write_text(f"""
+[experiment]
+scenes = ["grid_1"]
+methods = ["paper"]
+detectors = {detectors}
+baseline = {baseline}
+out = "{out}"
+[run]
+classifier = "{classifier}"
+[run.env]
+name = "grid"
+[run.agent.budget]
+iterations = {iterations}
+[run.groundtruth]
+poses = {poses}
+{extra}
+""")
+    return path

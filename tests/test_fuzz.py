@@ -25,23 +25,9 @@ def made(tmp_path_factory):
     root = tmp_path_factory.mktemp("fuzz")
     run_agent(run_config("grid_0", 60, "lamp:lit", env="grid"), root / "run")
     collect_gt("grid_0", root / "G", poses=10, env="grid")
-    toml = root / "x.toml"
-    toml.write_text(f"""
-[experiment]
-scenes = ["grid_1"]
-methods = ["paper"]
-baseline = false
-out = "{root / 'e'}"
-[run.env]
-name = "grid"
-[run.agent.budget]
-iterations = 40
-[run.groundtruth]
-poses = 10
-[run]
-classifier = "none"
-""")
-    run_experiment(load_config(toml), workers=1)
+    from helpers import grid_experiment
+
+    run_experiment(load_config(grid_experiment(root / "x.toml", root / "e")), workers=1)
     return root
 
 

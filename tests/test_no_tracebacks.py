@@ -140,22 +140,9 @@ def test_experiment_exits_non_zero_when_a_cell_failed(tmp_path):
     from palop.sim.gl import choose_backend
 
     choose_backend()
-    cfg = tmp_path / "x.toml"
-    cfg.write_text(f"""
-[experiment]
-scenes = ["grid_1"]
-methods = ["paper"]
-detectors = {{broken = "learned:/no/such/weights.pt"}}
-baseline = false
-out = "{tmp_path / 'out'}"
-[run]
-classifier = "none"
-[run.env]
-name = "grid"
-[run.agent.budget]
-iterations = 20
-[run.groundtruth]
-poses = 5
-""")
+    from helpers import grid_experiment
+
+    cfg = grid_experiment(tmp_path / "x.toml", tmp_path / "out", iterations=20, poses=5,
+                          detectors='{broken = "learned:/no/such/weights.pt"}')
     r = runner.invoke(app, ["experiment", "run", str(cfg), "--workers", "1"])
     assert r.exit_code == 1 and "failed grid_1/paper-broken-0" in r.output, r.output

@@ -40,23 +40,9 @@ def test_links_planted_at_every_file_of_a_run_and_an_experiment_touch_nothing_ou
 
     outside = tmp_path / "outside.txt"
     outside.write_text("keep")
-    toml = tmp_path / "x.toml"
-    toml.write_text(f"""
-[experiment]
-scenes = ["grid_1"]
-methods = ["paper"]
-baseline = false
-out = "{tmp_path / 'e'}"
-[run.env]
-name = "grid"
-[run.agent.budget]
-iterations = 60
-[run.groundtruth]
-poses = 10
-[run]
-classifier = "none"
-""")
-    cfg = load_config(toml)
+    from helpers import grid_experiment
+
+    cfg = load_config(grid_experiment(tmp_path / "x.toml", tmp_path / "e", iterations=60))
     run_experiment(cfg, workers=1)
     cell = tmp_path / "e" / "grid_1" / "paper-gtd-0"
     rd = RunDir(cell / "run")

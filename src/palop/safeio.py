@@ -72,8 +72,9 @@ def atomic_write(path: Path | str, data: bytes | str | Callable[[IO[Any]], None]
     return path
 
 
-def open_nofollow(path: Path | str, mode: str = "a+") -> IO[Any]:
-    """Open ``path`` to append (and read), creating it, without following a link at it."""
+def open_nofollow(path: Path | str, mode: str = "a+", buffering: int = -1) -> IO[Any]:
+    """Open ``path`` to append (and read), creating it, without following a link at it
+    (``buffering=1``: each line reaches the file as it is written, as a trace's must)."""
     path = Path(path)
     flags = os.O_RDWR | os.O_CREAT | os.O_APPEND | _NOFOLLOW
     try:
@@ -84,7 +85,7 @@ def open_nofollow(path: Path | str, mode: str = "a+") -> IO[Any]:
                 f"{path} is a symbolic link; palop does not write through links (remove it)"
             ) from None
         raise ConfigError(f"cannot open {path}: {e.strerror or e}") from None
-    return os.fdopen(fd, mode, encoding="utf-8")
+    return os.fdopen(fd, mode, buffering=buffering, encoding="utf-8")
 
 
 def read_text(path: Path | str, what: str = "file", limit: int = MAX_TEXT) -> str:

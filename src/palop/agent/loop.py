@@ -148,7 +148,7 @@ class Agent:
         if trace is None:
             from ..safeio import open_nofollow
 
-            trace = open_nofollow(RunDir(self.run_dir).trace, "a")
+            trace = open_nofollow(RunDir(self.run_dir).trace, "a", buffering=1)  # a kill loses no line
         self.trace_fh = trace
         self.focus: int | None = None  # pair_order = "nearest": the index of the pair plans are for
         self.goal_parts = self._goal_parts()  # the goal's part for each pair (pair_order = "nearest")
