@@ -59,7 +59,8 @@ def ground_truth_set(
 
 
 def release_memory() -> None:
-    """Free what a scene left behind before the next one: cycles (gc) and the C allocator's idle arenas.
+    """Free what a scene left behind before the next one: its crops' features, cycles (gc) and the C
+    allocator's idle arenas.
 
     Without it a process that runs scene after scene (an experiment's worker) grows by a few hundred
     megabytes over the first cells: glibc keeps freed memory of torch and numpy in its arenas.
@@ -67,6 +68,12 @@ def release_memory() -> None:
     import ctypes
     import gc
 
+    from .learn.classifiers import feature_folders, forget_features
+
+    # the features of the two ground-truth sets used last stay (the next cells are mostly of the same
+    # scene: cells are planned scene by scene); a run's own go with it
+    kept = [f for f in feature_folders() if (Path(f) / GT_COMPLETE).exists()][-2:]
+    forget_features(keep=lambda folder: folder in kept)
     gc.collect()
     try:
         ctypes.CDLL("libc.so.6").malloc_trim(0)

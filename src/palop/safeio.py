@@ -36,8 +36,12 @@ def _check_target(path: Path) -> None:
 
 
 @contextmanager
-def atomic_file(path: Path | str, binary: bool = True) -> Iterator[IO[Any]]:
-    """A file handle whose contents replace ``path`` atomically when the block ends without error."""
+def atomic_file(path: Path | str, binary: bool = True, sync: bool = True) -> Iterator[IO[Any]]:
+    """A file handle whose contents replace ``path`` atomically when the block ends without error.
+
+    ``sync`` flushes the contents to the disk before the rename (a power cut then leaves the old file
+    or the new one); without it a killed process still leaves one or the other, and only a power cut
+    may lose the newest contents (what a dataset's crops accept: see ``Dataset.add``)."""
     path = Path(path)
     _check_target(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
@@ -51,7 +55,8 @@ def atomic_file(path: Path | str, binary: bool = True) -> Iterator[IO[Any]]:
         with handle as fh:
             yield fh
             fh.flush()
-            os.fsync(fh.fileno())
+            if sync:
+                os.fsync(fh.fileno())
         _check_target(path)
         os.replace(tmp, path)
         ok = True
@@ -60,11 +65,12 @@ def atomic_file(path: Path | str, binary: bool = True) -> Iterator[IO[Any]]:
             tmp.unlink(missing_ok=True)
 
 
-def atomic_write(path: Path | str, data: bytes | str | Callable[[IO[Any]], None]) -> Path:
-    """Write ``data`` (bytes, text, or a function that writes to a binary handle) to ``path`` atomically."""
+def atomic_write(path: Path | str, data: bytes | str | Callable[[IO[Any]], None], sync: bool = True) -> Path:
+    """Write ``data`` (bytes, text, or a function that writes to a binary handle) to ``path`` atomically
+    (``sync``: as :func:`atomic_file`)."""
     path = Path(path)
     binary = not isinstance(data, str)
-    with atomic_file(path, binary=binary) as fh:
+    with atomic_file(path, binary=binary, sync=sync) as fh:
         if callable(data):
             data(fh)
         else:

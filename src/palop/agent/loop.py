@@ -200,6 +200,7 @@ class Agent:
         def checkpoint() -> None:
             if self.frames is not None:  # the frames up to the checkpoint are kept with it
                 self.frames.flush()
+            self.ds.sync()  # the samples up to the checkpoint reach the disk before it does
             save_checkpoint(self.checkpoint_path, agent_state(self))
 
         self.save_checkpoint = checkpoint

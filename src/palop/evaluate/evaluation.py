@@ -10,7 +10,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..learn.classifiers import ClassifierConfig, FeatureCache, load_classifier
 from ..learn.datasets import Dataset
-from ..learn.train import load_crops, model_path, train_run
+from ..learn.train import lazy_crops, model_path, train_run
 from ..pddl import Pair
 from ..rundir import RunDir
 from .groundtruth import check_disjoint
@@ -73,7 +73,6 @@ def evaluate_run(
         variant = variant or variant_of(detector)
         gcounts, tcounts = G.counts(), T.counts()
         pairs = sorted({(t, p) for t, p, _ in gcounts})
-        caches: dict[tuple[int, str], FeatureCache] = {}
         rows: dict[str, dict] = {}
         kind = None
         for t, p in pairs:
@@ -102,10 +101,10 @@ def evaluate_run(
             if mp.exists():
                 clf = load_classifier(mp)
                 kind = clf.cfg.kind
-                cache = caches.setdefault((clf.cfg.input_size, clf.cfg.layers), FeatureCache.for_config(clf.cfg))
-                clf.cache = cache
+                clf.cache = FeatureCache.shared(G.root, clf.cfg)  # G's features: once for every pair and cell
                 files = [s.file for s in gs]
-                prob = clf.predict_proba(load_crops(G, files), keys=[str(G.root / f) for f in files])
+                # G's crops are read only when their features are not cached yet (the first pair, the first cell)
+                prob = clf.predict_proba(lazy_crops(G, files), keys=[str(G.root / f) for f in files])
                 row.update(pair_metrics([s.positive for s in gs], prob, clf.cfg.threshold))
                 row["wrong"] = [f for f, s, q in zip(files, gs, prob) if (q > clf.cfg.threshold) != s.positive][:50]
                 row["right"] = [f for f, s, q in zip(files, gs, prob) if (q > clf.cfg.threshold) == s.positive][:50]

@@ -123,6 +123,7 @@ def collect_gt(
         counts = {f"{t}:{p}:{'+' if v else '-'}": n for (t, p, v), n in sorted(ds.counts().items())}
         from ..safeio import atomic_write
 
+        ds.sync()  # every crop and row on the disk before the marker says the set is complete
         atomic_write(out / COMPLETE, "")  # last: a stopped collection leaves a G that evaluation refuses
         return counts
     finally:

@@ -18,10 +18,13 @@ two trainings side by side beat one training on two threads).
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,12 +35,17 @@ from ..perception.backbone import pooled_features as _pooled_features
 from ..perception.backbone import torch_module as _torch
 from ..registry import CLASSIFIERS
 
+#: a crop, or a function that reads it when its pixels are wanted (see :func:`~palop.learn.train.lazy_crops`)
+Crop = np.ndarray | Callable[[], np.ndarray]
+
 __all__ = [
     "ClassifierConfig",
     "PropertyClassifier",
     "make_classifier",
     "classifier_names",
     "FeatureCache",
+    "feature_folders",
+    "forget_features",
     "load_classifier",
     "CLASSIFIERS",
 ]
@@ -48,6 +56,11 @@ LAYER_DIMS = {"head": 1280, "stages": 2024}
 # chosen on the validation cells (benchmarks/recipes.py --features multi, experiments/stage-layers.toml);
 # a model saved without the field is a "head" model (palop's only features before)
 DEFAULT_LAYERS = ClassifierConfig().layers
+# crops a backbone pass: at 96 px on a CPU, 16 a batch is about 1.3x faster a crop than 64 (the
+# activations stay in the processor's caches); a crop's features do not depend on its batch
+BATCH = 16
+# the process's feature caches, one a (dataset folder, input size, features): FeatureCache.shared
+_SHARED: dict[tuple[str, int, str], FeatureCache] = {}
 
 
 def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | None, balance: str) -> np.ndarray:
@@ -169,6 +182,19 @@ class FeatureCache:
         """A cache of the features a classifier's config asks for."""
         return cls(cfg.input_size, cfg.threads, cfg.layers)
 
+    @classmethod
+    def shared(cls, root: Path | str, cfg: ClassifierConfig) -> FeatureCache:
+        """The process's cache of the features of the crops of the dataset in ``root`` (one a folder,
+        input size and kind of features): the agent's Train actions, the final training, the
+        evaluation on G and the offline baseline compute each crop's features once. A crop file is
+        written once and never changed (:class:`~palop.learn.datasets.Dataset`), so its features stay
+        valid; a dataset made anew in the folder forgets them (:func:`forget_features`)."""
+        key = (os.path.abspath(root), cfg.input_size, cfg.layers)
+        cache = _SHARED.get(key)
+        if cache is None:
+            cache = _SHARED[key] = cls.for_config(cfg)
+        return cache
+
     def serves(self, cfg: ClassifierConfig) -> bool:
         """Whether these are the features ``cfg`` asks for (input size and kind)."""
         return (self.size, self.layers) == (cfg.input_size, cfg.layers)
@@ -179,6 +205,10 @@ class FeatureCache:
             self._net = _pooled_features(_torch(), stages=self.layers == "stages")
         return self._net
 
+    def has(self, key: str) -> bool:
+        """Whether the features of the crop ``key`` are computed already."""
+        return key in self.feats
+
     def features(self, keys: Sequence[str], images: Callable[[list[str]], list[np.ndarray]]) -> np.ndarray:
         """Pooled features of the crops ``keys`` (computed for the missing ones only)."""
         torch = _torch()
@@ -186,8 +216,8 @@ class FeatureCache:
         old = torch.get_num_threads()
         torch.set_num_threads(self.threads)
         try:
-            for i in range(0, len(missing), 64):
-                ks = missing[i : i + 64]
+            for i in range(0, len(missing), BATCH):
+                ks = missing[i : i + BATCH]
                 x = torch.from_numpy(preprocess(images(ks), self.size))
                 f = self.net()(x).numpy()
                 for k, v in zip(ks, f):
@@ -195,6 +225,30 @@ class FeatureCache:
         finally:
             torch.set_num_threads(old)
         return np.stack([self.feats[k] for k in keys]) if keys else np.zeros((0, LAYER_DIMS[self.layers]), np.float32)
+
+
+def feature_folders() -> list[str]:
+    """The dataset folders whose crops' features this process holds, the oldest first."""
+    return list(dict.fromkeys(k[0] for k in _SHARED))
+
+
+def _pixels(im: Any) -> np.ndarray:
+    """A crop, or what a lazy crop (a function, as :func:`~palop.learn.train.lazy_crops` gives) returns."""
+    return im() if callable(im) else im
+
+
+def _augmented(im: Any, copy: int, seed: int) -> np.ndarray:
+    return augment_crop(_pixels(im), copy, seed)
+
+
+def forget_features(root: Path | str | None = None, keep: Callable[[str], bool] | None = None) -> int:
+    """Drop the process's shared feature caches: those of the dataset in ``root``, or every one that
+    ``keep(folder)`` does not keep; returns how many went."""
+    want = os.path.abspath(root) if root is not None else None
+    gone = [k for k in _SHARED if (k[0] == want if want is not None else not (keep and keep(k[0])))]
+    for k in gone:
+        del _SHARED[k]
+    return len(gone)
 
 
 class PropertyClassifier:
@@ -225,20 +279,23 @@ class PropertyClassifier:
     # --- training ---------------------------------------------------------------------------
     def fit(
         self,
-        images: Sequence[np.ndarray],
+        images: Sequence[Crop],
         labels: Sequence[bool],
         keys: Sequence[str] | None = None,
         progress: Callable[[dict], None] | None = None,
         groups: Sequence[str] | None = None,
     ) -> list[dict]:
         """Train on crops with labels; ``keys`` (crop files) let the linear kind share features;
-        ``groups`` (each crop's object) are what ``balance = "objects"`` weighs by."""
+        ``groups`` (each crop's object) are what ``balance = "objects"`` weighs by. A crop may be a
+        function that returns it (:func:`~palop.learn.train.lazy_crops`): the linear kind reads only
+        the crops whose features (and augmented copies' features) are not in its cache."""
         y = np.asarray(labels, np.float32)
         if len(images) != len(y) or len(y) == 0:
             raise ConfigError(f"fit needs crops and as many labels, got {len(images)} and {len(y)}")
         if groups is not None and len(groups) != len(y):
             raise ConfigError(f"fit needs one group a crop, got {len(groups)} for {len(y)} crops")
         if self.cfg.distinct:
+            images = [_pixels(im) for im in images]
             keep = distinct_crops(images, y > 0.5, groups)
             images = [images[i] for i in keep]
             y = y[keep]
@@ -248,7 +305,9 @@ class PropertyClassifier:
         if self.cfg.augment:  # copies weigh as their crop: the balance above is kept
             keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
             extra = [(i, f"{k}#aug{i}", im) for i in range(self.cfg.augment) for k, im in zip(keys, images)]
-            images = list(images) + [augment_crop(im, i, self.cfg.seed) for i, _, im in extra]
+            # made when their features are wanted (a copy's features already cached need no pixels)
+            copies: list[Crop] = [partial(_augmented, im, i, self.cfg.seed) for i, _, im in extra]
+            images = [*images, *copies]
             keys = keys + [k for _, k, _ in extra]
             y = np.concatenate([y] * (self.cfg.augment + 1))
             w = np.concatenate([w] * (self.cfg.augment + 1))
@@ -265,7 +324,7 @@ class PropertyClassifier:
     def _fit_net(self, images, labels, progress, weights):
         torch = _torch()
         m = self._build()
-        x_all = torch.from_numpy(preprocess(images, self.cfg.input_size))
+        x_all = torch.from_numpy(preprocess([_pixels(im) for im in images], self.cfg.input_size))
         y_all = torch.from_numpy(labels)
         w_all = torch.from_numpy(weights)
         opt = torch.optim.Adam(m.parameters(), lr=self.cfg.lr)
@@ -309,7 +368,7 @@ class PropertyClassifier:
         cache = self._features_cache()
         keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
         lookup = dict(zip(keys, images))
-        f = cache.features(keys, lambda ks: [lookup[k] for k in ks])
+        f = cache.features(keys, lambda ks: [_pixels(lookup[k]) for k in ks])
         return self._fit_head(f, labels, weights, progress)
 
     def fit_features(
@@ -379,8 +438,8 @@ class PropertyClassifier:
             return torch.sigmoid(z @ self.head["weight"].T + self.head["bias"]).squeeze(1).numpy()
 
     # --- inference --------------------------------------------------------------------------
-    def predict_proba(self, images: Sequence[np.ndarray], keys: Sequence[str] | None = None) -> np.ndarray:
-        """The probability that the property holds, for each crop."""
+    def predict_proba(self, images: Sequence[Crop], keys: Sequence[str] | None = None) -> np.ndarray:
+        """The probability that the property holds, for each crop (or lazy crop, as :meth:`fit` takes)."""
         torch = _torch()
         if not len(images):
             return np.zeros(0)
@@ -393,13 +452,13 @@ class PropertyClassifier:
                 cache = self._features_cache()
                 keys = list(keys) if keys is not None else [f"_mem{id(im)}" for im in images]
                 lookup = dict(zip(keys, images))
-                return self.predict_features(cache.features(keys, lambda ks: [lookup[k] for k in ks]))
+                return self.predict_features(cache.features(keys, lambda ks: [_pixels(lookup[k]) for k in ks]))
             if self.model is None:
                 raise ConfigError(f"classifier {self.pair} is not trained")
             out = []
             with torch.no_grad():
                 for i in range(0, len(images), 64):
-                    x = torch.from_numpy(preprocess(images[i : i + 64], self.cfg.input_size))
+                    x = torch.from_numpy(preprocess([_pixels(im) for im in images[i : i + 64]], self.cfg.input_size))
                     out.append(torch.sigmoid(self.model(x).squeeze(1)).numpy())
             return np.concatenate(out)
         finally:

@@ -1,9 +1,11 @@
 """Datasets on disk: each crop a PNG, each sample a row in a SQLite index.
 
-Crash safety: a crop is written to a temporary file, flushed to disk and renamed into place before
-its row is committed (SQLite in WAL mode, ``synchronous=FULL``). A sample is *saved* once
-:meth:`Dataset.add` returns; a process killed at any moment loses no saved sample, and leaves at
-most a PNG without a row, which :meth:`Dataset.open` removes. A run resumes by opening its dataset
+Crash safety: a crop is written to a temporary file and renamed into place before its row is
+committed (SQLite in WAL mode). A sample is *saved* once :meth:`Dataset.add` returns; a process
+killed at any moment loses no saved sample, and leaves at most a PNG without a row, which
+:meth:`Dataset.open` removes. Rows and crops reach the disk itself at :meth:`Dataset.sync` (the
+agent calls it with each checkpoint; ``synchronous=NORMAL`` between): a power cut, unlike a kill,
+may lose what came after the last sync, which a resumed run takes again from its checkpoint. A run resumes by opening its dataset
 again; the sample key (run, segment, step, constant, property) is unique, so nothing is stored twice.
 """
 
@@ -66,7 +68,9 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
 
     from ..safeio import atomic_write
 
-    atomic_write(path, lambda fh: Image.fromarray(rgb).save(fh, format="PNG"))
+    # renamed into place whole (a kill never leaves half a crop), not synced one by one: a power cut
+    # may lose the newest crops, which training skips and counts (readable_crops); the index syncs
+    atomic_write(path, lambda fh: Image.fromarray(rgb).save(fh, format="PNG"), sync=False)
 
 
 class Dataset:
@@ -79,10 +83,14 @@ class Dataset:
         for p in (self.root / RunDir.DATASET, self.images):
             if p.is_symlink():
                 raise ConfigError(f"{p} is a symbolic link; palop does not write through links (remove it)")
+        if not (self.root / RunDir.DATASET).exists():  # a dataset made anew: features of earlier crops go
+            from .classifiers import forget_features
+
+            forget_features(self.root)
         self.db = sqlite3.connect(self.root / RunDir.DATASET, isolation_level=None)
         try:
             self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=FULL")
+            self.db.execute("PRAGMA synchronous=NORMAL")  # a commit survives a kill; sync() for a power cut
             self.db.executescript(SCHEMA)
         except sqlite3.DatabaseError as e:
             self.db.close()
@@ -91,6 +99,7 @@ class Dataset:
                 "restore it from a copy, or start a new run"
             ) from e
         self._counts: dict[tuple[str, str, bool], int] = {}
+        self._dirs: set[Path] = set()  # image folders checked to lie inside the run
         for t, p, pos, n in self.db.execute("SELECT type, prop, positive, COUNT(*) FROM samples GROUP BY 1, 2, 3"):
             self._counts[(t, p, bool(pos))] = n
 
@@ -115,6 +124,12 @@ class Dataset:
                 p.unlink()
                 removed += 1
         return removed
+
+    def sync(self) -> None:
+        """Make every saved sample durable against a power cut: the crops written since the last
+        sync and the index (its write-ahead log synced and copied into the database)."""
+        os.sync()
+        self.db.execute("PRAGMA wal_checkpoint(PASSIVE)")
 
     def close(self) -> None:
         if self.db is not None:
@@ -150,9 +165,11 @@ class Dataset:
         ).fetchone():
             return None
         if not path.exists():  # one crop can carry several properties of its object
-            path.parent.mkdir(parents=True, exist_ok=True)
-            if not path.parent.resolve().is_relative_to(self.root.resolve()):
-                raise ConfigError(f"{path.parent} leads out of the run {self.root} (a link); nothing written")
+            if path.parent not in self._dirs:  # checked once a folder: resolving is a system call a part
+                path.parent.mkdir(parents=True, exist_ok=True)
+                if not path.parent.resolve().is_relative_to(self.root.resolve()):
+                    raise ConfigError(f"{path.parent} leads out of the run {self.root} (a link); nothing written")
+                self._dirs.add(path.parent)
             _write_png(path, crop)
         cur = self.db.execute(
             "INSERT INTO samples (run, scene, segment, step, const, type, prop, value, positive, x0, y0, x1, y1,"

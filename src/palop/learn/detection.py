@@ -257,7 +257,7 @@ def train_detector(
             for grp in opt.param_groups:
                 grp["lr"] = _lr_at(frac, lr)
             losses = model(images, targets)
-            loss = sum(losses.values())
+            loss = torch.stack(list(losses.values())).sum()
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, 10.0)

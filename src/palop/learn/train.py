@@ -8,6 +8,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ from ..rundir import RunDir, die_with_parent
 from .classifiers import CLASSIFIERS, ClassifierConfig, FeatureCache, PropertyClassifier
 from .datasets import Dataset
 
-__all__ = ["TorchTrainer", "train_run", "load_crops", "readable_crops", "model_path"]
+__all__ = ["TorchTrainer", "train_run", "load_crops", "lazy_crops", "readable_crops", "model_path"]
 
 
 def model_path(run_dir: Path, pair: Pair) -> Path:
@@ -41,6 +42,19 @@ def readable_crops(ds: Dataset, files: list[str]) -> tuple[list[np.ndarray], lis
     return out, bad
 
 
+def _read_crop(ds: Dataset, file: str) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(ds.file_path(file)) as im:
+        return np.asarray(im.convert("RGB"))
+
+
+def lazy_crops(ds: Dataset, files: list[str]) -> list[Callable[[], np.ndarray]]:
+    """The crops of a dataset's files as functions that read each when called: a classifier whose
+    features of a crop are cached never reads it (``PropertyClassifier.fit`` and ``predict_proba``)."""
+    return [partial(_read_crop, ds, f) for f in files]
+
+
 def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:
     """The crops of a dataset's files as RGB arrays."""
     from PIL import Image
@@ -57,7 +71,6 @@ class TorchTrainer:
         self.cfg = config or ClassifierConfig()
         self.cfg.validate()
         self.min_per_value = min_per_value
-        self.features: dict[str, FeatureCache] = {}  # one cache a dataset root: features shared across properties
         self.models: dict[str, PropertyClassifier] = {}
 
     def restore(self, run_dir: Path) -> int:
@@ -67,7 +80,7 @@ class TorchTrainer:
         n = 0
         for pt in sorted(RunDir(run_dir).models.glob("*.pt")):
             t, _, p = pt.stem.partition("-")
-            cache = self.features.setdefault(str(Path(run_dir)), FeatureCache.for_config(self.cfg))
+            cache = FeatureCache.shared(run_dir, self.cfg)
             self.models[f"{t}:{p}"] = load_classifier(pt, cache)
             n += 1
         return n
@@ -82,18 +95,31 @@ class TorchTrainer:
         if pos < self.min_per_value or neg < self.min_per_value:
             rec["reason"] = f"needs at least {self.min_per_value} of each value"
             return rec
-        crops, bad = readable_crops(dataset, [s.file for s in samples])
+        cache = FeatureCache.shared(dataset.root, self.cfg)  # features shared across properties and stages
+        keys = [str(dataset.root / s.file) for s in samples]
+        # the linear kind reads only the crops whose features (or whose copies' features) it lacks
+        lazy = self.cfg.kind == "efficientnet-lite0-linear" and not self.cfg.distinct
+        copies = range(self.cfg.augment)
+        need = [
+            i
+            for i, k in enumerate(keys)
+            if not (lazy and cache.has(k) and all(cache.has(f"{k}#aug{j}") for j in copies))
+        ]
+        got, bad_read = readable_crops(dataset, [samples[i].file for i in need])
+        bad = [need[j] for j in bad_read]
+        read = dict(zip([i for i in need if i not in set(bad)], got))
+        crops = [read.get(i) for i in range(len(samples))]
         if bad:
             rec["skipped_unreadable"] = len(bad)
             rec["skipped_example"] = samples[bad[0]].file
             skip = set(bad)
             samples = [s for i, s in enumerate(samples) if i not in skip]
+            crops = [c for i, c in enumerate(crops) if i not in skip]
             pos = sum(s.positive for s in samples)
             if pos < self.min_per_value or len(samples) - pos < self.min_per_value:
                 rec["reason"] = f"{len(bad)} crops unreadable (e.g. {rec['skipped_example']}); too few of a value left"
                 return rec
         files = [s.file for s in samples]
-        cache = self.features.setdefault(str(dataset.root), FeatureCache.for_config(self.cfg))
         clf = CLASSIFIERS.make(self.cfg.kind, config=self.cfg, pair=f"{pair.type}:{pair.prop}", features=cache)
         t0 = time.perf_counter()
         clf.fit(

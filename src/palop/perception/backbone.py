@@ -11,7 +11,16 @@ import sys
 
 from ..errors import ConfigError, MissingDependencyError
 
-__all__ = ["torch_module", "effnet_lite", "effnet_lite0", "pooled_features", "stage_blocks", "BACKBONES"]
+__all__ = [
+    "torch_module",
+    "effnet_lite",
+    "effnet_lite0",
+    "pooled_features",
+    "fold_blocks",
+    "run_blocks",
+    "stage_blocks",
+    "BACKBONES",
+]
 
 
 def torch_module():
@@ -85,22 +94,13 @@ def _folded(torch, conv, bn) -> tuple:
 STAGE_BLOCKS = (4, 7, 10, 14, 15)
 
 
-def pooled_features(torch, stages: bool = False, head_max: bool = False, backbone: str = "lite0"):
-    """The frozen EfficientNet-Lite0 as one function: images (N, 3, H, W), normalised -> pooled
-    features: the head's mean over the image (N, 1280), the same as
-    ``effnet_lite0(torch).eval().extract_features(x).mean((2, 3))`` (to float rounding, about 1e-5)
-    in about half the time on a CPU: each batch norm folded into the convolution before it,
-    symmetric padding done by the convolution, and channels-last memory. ``head_max`` adds the
-    head's maximum over the image (1280 more), ``stages`` the mean of the output of the last block of
-    each stage (``STAGE_BLOCKS``, 744 more): the head's mean, its max, the stages, in that order.
-    ``backbone`` picks the network (``BACKBONES``; the stages are then its own, ``stage_blocks``)."""
-    functional = torch.nn.functional
-    net = effnet_lite(torch, backbone).eval()
+def fold_blocks(torch, net, upto: int | None = None) -> tuple:
+    """An EfficientNet-Lite's stem and blocks (up to block ``upto``, all by default) with each batch norm
+    folded into its convolution (inference only): (stem, [(expand or None, depthwise, project, skip)])."""
     with torch.no_grad():
         stem = _folded(torch, net._conv_stem, net._bn0)
-        head = _folded(torch, net._conv_head, net._bn1)
         blocks = []
-        for block in net._blocks:
+        for block in net._blocks[: None if upto is None else upto + 1]:
             args = block._block_args
             if block.has_se:  # pragma: no cover - the Lite networks have no squeeze-and-excitation
                 raise NotImplementedError("squeeze-and-excitation blocks are not folded")
@@ -109,26 +109,56 @@ def pooled_features(torch, stages: bool = False, head_max: bool = False, backbon
             project = _folded(torch, block._project_conv, block._bn2)
             skip = bool(block.id_skip and args.stride == 1 and args.input_filters == args.output_filters)
             blocks.append((expand, depthwise, project, skip))
-    taps = set(stage_blocks(net)) if stages else set()
+    return stem, blocks
 
-    def conv(x, folded, act: bool = True):
-        weight, bias, stride, padding, pad, groups = folded
-        if pad is not None:
-            x = functional.pad(x, pad)
-        x = functional.conv2d(x, weight, bias, stride, padding, 1, groups)
-        return functional.hardtanh(x, 0.0, 6.0) if act else x  # ReLU6, the Lite networks' activation
+
+def folded_conv(functional, x, folded, act: bool = True):
+    """One folded convolution (:func:`fold_blocks`), then ReLU6 (the Lite networks' activation) in
+    place: the convolution's output is new and used once (about 1.7x faster a batch on a CPU than an
+    activation that allocates)."""
+    weight, bias, stride, padding, pad, groups = folded
+    if pad is not None:
+        x = functional.pad(x, pad)
+    x = functional.conv2d(x, weight, bias, stride, padding, 1, groups)
+    return functional.hardtanh_(x, 0.0, 6.0) if act else x
+
+
+def run_blocks(functional, x, stem, blocks, taps=()):
+    """The stem and the folded blocks on ``x`` (channels-last, inside ``torch.inference_mode``):
+    the last block's output and the outputs of the blocks in ``taps``, by index."""
+    x = folded_conv(functional, x, stem)
+    out = {}
+    for i, (expand, depthwise, project, skip) in enumerate(blocks):
+        y = folded_conv(functional, x, expand) if expand is not None else x
+        y = folded_conv(functional, folded_conv(functional, y, depthwise), project, act=False)
+        x = x + y if skip else y
+        if i in taps:
+            out[i] = x
+    return x, out
+
+
+def pooled_features(torch, stages: bool = False, head_max: bool = False, backbone: str = "lite0"):
+    """The frozen EfficientNet-Lite0 as one function: images (N, 3, H, W), normalised -> pooled
+    features: the head's mean over the image (N, 1280), the same as
+    ``effnet_lite0(torch).eval().extract_features(x).mean((2, 3))`` (to float rounding, about 1e-5)
+    in about a quarter of the time on a CPU: each batch norm folded into the convolution before it,
+    symmetric padding done by the convolution, channels-last memory and the activation in place.
+    ``head_max`` adds the head's maximum over the image (1280 more), ``stages`` the mean of the
+    output of the last block of each stage (``STAGE_BLOCKS``, 744 more): the head's mean, its max,
+    the stages, in that order. ``backbone`` picks the network (``BACKBONES``; the stages are then its
+    own, ``stage_blocks``)."""
+    functional = torch.nn.functional
+    net = effnet_lite(torch, backbone).eval()
+    stem, blocks = fold_blocks(torch, net)
+    with torch.no_grad():
+        head = _folded(torch, net._conv_head, net._bn1)
+    taps = set(stage_blocks(net)) if stages else set()
 
     def features(x):
         with torch.inference_mode():
-            x = conv(x.contiguous(memory_format=torch.channels_last), stem)
-            pooled = []
-            for i, (expand, depthwise, project, skip) in enumerate(blocks):
-                y = conv(x, expand) if expand is not None else x
-                y = conv(conv(y, depthwise), project, act=False)
-                x = x + y if skip else y
-                if i in taps:
-                    pooled.append(x.mean(dim=(2, 3)))
-            x = conv(x, head)
+            x, tapped = run_blocks(functional, x.contiguous(memory_format=torch.channels_last), stem, blocks, taps)
+            pooled = [tapped[i].mean(dim=(2, 3)) for i in sorted(tapped)]
+            x = folded_conv(functional, x, head)
             out = [x.mean(dim=(2, 3))] + ([x.amax(dim=(2, 3))] if head_max else [])
             return torch.cat(out + pooled, 1) if len(out) + len(pooled) > 1 else out[0]
 

@@ -88,6 +88,7 @@ def build_detector(
 ):
     """FCOS on EfficientNet-Lite0 (ImageNet weights from PyPI) with an FPN over the tapped blocks."""
     from .backbone import effnet_lite0 as _effnet_lite0
+    from .backbone import run_blocks
     from .backbone import torch_module as _torch
 
     torch = _torch()
@@ -127,8 +128,12 @@ def build_detector(
             self.taps = {t: str(i) for i, t in enumerate(taps)}
             self.fpn = FeaturePyramidNetwork([_TAP_CHANNELS[t] for t in taps], ch)
             self.out_channels = ch
+            self.folded: tuple | None = None  # set by load_detector for inference: fold_blocks' output
 
         def forward(self, x):
+            if self.folded is not None and not torch.is_grad_enabled():  # inference: the folded blocks
+                _, tapped = run_blocks(torch.nn.functional, x, *self.folded, taps=self.taps)
+                return self.fpn(OrderedDict((self.taps[i], tapped[i]) for i in sorted(tapped)))
             h = self.act(self.stem(x))
             feats = OrderedDict()
             for i, b in enumerate(self.blocks):
@@ -211,6 +216,14 @@ def fuse_backbone(model) -> None:
                     setattr(blk, n, torch.nn.Identity())
 
 
+class _Blocks:
+    """The frozen part of the detector's backbone under the names :func:`fold_blocks` reads."""
+
+    def __init__(self, bb) -> None:
+        self._conv_stem, self._bn0 = bb.stem[0], bb.stem[1]
+        self._blocks = list(bb.blocks)
+
+
 def _torch_mod():
     from .backbone import torch_module as _torch
 
@@ -244,8 +257,16 @@ def load_detector(weights: Path, fuse: bool = True):
             f"{[k for k in missing if not k.startswith(_FROZEN)][:3]}, unexpected {unexpected[:3]}"
         )
     model.eval()
-    if fuse:  # inference: batch norms folded, channels-last tensors (1.1-1.2x faster each on this CPU)
+    if fuse:  # inference: batch norms folded, channels-last tensors (1.1-1.2x faster each on this CPU),
+        # and the frozen blocks as folded functions with the activations in place (1.4x the whole detector)
+        from .backbone import fold_blocks
+
+        bb = model.backbone
+        bb.folded = fold_blocks(torch, _Blocks(bb), max(bb.taps))
         fuse_backbone(model)
+        for m in model.modules():  # the heads' activations in place too: each one's input is used once
+            if isinstance(m, torch.nn.ReLU):
+                m.inplace = True
         model.to(memory_format=torch.channels_last)
     return model, data["categories"], data["size"]
 

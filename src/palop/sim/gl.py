@@ -3,6 +3,11 @@
 MuJoCo reads ``MUJOCO_GL`` once, at import. palop uses EGL (Mesa's software EGL on a CPU, the GPU's
 driver where one is) and falls back to OSMesa when no EGL library can be loaded. A user's own
 ``MUJOCO_GL`` always wins.
+
+Mesa's software rasterizer (llvmpipe) renders in the calling thread here (``LP_NUM_THREADS=0``,
+unless set): for palop's small frames (224 px) handing tiles to helper threads costs more than it
+saves (a frame 1.2-1.6x faster on this project's 2-core machine, pixel for pixel the same image), and
+an experiment's workers already keep every core busy.
 """
 
 from __future__ import annotations
@@ -29,7 +34,9 @@ def _loadable(names: tuple[str, ...]) -> bool:
 
 
 def choose_backend() -> str:
-    """The backend MuJoCo will use: ``MUJOCO_GL`` if set, else egl, else osmesa."""
+    """The backend MuJoCo will use: ``MUJOCO_GL`` if set, else egl, else osmesa (and llvmpipe in one
+    thread unless ``LP_NUM_THREADS`` is set)."""
+    os.environ.setdefault("LP_NUM_THREADS", "0")  # read by Mesa when the first context is made
     if os.environ.get("MUJOCO_GL"):
         return os.environ["MUJOCO_GL"]
     if sys.platform.startswith("linux"):

@@ -95,7 +95,7 @@ class _B:
         for _ in range(n):
             dx, dy = self.rng.uniform(-1, 1, 2) * np.array(spread)
             rad = self.rng.uniform(*r)
-            rgba = (*color, 1.0)
+            rgba = (float(color[0]), float(color[1]), float(color[2]), 1.0)
             if normal == "z":
                 self.visual("cylinder", (rad, 0.002), (center[0] + dx, center[1] + dy, z), prop, rgba, HIDDEN, out=out)
             else:  # on a vertical face looking along +x

@@ -1,0 +1,219 @@
+"""One experiment cell end to end, stage by stage: G, the agent's episode, the final training, evaluation.
+
+A cell of ``palop experiment run`` is what this runs (:func:`palop.pipeline.run_scene` on a scene's
+G): the ground-truth set G collected, the agent's run (its Train actions inside it), the final
+training (every pair retrained on all of T, or the pairs left untrained), and the evaluation on G.
+For each scene it prints the seconds of each stage and of the whole cell, the scores (coverage of
+the present pairs, F1 over all present pairs, precision), the frames rendered, the detector calls and
+the classifier fits of each stage; ``--baseline`` adds the scene's offline baseline (G-train and its
+training), which the protocol's estimate needs.
+
+Run it on two checkouts one after the other to compare (the "before" with ``PYTHONPATH=OTHER/src``):
+nothing here is newer than the pipeline's public functions.
+
+    python benchmarks/cell.py [--quick] [--method palop] [--detector gt|learned] [--scenes a,b,c]
+        [--seed 0] [--baseline] [--label NAME] [--out FILE]
+
+Ends with ``RESULT cell_s=... agent_s=... train_s=... g_s=... f1_all=... coverage=...`` (medians
+over the scenes of the seconds, means of the scores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, result_line, write_json  # noqa: E402
+
+from palop.sim.gl import choose_backend  # noqa: E402
+
+choose_backend()
+
+SCENES = ["kitchen_20", "livingroom_20", "bedroom_20"]  # development scenes, one a room kind
+STAGES = ("g", "agent", "train", "evaluate", "baseline")
+COUNTS: Counter = Counter()  # (stage, what) -> calls, filled by the wrappers below
+STAGE = ["-"]
+
+
+def _count(cls, name: str, what: str) -> None:
+    """Count the calls of ``cls.name`` under the current stage (works on any checkout of palop)."""
+    fn = getattr(cls, name, None)
+    if fn is None or getattr(fn, "_counted", False):
+        return
+
+    def wrapped(*a, **kw):
+        COUNTS[(STAGE[0], what)] += 1
+        return fn(*a, **kw)
+
+    wrapped._counted = True  # type: ignore[attr-defined]
+    setattr(cls, name, wrapped)
+
+
+def _stage(module, name: str, stage: str) -> None:
+    """Mark the stage ``module.name`` runs (looked up by name when the pipeline calls it)."""
+    fn = getattr(module, name)
+
+    def wrapped(*a, **kw):
+        STAGE[0] = stage
+        return fn(*a, **kw)
+
+    setattr(module, name, wrapped)
+
+
+def instrument() -> None:
+    import palop.agent.run
+    import palop.evaluate.evaluation
+    import palop.pipeline
+    from palop.learn.classifiers import PropertyClassifier
+    from palop.perception.detector import GroundTruthDetector
+    from palop.perception.learned import LearnedDetector
+    from palop.sim.render import Offscreen
+
+    _count(Offscreen, "render", "frames")
+    _count(GroundTruthDetector, "detect", "detector_calls")
+    _count(LearnedDetector, "detect", "detector_calls")
+    _count(PropertyClassifier, "_fit_head", "fits")
+    _count(PropertyClassifier, "_fit_net", "fits")
+    _stage(palop.agent.run, "run_agent", "agent")
+    _stage(palop.pipeline, "retrain_all", "train")
+    _stage(palop.pipeline, "train_rest", "train")
+    _stage(palop.evaluate.evaluation, "evaluate_run", "evaluate")
+
+
+def run_cell(scene: str, args, work: Path) -> dict:
+    from palop.config import resolve
+    from palop.pipeline import ground_truth_set, run_scene
+
+    sets = [f"env.scene={scene}", f"detector={args.detector}", f"agent.seed={args.seed}"]
+    if args.iterations:
+        sets.append(f"agent.budget.iterations={args.iterations}")
+    cfg = resolve(args.method, sets=sets)
+    out = work / scene
+    t0 = time.perf_counter()
+    STAGE[0] = "g"
+    gt = ground_truth_set(cfg, out / "G")
+    g_s = time.perf_counter() - t0
+    STAGE[0] = "agent"
+    t = time.perf_counter()
+    r = run_scene(cfg, out, gt=gt)
+    total = time.perf_counter() - t
+    s = r["seconds"]
+    seconds = {
+        "g": g_s,
+        "agent": float(s["agent"]),
+        "agent_training": float(s.get("agent_training", 0.0)),
+        "train": float(s["train_rest"]),
+        "evaluate": float(s["evaluate"]),
+    }
+    seconds["cell"] = g_s + total
+    ev, summary = r["evaluation"], r["summary"]
+    row = {
+        "scene": scene,
+        "method": args.method,
+        "detector": args.detector,
+        "seed": args.seed,
+        "seconds": seconds,
+        "iterations": summary.get("iterations"),
+        "samples": summary.get("samples"),
+        **scores(ev, scene),
+    }
+    if args.baseline:
+        from palop.evaluate.evaluation import offline_baseline
+
+        STAGE[0] = "baseline"
+        t = time.perf_counter()
+        train_gt = ground_truth_set(cfg, out / "G-train", seed=cfg.groundtruth.train_seed)
+        seconds["g_train"] = time.perf_counter() - t
+        t = time.perf_counter()
+        b = offline_baseline(train_gt, gt, cfg.classifier)
+        seconds["baseline_train"] = time.perf_counter() - t
+        row["baseline"] = scores(b, scene)
+    row["counts"] = {st: {w: n for (s2, w), n in COUNTS.items() if s2 == st} for st in STAGES}
+    COUNTS.clear()
+    return row
+
+
+def scores(ev: dict, scene: str) -> dict:
+    """Coverage of the present pairs (pairs of G with a model), F1 over all present pairs (a pair
+    without a model scores 0), and precision and recall over the learned pairs (pair means)."""
+    rows = ev["pairs"]
+    present = [r for r in rows.values() if r.get("G_pos") and r["G_pos"] < r["G"]]
+    learned = [r for r in present if r.get("f1") is not None]
+    f1_all = sum(r["f1"] for r in learned) / max(len(present), 1)
+    mean = (lambda k: sum(r[k] for r in learned) / len(learned)) if learned else (lambda k: None)
+    return {
+        "pairs_present": len(present),
+        "pairs_learned": len(learned),
+        "coverage": len(learned) / max(len(present), 1),
+        "f1_all": f1_all,
+        "precision": mean("precision"),
+        "recall": mean("recall"),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one scene (the first of --scenes)")
+    ap.add_argument("--method", default="palop", help="a named method or a method file (default palop)")
+    ap.add_argument("--detector", default="gt", help="gt (GTD, the default) or learned (ND)")
+    ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scenes (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--iterations", type=int, default=None, help="the agent's budget (default: the method's)")
+    ap.add_argument("--baseline", action="store_true", help="also the scene's offline baseline (G-train, training)")
+    ap.add_argument("--label", default="", help="a name for this run in the JSON (before, after, ...)")
+    ap.add_argument("--out", type=Path, default=None, help="default benchmarks/results/cell-DETECTOR[-quick].json")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the cells' folders here (default: a scratch folder)")
+    a = ap.parse_args()
+    import torch
+
+    import palop
+
+    torch.set_num_threads(1)  # as an experiment's worker runs
+    instrument()
+    scenes = [s for s in a.scenes.split(",") if s][: 1 if a.quick else None]
+    work = a.keep or Path(tempfile.mkdtemp(prefix="palop-bench-cell-"))
+    rows = []
+    head = f"{'scene':14s} {'G s':>6s} {'agent s':>8s} {'(train)':>8s} {'train s':>8s} {'eval s':>7s} {'cell s':>7s}"
+    print(f"{head} {'cov':>5s} {'F1 all':>6s} {'P':>5s} {'frames':>7s} {'dets':>6s} {'fits':>5s}", flush=True)
+    try:
+        for sc in scenes:
+            r = run_cell(sc, a, work)
+            rows.append(r)
+            s, c = r["seconds"], r["counts"]
+            tot = Counter()
+            for st in c.values():
+                tot.update(st)
+            p = r["precision"]
+            print(
+                f"{sc:14s} {s['g']:6.1f} {s['agent']:8.1f} {s['agent_training']:8.1f} {s['train']:8.1f} "
+                f"{s['evaluate']:7.1f} {s['cell']:7.1f} {r['coverage']:5.2f} {r['f1_all']:6.3f} "
+                f"{p if p is not None else float('nan'):5.3f} {tot['frames']:7d} {tot['detector_calls']:6d} "
+                f"{tot['fits']:5d}",
+                flush=True,
+            )
+            if a.baseline:
+                print(f"{'':14s} baseline: G-train {s['g_train']:.1f} s, training and evaluation "
+                      f"{s['baseline_train']:.1f} s, F1 all {r['baseline']['f1_all']:.3f}", flush=True)
+    finally:
+        if a.keep is None:
+            shutil.rmtree(work, ignore_errors=True)
+    med = {k: statistics.median(r["seconds"][k] for r in rows) for k in rows[0]["seconds"]}
+    mean = {k: statistics.fmean(r[k] for r in rows) for k in ("coverage", "f1_all")}
+    print("stage medians (s): " + ", ".join(f"{k} {v:.1f}" for k, v in med.items()))
+    out = a.out or Path(__file__).parent / "results" / f"cell-{a.detector}{'-quick' if a.quick else ''}.json"
+    write_json(out, {"label": a.label, "version": getattr(palop, "__version__", "?"), "machine": machine(),
+                     "method": a.method, "detector": a.detector, "seed": a.seed, "scenes": scenes,
+                     "median_seconds": med, "mean_scores": mean, "cells": rows})
+    print(result_line(cell_s=med["cell"], agent_s=med["agent"], train_s=med["train"], g_s=med["g"],
+                      f1_all=round(mean["f1_all"], 4), coverage=round(mean["coverage"], 4)))
+
+
+if __name__ == "__main__":
+    main()
