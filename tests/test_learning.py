@@ -22,9 +22,13 @@ def test_metrics_known_values():
     assert (m["tp"], m["fp"], m["fn"], m["tn"]) == (2, 1, 1, 4)
     assert m["precision"] == pytest.approx(2 / 3) and m["recall"] == pytest.approx(2 / 3) and m["support"] == 8
     assert pair_metrics([1, 0], [0.1, 0.2])["precision"] == 0.0  # nothing predicted positive
-    w = weighted_average({"a:x": {"G": 10, "precision": 1.0, "recall": 0.5, "f1": 0.6},
-                          "b:x": {"G": 30, "precision": 0.0, "recall": 1.0, "f1": 0.2},
-                          "c:x": {"G": 99, "precision": None, "recall": None, "f1": None}})
+    w = weighted_average(
+        {
+            "a:x": {"G": 10, "precision": 1.0, "recall": 0.5, "f1": 0.6},
+            "b:x": {"G": 30, "precision": 0.0, "recall": 1.0, "f1": 0.2},
+            "c:x": {"G": 99, "precision": None, "recall": None, "f1": None},
+        }
+    )
     assert w["precision"] == pytest.approx(0.25) and w["recall"] == pytest.approx(0.875) and w["G"] == 40
 
 
@@ -178,6 +182,37 @@ def test_distinct_leaves_out_a_view_seen_again_and_trains_as_without_the_repeats
     assert np.allclose(heads[0], heads[1], atol=1e-6)
 
 
+def test_the_heads_written_out_gradient_takes_torch_adams_steps():
+    """The linear head's full-batch Adam, the gradient written out, ends where torch.optim.Adam on
+    autograd's gradient of the weighted logistic loss ends (same seed, same weight decay)."""
+    import torch
+
+    from palop.learn.classifiers import ClassifierConfig, PropertyClassifier
+
+    rng = np.random.default_rng(2)
+    f = rng.normal(0, 1, (60, 50)).astype(np.float32)
+    y = (f[:, 0] + rng.normal(0, 0.5, 60) > 0).astype(np.float32)
+    w = rng.uniform(0.5, 2.0, 60).astype(np.float32)
+    cfg = ClassifierConfig(augment=0, linear_epochs=120, linear_weight_decay=0.1)
+    clf = PropertyClassifier(cfg, "t:p")
+    clf.fit_features(f, [bool(v) for v in y], weights=w)
+    x = torch.from_numpy(f)
+    z = (x - x.mean(0)) / (x.std(0) + 1e-6)
+    torch.manual_seed(cfg.seed)
+    lin = torch.nn.Linear(50, 1)
+    opt = torch.optim.Adam(lin.parameters(), lr=cfg.linear_lr, weight_decay=cfg.linear_weight_decay)
+    for _ in range(cfg.linear_epochs):
+        loss = (
+            torch.nn.BCEWithLogitsLoss(reduction="none")(lin(z).squeeze(1), torch.from_numpy(y)) * torch.from_numpy(w)
+        ).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert np.allclose(clf.head["weight"].numpy(), lin.weight.detach().numpy(), atol=1e-5)
+    assert np.allclose(clf.head["bias"].numpy(), lin.bias.detach().numpy(), atol=1e-5)
+    assert len(clf.history) == cfg.epochs and clf.history[-1]["loss"] > 0
+
+
 def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
     """benchmarks/recipes.py trains on cached features: it must be what fit does with the crops."""
     from palop.learn.classifiers import ClassifierConfig, FeatureCache, PropertyClassifier
@@ -226,7 +261,9 @@ def test_stage_features_are_the_heads_then_each_stages_pooled_output():
     x = torch.from_numpy(preprocess([rng.integers(0, 256, (50, 40, 3), dtype=np.uint8) for _ in range(2)], 96))
     net = effnet_lite0(torch).eval()
     taps = []
-    hooks = [net._blocks[i].register_forward_hook(lambda m, a, out: taps.append(out.mean(dim=(2, 3)))) for i in STAGE_BLOCKS]
+    hooks = [
+        net._blocks[i].register_forward_hook(lambda m, a, out: taps.append(out.mean(dim=(2, 3)))) for i in STAGE_BLOCKS
+    ]
     with torch.no_grad():
         h = net.extract_features(x)
     for hk in hooks:
@@ -265,7 +302,10 @@ def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
     with pytest.raises(ConfigError, match="classifier.layers: expected one of 'head', 'stages'"):
         ClassifierConfig.from_spec("efficientnet-lite0-linear:layers=pixels").validate()
     rng = np.random.default_rng(0)
-    crops = [np.full((24, 24, 3), 40 if i % 2 else 200, np.uint8) + rng.integers(0, 20, (24, 24, 3), dtype=np.uint8) for i in range(16)]
+    crops = [
+        np.full((24, 24, 3), 40 if i % 2 else 200, np.uint8) + rng.integers(0, 20, (24, 24, 3), dtype=np.uint8)
+        for i in range(16)
+    ]
     labels = [bool(i % 2) for i in range(16)]
     head_cache = FeatureCache(layers="head")  # a cache of the other features: the classifier must not use it
     clf = make_classifier("efficientnet-lite0-linear", "t:p", head_cache, layers="stages", augment=0, linear_epochs=30)
@@ -327,7 +367,12 @@ def test_other_property_reads_the_other_value_from_the_same_frame_and_splits_g_b
     def smp(step, const, prop, pos):
         return S(run="r", segment=0, step=step, const=const, prop=prop, positive=pos)
 
-    ss = [smp(1, "a", "filled", True), smp(1, "a", "dirty", False), smp(2, "a", "filled", False), smp(2, "b", "dirty", True)]
+    ss = [
+        smp(1, "a", "filled", True),
+        smp(1, "a", "dirty", False),
+        smp(2, "a", "filled", False),
+        smp(2, "b", "dirty", True),
+    ]
     values = {(s.run, s.segment, s.step, s.const, s.prop): s.positive for s in ss}
     assert other_of([ss[0], ss[2]], values, "dirty") == [False, None]  # step 2's dirty is b's, not a's
     c = split_counts([True, True, False, False], [0.9, 0.2, 0.8, 0.1], [False, True, True, None], 0.5)
@@ -344,8 +389,12 @@ def test_a_classifier_spec_sets_any_option_and_names_what_is_wrong():
     assert (c.kind, c.balance, c.linear_weight_decay, c.flip) == ("efficientnet-lite0-linear", "objects", 0.1, False)
     assert ClassifierConfig.from_spec("resnet18") == ClassifierConfig(kind="resnet18")
     assert ClassifierConfig.from_flags("efficientnet-lite0-linear:balance=classes", 20).balance == "classes"
-    for bad, what in (("resnet18:epochs=ten", "epochs must be a int"), ("resnet18:colour=red", "key one of"),
-                      ("resnet18:epochs", "key=value"), ("resnet18:kind=x", "key one of")):
+    for bad, what in (
+        ("resnet18:epochs=ten", "epochs must be a int"),
+        ("resnet18:colour=red", "key one of"),
+        ("resnet18:epochs", "key=value"),
+        ("resnet18:kind=x", "key one of"),
+    ):
         with pytest.raises(ConfigError, match=what):
             ClassifierConfig.from_spec(bad)
     with pytest.raises(ConfigError, match="classifier.balance: expected one of 'none', 'classes', 'objects'"):
@@ -370,7 +419,9 @@ def test_train_evaluate_table_report(learned_run, tmp_path):
     assert res["pairs"]["mirror:dirty"]["precision"] is None  # in G, never learned: '-'
     tab = build_table(load_results([run]))
     md = render_table(tab, "md", with_paper=True)
-    assert "| Toggled | faucet |" in md and "precision paper GTD" in md and "0.85" in md  # the paper's faucet GTD precision
+    assert (
+        "| Toggled | faucet |" in md and "precision paper GTD" in md and "0.85" in md
+    )  # the paper's faucet GTD precision
     with_f1 = render_table(tab, "md", f1=True)
     assert "f1 GTD" in with_f1.splitlines()[0] and "G GTD" in with_f1.splitlines()[0]
     assert f"{f['f1']:.2f}" in next(x for x in with_f1.splitlines() if "| faucet |" in x)
@@ -441,9 +492,22 @@ def test_disjointness_is_proximity_of_poses_and_can_fail(tmp_path):
     def fill(path, poses):
         ds = Dataset(path)
         for k, p in enumerate(poses):
-            ds.add(run="r", scene="kitchen_21", segment=0, step=k, const=f"cup_{k}", type="cup", prop="dirty",
-                   positive=bool(k % 2), crop=crop, box=(0, 0, 8, 8), pose=tuple(p), detector="gt", source="gt",
-                   truth=bool(k % 2))
+            ds.add(
+                run="r",
+                scene="kitchen_21",
+                segment=0,
+                step=k,
+                const=f"cup_{k}",
+                type="cup",
+                prop="dirty",
+                positive=bool(k % 2),
+                crop=crop,
+                box=(0, 0, 8, 8),
+                pose=tuple(p),
+                detector="gt",
+                source="gt",
+                truth=bool(k % 2),
+            )
         return ds
 
     gposes = np.c_[rng.uniform(-2, 2, (200, 2)), rng.uniform(0, 360, 200), np.zeros(200)]
@@ -451,10 +515,13 @@ def test_disjointness_is_proximity_of_poses_and_can_fail(tmp_path):
     T = fill(tmp_path / "T", gposes + [0.01, 0.0, 2.0, 0.0])
     with pytest.raises(SharedFrameError, match="within 0.05 m"):
         check_disjoint(G, T)
+
     def brute(tposes):  # the same rule, pair by pair
         d = lambda a, b: abs((a - b + 180) % 360 - 180)  # noqa: E731
-        return sum(any(np.hypot(*(t[:2] - g[:2])) <= 0.05 and d(t[2], g[2]) <= 5 and d(t[3], g[3]) <= 5
-                       for g in gposes) for t in tposes)
+        return sum(
+            any(np.hypot(*(t[:2] - g[:2])) <= 0.05 and d(t[2], g[2]) <= 5 and d(t[3], g[3]) <= 5 for g in gposes)
+            for t in tposes
+        )
 
     moved = gposes + [0.5, 0.5, 45.0, 0.0]
     far = fill(tmp_path / "far", moved)

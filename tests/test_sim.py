@@ -217,3 +217,33 @@ def test_livingroom_25_seed_0_starts_where_it_can_reach_the_room():
     here = min(range(len(cells)), key=lambda k: np.hypot(cells[k][0] - sim.pose[0], cells[k][1] - sim.pose[1]))
     assert here in region and np.allclose(cells[here], sim.pose[:2])
     sim.close()
+
+
+def test_the_segmentation_pass_leaves_out_only_geoms_it_cannot_see():
+    """Geoms outside the view are left out of the segmentation pass; the instance image is the one
+    a pass over every geom gives, frame after frame (and the colour and depth are untouched)."""
+    from palop.sim.render import Offscreen
+
+    env = make("household")
+    env.reset(0, "livingroom_20")
+    sim = env.world
+    rng = np.random.default_rng(3)
+    left_out = []
+    cull = Offscreen._cull
+
+    def counting(self, geoms, pos, radius):
+        cull(self, geoms, pos, radius)
+        left_out.append(sum(g.type == int(self.mj.mjtGeom.mjGEOM_NONE) for g in geoms))
+
+    try:
+        for _ in range(25):
+            for _ in range(6):
+                env.step(["MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"][rng.integers(5)])
+            Offscreen._cull = counting  # type: ignore[method-assign]
+            rgb, depth, geom = sim.renderer.render(sim.data, sim.cam, True, True)
+            Offscreen._cull = lambda *a, **k: None  # type: ignore[method-assign]
+            rgb2, depth2, geom2 = sim.renderer.render(sim.data, sim.cam, True, True)
+            assert np.array_equal(geom, geom2) and np.array_equal(rgb, rgb2) and np.array_equal(depth, depth2)
+    finally:
+        Offscreen._cull = cull  # type: ignore[method-assign]
+    assert sum(left_out) > 0  # the check saw geoms left out

@@ -18,6 +18,7 @@ two trainings side by side beat one training on two threads).
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -402,20 +403,32 @@ class PropertyClassifier:
         y = torch.from_numpy(labels)
         w = torch.from_numpy(weights)
         torch.manual_seed(self.cfg.seed)
-        lin = torch.nn.Linear(z.shape[1], 1)
-        opt = torch.optim.Adam(lin.parameters(), lr=self.cfg.linear_lr, weight_decay=self.cfg.linear_weight_decay)
-        lossf = torch.nn.BCEWithLogitsLoss(reduction="none")
+        lin = torch.nn.Linear(z.shape[1], 1)  # its initial weights (the seed's)
+        # full-batch Adam on the weighted logistic loss, the gradient written out: the same steps as
+        # torch.optim.Adam on autograd's gradient (to float rounding) in about a third of the time
+        # (two products a step and no graph); the bias is the weight of a column of ones
+        n = z.shape[0]
+        z1 = torch.cat([z, torch.ones(n, 1)], 1)
+        theta = torch.cat([lin.weight.detach()[0], lin.bias.detach()])
+        m, v = torch.zeros_like(theta), torch.zeros_like(theta)
+        lr, wd, (b1, b2), eps = self.cfg.linear_lr, self.cfg.linear_weight_decay, (0.9, 0.999), 1e-8
+        wn = w / n
         t0 = time.perf_counter()
         every = max(1, self.cfg.linear_epochs // self.cfg.epochs)
         for step in range(self.cfg.linear_epochs):
-            out = lin(z).squeeze(1)
-            loss = (lossf(out, y) * w).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            if (step + 1) % every == 0:
+            out = z1 @ theta
+            g = z1.T @ ((torch.sigmoid(out) - y) * wn)  # d mean(w * BCE(out, y)) / d theta
+            if wd:
+                g = g.add(theta, alpha=wd)  # Adam's L2 term, as torch.optim.Adam adds it
+            m.lerp_(g, 1 - b1)
+            v.mul_(b2).addcmul_(g, g, value=1 - b2)
+            t = step + 1
+            denom = (v.sqrt() / math.sqrt(1 - b2**t)).add_(eps)
+            theta.addcdiv_(m, denom, value=-lr / (1 - b1**t))
+            if t % every == 0:
+                loss = (torch.nn.functional.binary_cross_entropy_with_logits(out, y, reduction="none") * w).mean()
                 rec = {
-                    "epoch": (step + 1) // every,
+                    "epoch": t // every,
                     "loss": loss.item(),
                     "train_accuracy": float(((out > 0) == (y > 0.5)).float().mean()),
                     "seconds": time.perf_counter() - t0,
@@ -424,6 +437,8 @@ class PropertyClassifier:
                 if progress:
                     progress(rec)
                 t0 = time.perf_counter()
+        lin.weight.data[0] = theta[:-1]
+        lin.bias.data[0] = theta[-1]
         self.head = {"weight": lin.weight.detach().clone(), "bias": lin.bias.detach().clone(), "mu": mu, "sd": sd}
         self.pretrained = True
         return self.history

@@ -95,7 +95,7 @@ class Anchorer:
                 continue
             c = np.median(pts, axis=0)
             ext = float(np.percentile(np.linalg.norm(pts[:, :2] - c[:2], axis=1), 90)) + 0.02
-            lo, hi = np.percentile(pts, 5, axis=0), np.percentile(pts, 95, axis=0)
+            lo, hi = np.percentile(pts, (5, 95), axis=0)  # one sort for both
             located.append((d, c, ext, np.concatenate([lo, hi])))
         pairs = []
         for k, (d, c, ext, box) in enumerate(located):

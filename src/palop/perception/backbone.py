@@ -86,6 +86,14 @@ def _folded(torch, conv, bn) -> tuple:
     left, right, top, bottom = pad
     if left == right and top == bottom:
         return weight, bias, tuple(conv.stride), (top, left), None, conv.groups
+    if right == left + 1 and bottom == top + 1:
+        # TensorFlow's "same" padding of a stride-2 convolution on an even size: one more zero after than
+        # before. The kernel grown by a zero row and column in front, with the larger padding on both
+        # sides, computes the same sums without padding a copy of the input (a copy costs more than
+        # the depthwise convolution it feeds)
+        grown = torch.zeros(*weight.shape[:2], weight.shape[2] + 1, weight.shape[3] + 1, dtype=weight.dtype)
+        grown[:, :, 1:, 1:] = weight
+        return grown, bias, tuple(conv.stride), (bottom, right), None, conv.groups
     return weight, bias, tuple(conv.stride), (0, 0), tuple(pad), conv.groups
 
 

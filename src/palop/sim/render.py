@@ -49,6 +49,16 @@ class Offscreen:
             z = (n * f / (d * (f - n) + n)).astype(np.float32)
         geom = None
         if segmentation:
+            table = np.full(self.scn.ngeom + 2, -1, np.int32)
+            geoms = self.scn.geoms[: self.scn.ngeom]
+            pos = np.empty((len(geoms), 3))
+            radius = np.empty(len(geoms))
+            for k, g in enumerate(geoms):
+                if g.segid >= 0 and g.objtype == mj.mjtObj.mjOBJ_GEOM:
+                    table[g.segid + 1] = g.objid
+                pos[k] = g.pos
+                radius[k] = g.modelrbound
+            self._cull(geoms, pos, radius)
             flags = self.scn.flags
             flags[mj.mjtRndFlag.mjRND_SEGMENT] = 1
             flags[mj.mjtRndFlag.mjRND_IDCOLOR] = 1
@@ -60,13 +70,39 @@ class Offscreen:
                 flags[mj.mjtRndFlag.mjRND_IDCOLOR] = 0
             s = np.flipud(self._seg).astype(np.int32)
             segid = s[..., 0] | (s[..., 1] << 8) | (s[..., 2] << 16)  # segid + 1; 0 is background
-            table = np.full(self.scn.ngeom + 2, -1, np.int32)
-            for k in range(self.scn.ngeom):
-                g = self.scn.geoms[k]
-                if g.segid >= 0 and g.objtype == mj.mjtObj.mjOBJ_GEOM:
-                    table[g.segid + 1] = g.objid
             geom = table[np.clip(segid, 0, len(table) - 1)]
         return rgb, z, geom
+
+    def _cull(self, geoms, pos: np.ndarray, radius: np.ndarray) -> None:
+        """Leave out of the segmentation pass every geom whose bounding sphere lies wholly outside the
+        camera's view (the colour pass has drawn the frame; the next frame's scene is made anew).
+
+        The pass costs about as much a geom as a pixel-filling one: a view of a room draws a third of
+        the house's geoms, so this pass takes about a third of the time, and gives the same pixels (a
+        geom outside the frustum colours none). Geoms without a bound (planes) always stay."""
+        # the eyes of a stereo pair sit apart even in mono: the view drawn is their average
+        cam = self.mj.mjv_averageCamera(self.scn.camera[0], self.scn.camera[1])
+        near = float(cam.frustum_near)
+        if near <= 0 or not len(geoms):
+            return
+        fwd, up = np.asarray(cam.forward, float), np.asarray(cam.up, float)
+        right = np.cross(fwd, up)
+        rel = pos - np.asarray(cam.pos, float)
+        x, y, zc = rel @ right, rel @ up, rel @ fwd
+        # a width of 0 is the viewport's aspect ratio (as mjr_render reads it)
+        half = float(cam.frustum_width) / 2 or self.w / self.h * (float(cam.frustum_top) - float(cam.frustum_bottom)) / 2
+        left_t, right_t = (float(cam.frustum_center) - half) / near, (float(cam.frustum_center) + half) / near
+        bottom_t, top_t = float(cam.frustum_bottom) / near, float(cam.frustum_top) / near
+        r = radius * 1.01 + 1e-3  # a margin for float rounding
+        outside = zc + r < near
+        outside |= (x - zc * right_t) / np.hypot(1.0, right_t) > r
+        outside |= (zc * left_t - x) / np.hypot(1.0, left_t) > r
+        outside |= (y - zc * top_t) / np.hypot(1.0, top_t) > r
+        outside |= (zc * bottom_t - y) / np.hypot(1.0, bottom_t) > r
+        outside &= radius > 0
+        none = int(self.mj.mjtGeom.mjGEOM_NONE)
+        for k in np.flatnonzero(outside).tolist():
+            geoms[k].type = none
 
     def close(self) -> None:
         if self.gl is not None:
