@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow lint browser bench-quick readme-tables setup clean
+.PHONY: run test test-slow lint browser bench-quick tables setup clean
 
 $(STAMP): pyproject.toml scripts/setup-system.sh
 	bash scripts/setup-system.sh
@@ -36,9 +36,9 @@ lint: $(STAMP)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
-# the README's results tables, made anew from the shipped summaries their marker lines name
-readme-tables: $(STAMP)
-	$(BIN)/python scripts/readme_tables.py
+# the generated tables of the README and docs/results.md, made anew from the shipped data
+tables: $(STAMP)
+	$(BIN)/python scripts/tables.py
 
 bench-quick: $(STAMP)
 	$(BIN)/python benchmarks/planning.py --quick

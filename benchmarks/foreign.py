@@ -1,16 +1,19 @@
 """palop's planner and Fast Downward side by side on IPC domains nobody here wrote.
 
-Every problem of ``../shared/pddl-bench`` (21 IPC domains, 3 problems each, used from there): palop's
+Every problem of a folder of IPC domains (``--bench DIR``: one folder a domain holding ``domain.pddl``
+or ``domainK.pddl`` beside ``taskK.pddl``; any copy of the IPC benchmark domains; the figures in
+docs/benchmarks.md are of 21 domains, 3 problems each): palop's
 default planner (the fast path, handing to Fast Downward's translator and search where it is not
 the right tool) and the Fast Downward driver (lama-first), the same time limit, every plan
 validated by palop's own validator. Ratios are palop's wall time over FD's on problems both solve.
 
-    python benchmarks/foreign.py [--quick] [--timeout 30] [--bench DIR]
+    python benchmarks/foreign.py --bench DIR [--quick] [--timeout 30]   (or PALOP_IPC_BENCH=DIR)
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -23,7 +26,7 @@ from palop.errors import PalopError  # noqa: E402
 from palop.pddl import read_domain, read_problem  # noqa: E402
 from palop.planning import Plan, Timeout, make_planner, validate_plan  # noqa: E402
 
-BENCH = Path(__file__).resolve().parents[1].parent / "shared" / "pddl-bench"
+BENCH = os.environ.get("PALOP_IPC_BENCH")  # the folder of IPC domains, when --bench is not given
 
 
 def problems(root: Path, first_only: bool) -> list[tuple[str, Path, Path]]:
@@ -61,11 +64,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the first problem of each domain, 10 s limit")
     ap.add_argument("--timeout", type=float, default=None, help="time limit a call (default 30; quick 10)")
-    ap.add_argument("--bench", type=Path, default=BENCH)
+    ap.add_argument("--bench", type=Path, default=Path(BENCH) if BENCH else None,
+                    help="a folder of IPC domains: DOMAIN/domain.pddl and DOMAIN/taskK.pddl (default $PALOP_IPC_BENCH)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "foreign.json")
     a = ap.parse_args()
-    if not a.bench.is_dir():
-        print(f"skipped: no benchmark folder at {a.bench} (the project's shared pddl-bench)")
+    if a.bench is None or not a.bench.is_dir():
+        print(f"skipped: no folder of IPC domains at {a.bench} (give --bench DIR or set PALOP_IPC_BENCH)")
         return
     timeout = a.timeout or (10.0 if a.quick else 30.0)
     rows = []

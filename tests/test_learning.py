@@ -214,7 +214,7 @@ def test_the_heads_written_out_gradient_takes_torch_adams_steps():
 
 
 def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
-    """benchmarks/recipes.py trains on cached features: it must be what fit does with the crops."""
+    """studies/recipes.py trains on cached features: it must be what fit does with the crops."""
     from palop.learn.classifiers import ClassifierConfig, FeatureCache, PropertyClassifier
 
     rng = np.random.default_rng(1)
@@ -331,12 +331,12 @@ def test_a_classifier_on_stage_features_trains_saves_and_loads(tmp_path):
 
 
 def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():
-    """benchmarks/recipes.py's paired recipes keep the views T holds with the other value from the same pose."""
+    """studies/recipes.py's paired recipes keep the views T holds with the other value from the same pose."""
     import sys
     from pathlib import Path
     from types import SimpleNamespace as S
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("studies", "benchmarks")]
     from recipes import kept, paired_views
 
     ts = [
@@ -356,12 +356,12 @@ def test_recipes_minimal_pairs_are_views_of_both_values_from_one_pose():
 
 
 def test_other_property_reads_the_other_value_from_the_same_frame_and_splits_g_by_it():
-    """benchmarks/other_property.py: q's label comes from the same frame; counts split by q; phi."""
+    """studies/other_property.py: q's label comes from the same frame; counts split by q; phi."""
     import sys
     from pathlib import Path
     from types import SimpleNamespace as S
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("studies", "benchmarks")]
     from other_property import other_of, phi, split_counts
 
     def smp(step, const, prop, pos):

@@ -34,46 +34,22 @@ LANGS = {"sh", "python", "toml", "text"}
 SHORTEN = {
     "make run": "palop demo --iterations 300 --out runs/demo",
     "make test": "true  # the test suite is what runs this walk",
-    "palop run --scene kitchen_25 --pairs all --iterations 2000 --detector gt --out runs/k25": (
-        "palop run --scene kitchen_25 --pairs all --iterations 600 --detector gt --out runs/k25"
-    ),
-    "palop experiment run experiments/smoke.toml  ": (
-        "palop experiment run experiments/smoke.toml --iterations 150  "
-    ),
+    "--scene bathroom_21 --out runs/b21-paper": "--scene bathroom_21 --out runs/b21-paper --iterations 150",
+    "--scene bathroom_21 --out runs/b21-palop": "--scene bathroom_21 --out runs/b21-palop --iterations 150",
     "palop experiment run experiments/grid-methods.toml  ": (
         "palop experiment run experiments/grid-methods.toml --iterations 150  "
     ),
-    "palop experiment run experiments/final.toml  ": (
-        "palop experiment run experiments/final.toml --scenes kitchen_25 --iterations 150 --seeds 0 "
-        "--variants palop-gtd,paper-gtd  "
-    ),
-    "--variants palop-gtd --iterations 300": "--variants palop-gtd --iterations 150",
-    "palop experiment run experiments/development.toml --workers 2": (
-        "palop experiment run experiments/development.toml --workers 2 --scenes bathroom_20 --iterations 100 "
-        "--variants palop-gtd,palop-minus-rebalance-gtd --no-baseline"
-    ),
-    "palop run --method paper --scene bathroom_21 --iterations 400 --out runs/b21-paper": (
-        "palop run --method paper --scene bathroom_21 --iterations 150 --out runs/b21-paper"
-    ),
-    "palop experiment noise-sweep --scene bathroom_25 --levels 0,0.1,0.2,0.4 --iterations 1000": (
-        "palop experiment noise-sweep --scene bathroom_25 --levels 0,0.2 --iterations 150"
-    ),
-    "palop run --scene kitchen_25 --detector learned --out runs/k25-nd": (
-        "palop run --scene kitchen_25 --detector learned --out runs/k25-nd --iterations 150"
-    ),
-    "palop run --scene kitchen_25 --detector noisy:0.2 --out runs/k25-noisy": (
-        "palop run --scene kitchen_25 --detector noisy:0.2 --out runs/k25-noisy --iterations 150"
-    ),
-    "palop detector collect --split train --frames 20 ": "palop detector collect --split train --frames 1 ",
-    "--frames 40 --seed 1": "--frames 1 --seed 1",
-    "--max-minutes 62": "--max-minutes 0.3",
-    "--detector learned:models/my-detector.pt --out runs/k25-my-nd --iterations 300": (
-        "--detector learned:models/my-detector.pt --out runs/k25-my-nd --iterations 100"
+    "palop experiment run experiments/final.toml  --workers 2": (
+        "palop experiment run experiments/final.toml --workers 2 --scenes kitchen_25 --iterations 150 --seeds 0 "
+        "--variants palop-gtd,paper-gtd"
     ),
 }
+# the docs site's pages: their blocks are checked as the README's are (the slow walk is the README's)
+DOCS = sorted((ROOT / "docs").rglob("*.md"))
+MAX_README_LINES = 250
 
 
-def blocks(text: str | None = None) -> list[tuple[str, str, int]]:
+def blocks(text: str | None = None, where: str = "README.md") -> list[tuple[str, str, int]]:
     """(language, body, line of the opening fence) of every fenced block, in order."""
     text = README.read_text() if text is None else text
     out, lang, body, start = [], None, [], 0
@@ -86,7 +62,7 @@ def blocks(text: str | None = None) -> list[tuple[str, str, int]]:
                 lang = None
         elif lang is not None:
             body.append(line)
-    assert lang is None, f"README.md:{start}: a block is never closed"
+    assert lang is None, f"{where}:{start}: a block is never closed"
     return out
 
 
@@ -104,9 +80,25 @@ def commands(body: str) -> list[str]:
     return out
 
 
+def _pages():
+    """(name, text) of the README and of every page of the docs site."""
+    yield "README.md", README.read_text()
+    for p in DOCS:
+        yield str(p.relative_to(ROOT)), p.read_text()
+
+
 def test_every_block_says_what_it_is():
-    for lang, _, line in blocks():
-        assert lang in LANGS, f"README.md:{line}: a block must be one of {sorted(LANGS)}, not {lang!r}"
+    for where, text in _pages():
+        for lang, _, line in blocks(text, where):
+            assert lang in LANGS, f"{where}:{line}: a block must be one of {sorted(LANGS)}, not {lang!r}"
+
+
+def test_the_readme_is_short_and_names_no_path_outside_the_repository():
+    """A front door: at most MAX_README_LINES lines; neither it nor a docs page points outside the
+    repository (a folder a user of the repository does not have)."""
+    assert len(README.read_text().splitlines()) <= MAX_README_LINES
+    for where, text in _pages():
+        assert not re.search(r"\.\./(shared|\.library)|(?<![\w.])\.\./\.\./", text), f"{where} names a path outside the repository"
 
 
 def _palop_command(tokens: list[str]):
@@ -123,31 +115,38 @@ def _palop_command(tokens: list[str]):
 
 def test_sh_blocks_name_real_commands_options_scripts_and_targets():
     make_targets = set(re.findall(r"^([a-z][a-z-]*):", (ROOT / "Makefile").read_text(), re.M))
-    for lang, body, line in blocks():
-        if lang != "sh":
-            continue
-        for cmd in commands(body):
-            tokens = shlex.split(cmd, comments=True)
-            where = f"README.md:{line}: {cmd}"
-            if tokens[0] == "make":
-                assert set(tokens[1:]) <= make_targets, where
-            elif tokens[0] == "python":
-                assert (ROOT / tokens[1]).is_file(), where
-            else:
-                assert tokens[0] == "palop", where
-                c, rest = _palop_command(tokens)
-                assert not getattr(c, "commands", None), f"{where}: not a command"
-                known = {o for p in c.params for o in getattr(p, "opts", [])}
-                for t in rest:
-                    if t.startswith("-"):
-                        assert t.split("=")[0] in known, f"{where}: {t} is not an option of {c.name}"
-            assert not re.search(r"\b[A-Z]{4,}\b", cmd.split("#")[0]), f"{where}: a placeholder"
+    for page, text in _pages():
+        for lang, body, line in blocks(text, page):
+            if lang == "sh":
+                for cmd in commands(body):
+                    _check_command(cmd, f"{page}:{line}: {cmd}", make_targets)
+
+
+def _check_command(cmd: str, where: str, make_targets: set[str]) -> None:
+    """A command of an sh block: a real Make target, an existing script, or a real palop command with
+    real options; no placeholder in capitals."""
+    tokens = shlex.split(cmd, comments=True)
+    if tokens[0] == "make":
+        assert set(tokens[1:]) <= make_targets, where
+    elif tokens[0] == "python":
+        assert (ROOT / tokens[1]).is_file(), where
+    else:
+        assert tokens[0] == "palop", where
+        c, rest = _palop_command(tokens)
+        assert not getattr(c, "commands", None), f"{where}: not a command"
+        known = {o for p in c.params for o in getattr(p, "opts", [])}
+        for t in rest:
+            if t.startswith("-"):
+                assert t.split("=")[0] in known, f"{where}: {t} is not an option of {c.name}"
+    assert not re.search(r"\b[A-Z]{4,}\b", cmd.split("#")[0]), f"{where}: a placeholder"
 
 
 def test_the_toml_example_loads(tmp_path):
+    """The experiment file of the methods guide loads as it is written there."""
     from palop.experiments import load_config
 
-    (toml,) = [b for lang, b, _ in blocks() if lang == "toml"]
+    page = ROOT / "docs/guides/method.md"
+    (toml,) = [b for lang, b, _ in blocks(page.read_text(), "docs/guides/method.md") if lang == "toml"]
     p = tmp_path / "mine.toml"
     p.write_text(toml)
     cfg = load_config(p)
@@ -163,10 +162,7 @@ def test_links_stay_inside_the_repository():
             continue
         assert not target.startswith(".."), f"README links outside the repository: {target}"
         assert (ROOT / target.split("#")[0]).exists(), f"README links a missing file: {target}"
-    for doc in (ROOT / "docs").glob("*.md"):
-        for target in re.findall(r"\]\(([^)]+)\)", doc.read_text()):
-            if not target.startswith(("http://", "https://", "#")):
-                assert (doc.parent / target.split("#")[0]).exists(), f"{doc.name} links a missing file: {target}"
+    # the docs pages' links are checked by the site's strict build (tests/test_docs.py)
 
 
 def test_the_shortening_table_matches_the_readme():
@@ -182,7 +178,7 @@ def _scratch(dst: Path) -> None:
     ).stdout.decode().split("\0")
     for f in filter(None, files):
         src = ROOT / f
-        if src.is_symlink():  # a tracked link (docs/results/paper), as git checks it out
+        if src.is_symlink():  # a tracked link, as git checks it out
             (dst / f).parent.mkdir(parents=True, exist_ok=True)
             (dst / f).symlink_to(os.readlink(src))
         elif src.is_file():
@@ -191,18 +187,18 @@ def _scratch(dst: Path) -> None:
 
 
 def test_the_results_tables_are_generated_from_the_shipped_summaries():
-    """The README's results table and its table of protocol runs are what scripts/readme_tables.py
-    makes of the shipped summaries their marker lines name: a number typed by hand, or a summary
-    changed without the README (or the other way round), fails here."""
-    r = subprocess.run([sys.executable, str(ROOT / "scripts/readme_tables.py"), "--check"], capture_output=True)
-    assert r.returncode == 0, "README.md's generated tables differ: run python scripts/readme_tables.py"
+    """The README's headline table, the results page's tables and its table of protocol runs are what
+    scripts/tables.py makes of the shipped data their marker lines name: a number typed by hand, or
+    a summary changed without the tables (or the other way round), fails here."""
+    r = subprocess.run([sys.executable, str(ROOT / "scripts/tables.py"), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout
 
 
 def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
-    """docs/results/paper/ is the final protocol run (a link to its run's folder): its summary.json
+    """docs/results/paper/ holds the final protocol run's summary.json and cells.csv: its summary.json
     has, per variant, the figures the README reports, over the 20 test scenes and 3 seeds (one
     baseline a scene), and its cells.csv scores every one of those cells."""
-    from palop.experiments.summary import load_cells
+    from palop.experiments.summary import cell_scores, load_cells, summarize
 
     final = ROOT / "docs/results/paper"
     summary = json.loads((final / "summary.json").read_text())
@@ -213,10 +209,15 @@ def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
         assert (v["scenes"], v["seeds"], v["cells"]) == (20, seeds, 20 * seeds), variant
         assert 0 <= v["precision"] <= 1 and 0 <= v["coverage"] <= 1
     cells = load_cells(final / "cells.csv")
+    # the summary is what its cells.csv gives (stored once: the per-cell scores are the csv's)
+    assert summarize([{**c, "scores": cell_scores(c["evaluation"])} for c in cells]) == summary["variants"]
+    assert "per_cell" not in summary
     assert {c["scene"].rsplit("_", 1)[1] for c in cells} == {"25", "26", "27", "28", "29"}  # the test split
     assert len(cells) == 20 * 3 * 2 + 20
-    marker = next(s for s in README.read_text().splitlines() if s.startswith("<!-- results-table:"))
+    marker = next(s for s in README.read_text().splitlines() if s.startswith("<!-- headline-table:"))
     assert "from docs/results/paper/summary.json" in marker
+    results = (ROOT / "docs/results.md").read_text().splitlines()
+    assert "from docs/results/paper/summary.json" in next(s for s in results if s.startswith("<!-- results-table:"))
 @pytest.mark.slow
 def test_the_readme_runs_top_to_bottom(tmp_path):
     work = tmp_path / "clone"

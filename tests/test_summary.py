@@ -23,7 +23,7 @@ from palop.experiments.summary import (
 )
 
 
-_spec = importlib.util.spec_from_file_location("readme_tables", Path(__file__).parents[1] / "scripts/readme_tables.py")
+_spec = importlib.util.spec_from_file_location("tables", Path(__file__).parents[1] / "scripts/tables.py")
 readme_tables = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(readme_tables)
 README_BEGIN, README_END = readme_tables.RESULTS

@@ -54,7 +54,7 @@ __all__ = [
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
 STD = np.array([0.229, 0.224, 0.225], np.float32)
 LAYER_DIMS = {"head": 1280, "stages": 2024}
-# chosen on the validation cells (benchmarks/recipes.py --features multi, experiments/stage-layers.toml);
+# chosen on the validation cells (studies/recipes.py --features multi, experiments/stage-layers.toml);
 # a model saved without the field is a "head" model (palop's only features before)
 DEFAULT_LAYERS = ClassifierConfig().layers
 # crops a backbone pass: at 96 px on a CPU, 16 a batch is about 1.3x faster a crop than 64 (the

@@ -34,11 +34,32 @@ class Offscreen:
         self._seg = np.empty((height, width, 3), np.uint8)
 
     def render(self, data, cam, depth: bool, segmentation: bool):
-        """RGB (uint8), depth in metres along the optical axis (or None), geom id a pixel, -1 none (or None)."""
+        """RGB (uint8), depth in metres along the optical axis (or None), geom id a pixel, -1 none (or None).
+
+        Geoms wholly outside the view are left out of the passes that cannot see them (:meth:`_cull`):
+        of the segmentation pass always, of the colour pass too when nothing in the scene casts a
+        shadow or reflects (a geom out of view then changes no pixel; palop's household has neither).
+        """
         mj = self.mj
         self.gl.make_current()
         mj.mjv_updateScene(self.model, data, self.opt, self.pert, cam, mj.mjtCatBit.mjCAT_ALL, self.scn)
-        mj.mjr_render(self.rect, self.scn, self.con)
+        scn = self.scn
+        geoms = scn.geoms[: scn.ngeom]
+        table = np.full(scn.ngeom + 2, -1, np.int32)
+        pos = np.empty((len(geoms), 3))
+        radius = np.empty(len(geoms))
+        mirror = False
+        for k, g in enumerate(geoms):
+            if g.segid >= 0 and g.objtype == mj.mjtObj.mjOBJ_GEOM:
+                table[g.segid + 1] = g.objid
+            pos[k] = g.pos
+            radius[k] = g.modelrbound
+            mirror = mirror or g.reflectance > 0
+        shadows = scn.flags[mj.mjtRndFlag.mjRND_SHADOW] and any(scn.lights[i].castshadow for i in range(scn.nlight))
+        early = not (shadows or (mirror and scn.flags[mj.mjtRndFlag.mjRND_REFLECTION]))
+        if early:  # the colour pass sees only what is in view
+            self._cull(geoms, pos, radius)
+        mj.mjr_render(self.rect, scn, self.con)
         mj.mjr_readPixels(self._rgb, self._depth if depth else None, self.rect, self.con)
         rgb = np.flipud(self._rgb).copy()
         z = None
@@ -49,21 +70,13 @@ class Offscreen:
             z = (n * f / (d * (f - n) + n)).astype(np.float32)
         geom = None
         if segmentation:
-            table = np.full(self.scn.ngeom + 2, -1, np.int32)
-            geoms = self.scn.geoms[: self.scn.ngeom]
-            pos = np.empty((len(geoms), 3))
-            radius = np.empty(len(geoms))
-            for k, g in enumerate(geoms):
-                if g.segid >= 0 and g.objtype == mj.mjtObj.mjOBJ_GEOM:
-                    table[g.segid + 1] = g.objid
-                pos[k] = g.pos
-                radius[k] = g.modelrbound
-            self._cull(geoms, pos, radius)
-            flags = self.scn.flags
+            if not early:
+                self._cull(geoms, pos, radius)
+            flags = scn.flags
             flags[mj.mjtRndFlag.mjRND_SEGMENT] = 1
             flags[mj.mjtRndFlag.mjRND_IDCOLOR] = 1
             try:
-                mj.mjr_render(self.rect, self.scn, self.con)
+                mj.mjr_render(self.rect, scn, self.con)
                 mj.mjr_readPixels(self._seg, None, self.rect, self.con)
             finally:
                 flags[mj.mjtRndFlag.mjRND_SEGMENT] = 0
@@ -74,12 +87,12 @@ class Offscreen:
         return rgb, z, geom
 
     def _cull(self, geoms, pos: np.ndarray, radius: np.ndarray) -> None:
-        """Leave out of the segmentation pass every geom whose bounding sphere lies wholly outside the
-        camera's view (the colour pass has drawn the frame; the next frame's scene is made anew).
+        """Leave out of the next passes every geom whose bounding sphere lies wholly outside the camera's
+        view (the next frame's scene is made anew by ``mjv_updateScene``).
 
-        The pass costs about as much a geom as a pixel-filling one: a view of a room draws a third of
-        the house's geoms, so this pass takes about a third of the time, and gives the same pixels (a
-        geom outside the frustum colours none). Geoms without a bound (planes) always stay."""
+        A pass costs about as much a geom as a pixel-filling one, and a view of a room leaves most of
+        the house's geoms out: the passes give the same pixels (a geom outside the frustum colours
+        none) in less time. Geoms without a bound (planes) always stay."""
         # the eyes of a stereo pair sit apart even in mono: the view drawn is their average
         cam = self.mj.mjv_averageCamera(self.scn.camera[0], self.scn.camera[1])
         near = float(cam.frustum_near)
@@ -90,7 +103,9 @@ class Offscreen:
         rel = pos - np.asarray(cam.pos, float)
         x, y, zc = rel @ right, rel @ up, rel @ fwd
         # a width of 0 is the viewport's aspect ratio (as mjr_render reads it)
-        half = float(cam.frustum_width) / 2 or self.w / self.h * (float(cam.frustum_top) - float(cam.frustum_bottom)) / 2
+        half = (
+            float(cam.frustum_width) / 2 or self.w / self.h * (float(cam.frustum_top) - float(cam.frustum_bottom)) / 2
+        )
         left_t, right_t = (float(cam.frustum_center) - half) / near, (float(cam.frustum_center) + half) / near
         bottom_t, top_t = float(cam.frustum_bottom) / near, float(cam.frustum_top) / near
         r = radius * 1.01 + 1e-3  # a margin for float rounding
