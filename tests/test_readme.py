@@ -39,10 +39,7 @@ SHORTEN = {
     "palop experiment run experiments/grid-methods.toml  ": (
         "palop experiment run experiments/grid-methods.toml --iterations 150  "
     ),
-    "palop experiment run experiments/final.toml  --workers 2": (
-        "palop experiment run experiments/final.toml --workers 2 --scenes kitchen_25 --iterations 150 --seeds 0 "
-        "--variants palop-gtd,paper-gtd"
-    ),
+    "--variants palop-gtd,paper-gtd": "--variants palop-gtd,paper-gtd --iterations 150",
 }
 # the docs site's pages: their blocks are checked as the README's are (the slow walk is the README's)
 DOCS = sorted((ROOT / "docs").rglob("*.md"))
