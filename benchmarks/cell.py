@@ -16,6 +16,18 @@ nothing here is newer than the pipeline's public functions.
 
 Ends with ``RESULT cell_s=... agent_s=... train_s=... g_s=... f1_all=... coverage=...`` (medians
 over the scenes of the seconds, means of the scores).
+
+Two runs' JSON side by side, and the paper's protocol from the per-cell figures:
+
+    python benchmarks/cell.py --compare BEFORE.json AFTER.json      # stage medians, ratios, scores by scene
+    python benchmarks/cell.py --estimate GTD.json ND.json           # GTD.json made with --baseline
+
+The estimate is the protocol of ``experiments/final.toml`` for one method (20 scenes, GTD and ND
+3 seeds each, the baseline: 140 cells) on two workers: per scene G and G-train once, 3 GTD and
+3 ND cells (agent, final training, evaluation) and the baseline's training, from the medians,
+summed and halved. Two workers on two cores run each cell slower than one alone (memory, the
+renderer's threads), so it is a lower bound; the same formula over a "before" and an "after" run
+gives their ratio.
 """
 
 from __future__ import annotations
@@ -158,7 +170,69 @@ def scores(ev: dict, scene: str) -> dict:
     }
 
 
+def _load(path: Path) -> dict:
+    import json
+
+    return json.loads(Path(path).read_text())
+
+
+def compare(before: Path, after: Path) -> None:
+    """Print two runs side by side: stage medians, their ratio, and each scene's cell and scores."""
+    b, a = _load(before), _load(after)
+    print(f"{'stage':16s} {'before s':>9s} {'after s':>8s} {'ratio':>6s}")
+    for k, v in b["median_seconds"].items():
+        w = a["median_seconds"].get(k)
+        if w is not None:
+            print(f"{k:16s} {v:9.1f} {w:8.1f} {w / v if v else float('nan'):6.2f}")
+    by = {c["scene"]: c for c in a["cells"]}
+    print(
+        f"\n{'scene':14s} {'cell before':>11s} {'after':>6s} {'ratio':>6s} {'F1 before':>9s} {'after':>6s} {'cov':>9s}"
+    )
+    for c in b["cells"]:
+        d = by.get(c["scene"])
+        if d is not None:
+            print(
+                f"{c['scene']:14s} {c['seconds']['cell']:11.1f} {d['seconds']['cell']:6.1f} "
+                f"{d['seconds']['cell'] / c['seconds']['cell']:6.2f} {c['f1_all']:9.3f} {d['f1_all']:6.3f} "
+                f"{c['coverage']:4.2f}/{d['coverage']:.2f}"
+            )
+    ratio = a["median_seconds"]["cell"] / b["median_seconds"]["cell"]
+    df1 = a["mean_scores"]["f1_all"] - b["mean_scores"]["f1_all"]
+    print(
+        result_line(
+            cell_ratio=round(ratio, 3),
+            f1_delta=round(df1, 4),
+            before_cell_s=b["median_seconds"]["cell"],
+            after_cell_s=a["median_seconds"]["cell"],
+        )
+    )
+
+
+def estimate(gtd: Path, nd: Path) -> float:
+    """The 140-cell protocol's hours on two workers from two runs' medians (see the module's doc)."""
+    g, n = _load(gtd)["median_seconds"], _load(nd)["median_seconds"]
+    if "g_train" not in g:
+        raise SystemExit(f"{gtd}: no baseline figures (run it with --baseline)")
+
+    def cell(m: dict) -> float:
+        return m["agent"] + m["train"] + m["evaluate"]
+
+    scene = g["g"] + g["g_train"] + g["baseline_train"] + 3 * cell(g) + 3 * cell(n)
+    hours = 20 * scene / 2 / 3600
+    print(
+        f"a scene: G {g['g']:.1f} + G-train {g['g_train']:.1f} + baseline {g['baseline_train']:.1f} "
+        f"+ 3 x GTD {cell(g):.1f} + 3 x ND {cell(n):.1f} = {scene:.0f} s; 20 scenes on two workers: {hours:.2f} h"
+    )
+    print(result_line(protocol_h=round(hours, 3), scene_s=round(scene, 1)))
+    return hours
+
+
 def main() -> None:
+    if "--compare" in sys.argv[1:2] or "--estimate" in sys.argv[1:2]:
+        if len(sys.argv) != 4:
+            raise SystemExit("usage: cell.py --compare BEFORE.json AFTER.json | --estimate GTD.json ND.json")
+        (compare if sys.argv[1] == "--compare" else estimate)(Path(sys.argv[2]), Path(sys.argv[3]))
+        return
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one scene (the first of --scenes)")
     ap.add_argument("--method", default="palop", help="a named method or a method file (default palop)")
@@ -199,8 +273,11 @@ def main() -> None:
                 flush=True,
             )
             if a.baseline:
-                print(f"{'':14s} baseline: G-train {s['g_train']:.1f} s, training and evaluation "
-                      f"{s['baseline_train']:.1f} s, F1 all {r['baseline']['f1_all']:.3f}", flush=True)
+                print(
+                    f"{'':14s} baseline: G-train {s['g_train']:.1f} s, training and evaluation "
+                    f"{s['baseline_train']:.1f} s, F1 all {r['baseline']['f1_all']:.3f}",
+                    flush=True,
+                )
     finally:
         if a.keep is None:
             shutil.rmtree(work, ignore_errors=True)
@@ -208,11 +285,31 @@ def main() -> None:
     mean = {k: statistics.fmean(r[k] for r in rows) for k in ("coverage", "f1_all")}
     print("stage medians (s): " + ", ".join(f"{k} {v:.1f}" for k, v in med.items()))
     out = a.out or Path(__file__).parent / "results" / f"cell-{a.detector}{'-quick' if a.quick else ''}.json"
-    write_json(out, {"label": a.label, "version": getattr(palop, "__version__", "?"), "machine": machine(),
-                     "method": a.method, "detector": a.detector, "seed": a.seed, "scenes": scenes,
-                     "median_seconds": med, "mean_scores": mean, "cells": rows})
-    print(result_line(cell_s=med["cell"], agent_s=med["agent"], train_s=med["train"], g_s=med["g"],
-                      f1_all=round(mean["f1_all"], 4), coverage=round(mean["coverage"], 4)))
+    write_json(
+        out,
+        {
+            "label": a.label,
+            "version": getattr(palop, "__version__", "?"),
+            "machine": machine(),
+            "method": a.method,
+            "detector": a.detector,
+            "seed": a.seed,
+            "scenes": scenes,
+            "median_seconds": med,
+            "mean_scores": mean,
+            "cells": rows,
+        },
+    )
+    print(
+        result_line(
+            cell_s=med["cell"],
+            agent_s=med["agent"],
+            train_s=med["train"],
+            g_s=med["g"],
+            f1_all=round(mean["f1_all"], 4),
+            coverage=round(mean["coverage"], 4),
+        )
+    )
 
 
 if __name__ == "__main__":
