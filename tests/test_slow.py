@@ -50,6 +50,7 @@ def test_smoke_experiment_on_the_household(tmp_path):
 
 RAY_SCRIPT = r"""
 set -e
+trap 'ray stop --force >/dev/null 2>&1 || true' EXIT  # a failed run leaves no head behind
 ip link set lo up
 export RAY_USAGE_STATS_ENABLED=0
 cd "$1"
@@ -93,16 +94,18 @@ def test_ray_cluster_in_a_loopback_namespace_retries_a_killed_cell(tmp_path):
 [experiment]
 name = "tiny-ray"
 scenes = ["bathroom_25", "livingroom_25"]
-variants = ["gtd"]
-gt_poses = 60
+methods = ["palop"]
+detectors = ["gt"]
 baseline = false
 out = "{tmp_path / 'out'}"
 [run]
 classifier = "none"
 [run.domain]
 pairs = "faucet:toggled,toilet:is_open,television:toggled"
-[run.agent]
+[run.agent.budget]
 iterations = 500
+[run.groundtruth]
+poses = 60
 """)
     (tmp_path / "ray.sh").write_text(RAY_SCRIPT)
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
