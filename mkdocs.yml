@@ -72,6 +72,7 @@ nav:
           - palop.config and the registries: reference/api/config.md
   - Results:
       - The protocol and its tables: results.md
+      - "The pre-registered protocol (held-out layouts)": results/final/protocol.md
       - History of the runs: results/history.md
       - Development on the validation scenes: results/development.md
   - Benchmarks: benchmarks.md

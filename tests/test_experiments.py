@@ -164,3 +164,23 @@ def test_kill_9_of_the_parent_leaves_no_worker_and_a_rerun_finishes(tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert len(list((tmp_path / "e").glob("*/*/done.json"))) == 4
+
+
+def test_the_baseline_takes_several_g_train_draws_and_the_development_split_is_val_and_test(tmp_path):
+    """``baseline_seeds``: one baseline cell a scene and draw (``SCENE/offline``, ``SCENE/offline-K``),
+    each on its own G-train (G's seed + 1000 + K); a bad list is refused with its line. ``development``
+    names the 40 scenes of indices 20-29."""
+    from palop.experiments import load_config
+    from palop.experiments.protocol import expand_scenes, plan_cells
+
+    p = tmp_path / "e.toml"
+    p.write_text('[experiment]\nname = "b"\nscenes = ["grid_1"]\nbaseline_seeds = [0, 1, 2]\n[run.env]\nname = "grid"\n')
+    cfg = load_config(p)
+    base = [c for c in plan_cells(cfg) if c.kind == "baseline"]
+    assert [c.key for c in base] == ["grid_1/offline", "grid_1/offline-1", "grid_1/offline-2"]
+    assert [c.train_gt for c in base] == ["grid_1/G-train", "grid_1/G-train-1", "grid_1/G-train-2"]
+    p.write_text('[experiment]\nname = "b"\nscenes = ["grid_1"]\nbaseline_seeds = [1, 1]\n[run.env]\nname = "grid"\n')
+    with pytest.raises(ConfigError, match=r"e\.toml:4: \[experiment\] baseline_seeds must be distinct"):
+        load_config(p)
+    dev = expand_scenes(["development"])
+    assert len(dev) == 40 and {int(s.rsplit("_", 1)[1]) for s in dev} == set(range(20, 30))

@@ -30,11 +30,15 @@ class HouseholdEnv(WorldEnv):
 
     @classmethod
     def scene_names(cls, split: str | None = None) -> list[str]:
-        """The scenes of a split (train, val, test, heldout) or all 120 of the paper's split."""
+        """The scenes of a split (train, val, test, heldout) or all 120 of the paper's split;
+        ``development`` is val and test together (indices 20-29, 40 scenes: where methods are chosen
+        now that the held-out layouts 30-34 are the test)."""
         from ..sim import heldout_names, scene_names, scene_split
 
         if split == "heldout":
             return heldout_names(5)
+        if split == "development":
+            return [n for n in scene_names() if scene_split(n) in ("val", "test")]
         return [n for n in scene_names() if split is None or scene_split(n) == split]
 
     @classmethod

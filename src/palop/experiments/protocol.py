@@ -5,13 +5,15 @@ scenes with its spread.
 ```toml
 [experiment]
 name = "grid-methods"
-scenes = ["grid_1", "grid_2"]          # scene names, or the environment's splits (train, val, test, heldout)
+scenes = ["grid_1", "grid_2"]          # scene names, or the environment's splits (train, val, test, development, heldout)
 methods = ["paper", "palop"]           # shipped methods or method files (default: palop)
 detectors = ["gt"]                     # detector specs (gt -> variant gtd, learned -> nd), or {label = "spec"}
 seeds = [0]
 baseline = false                       # the offline baseline of each scene (trained on G-train)
+baseline_seeds = [0]                   # G-train draws of the baseline (its own spread; 0 is G's seed + 1000)
 [ablations]
-palop = "leave-one-out"                # palop minus each of its changes against paper; "add-one": paper plus each
+palop = "leave-one-out"                # palop minus each of its changes against paper; "add-one": paper plus each;
+                                       # ["leave-one-out", "add-one"]: both
 [run.env]                              # tables of the config tree, over every method
 name = "grid"
 ```
@@ -76,7 +78,7 @@ MOVED = {
     "pairs": "give [run.domain] pairs",
     "classifier": "give [run.classifier] (a table, or its spec string)",
 }
-KEYS = ("name", "scenes", "methods", "detectors", "seeds", "baseline", "baseline_method", "out")
+KEYS = ("name", "scenes", "methods", "detectors", "seeds", "baseline", "baseline_method", "baseline_seeds", "out")
 
 
 @dataclass
@@ -91,6 +93,8 @@ class ExperimentConfig:
     seeds: list[int] = field(default_factory=lambda: [0])
     baseline: bool = True
     baseline_method: str = ""  # whose classifier the offline baseline trains (default: the first method)
+    # the baseline's G-train draws: seed k trains on G-train drawn with G's seed + G_TRAIN_OFFSET + k
+    baseline_seeds: list[int] = field(default_factory=lambda: [0])
     out: str = "runs/experiments/experiment"
     ablations: dict[str, str] = field(default_factory=dict)  # method -> leave-one-out | add-one
     # method (or ablation variant) name -> its resolved run config
@@ -119,6 +123,7 @@ class ExperimentConfig:
         """What the experiment's config.json holds: its keys and every variant's resolved tree."""
         return {
             **{k: getattr(self, k) for k in ("name", "scenes", "methods", "seeds", "baseline", "out", "ablations")},
+            **({"baseline_seeds": self.baseline_seeds} if self.baseline_seeds != [0] else {}),
             "baseline_method": self.baseline_method or self.methods[0],
             "detectors": {k: asdict(v) for k, v in self.detectors.items()},
             "variants": self.variants,
@@ -159,6 +164,16 @@ def load_config(
     cfg.seeds = _typed(sec, "seeds", list, [0], at)
     cfg.baseline = _typed(sec, "baseline", bool, True, at)
     cfg.baseline_method = _typed(sec, "baseline_method", str, "", at)
+    cfg.baseline_seeds = _typed(sec, "baseline_seeds", list, [0], at)
+    if (
+        not cfg.baseline_seeds
+        or len(set(cfg.baseline_seeds)) != len(cfg.baseline_seeds)
+        or not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 1000 for x in cfg.baseline_seeds)
+    ):
+        raise ConfigError(
+            f"{at('experiment.baseline_seeds')}: [experiment] baseline_seeds must be distinct integers in 0..999, "
+            f"got {cfg.baseline_seeds}"
+        )
     if not cfg.methods or not all(isinstance(m, str) for m in cfg.methods) or len(set(cfg.methods)) < len(cfg.methods):
         raise ConfigError(f"{at('experiment.methods')}: [experiment] methods must be distinct method names or files")
     if (
@@ -195,18 +210,22 @@ def load_config(
     if not isinstance(abl, dict):
         raise ConfigError(f'{at("ablations")}: [ablations] must be a table: METHOD = "leave-one-out" or "add-one"')
     for m, spec in abl.items():
-        kind, against = (spec, "paper") if isinstance(spec, str) else (spec.get("kind"), spec.get("against", "paper"))
         if m not in loaded:
             raise ConfigError(f"{at('ablations.' + m)}: [ablations] {m}: not one of [experiment] methods")
-        try:
-            variants = ablations(loaded[m], load_method(against), kind)
-        except ConfigError as e:
-            raise ConfigError(f"{at('ablations.' + m)}: {e}") from None
-        for label, rc in variants.items():
-            lay = Layers()
-            lay.add(rc.to_dict(), f"[ablations] {m}")
-            cfg.method_configs[label] = with_run(lay, label)
-        cfg.ablations[m] = f"{kind} against {against}"
+        done = []
+        # one kind, a table {kind, against}, or a list of kinds (both ablations of one method)
+        for one in spec if isinstance(spec, list) else [spec]:
+            kind, against = (one, "paper") if isinstance(one, str) else (one.get("kind"), one.get("against", "paper"))
+            try:
+                variants = ablations(loaded[m], load_method(against), kind)
+            except (ConfigError, AttributeError) as e:
+                raise ConfigError(f"{at('ablations.' + m)}: {e}") from None
+            for label, rc in variants.items():
+                lay = Layers()
+                lay.add(rc.to_dict(), f"[ablations] {m}")
+                cfg.method_configs[label] = with_run(lay, label)
+            done.append(f"{kind} against {against}")
+        cfg.ablations[m] = "; ".join(done)
     envs = {rc.env.name for rc in cfg.method_configs.values()}
     if len(envs) > 1:
         raise ConfigError(
@@ -259,7 +278,8 @@ def _detectors(spec: Any, where: str) -> dict[str, DetectorConfig]:
 
 
 def expand_scenes(items: list[str], env: str = "household", where: str = "scenes") -> list[str]:
-    """Scene names and the environment's splits (``train``, ``val``, ``test``, ``heldout``) as scene
+    """Scene names and the environment's splits (``train``, ``val``, ``test``, ``development``: val and
+    test, ``heldout``) as scene
     names, each once; each name checked by the environment when it can say."""
     from ..registry import ENVIRONMENTS
 
@@ -268,7 +288,7 @@ def expand_scenes(items: list[str], env: str = "household", where: str = "scenes
     for sc in items:
         if not isinstance(sc, str):
             raise ConfigError(f"{where}: scene names are strings, got {sc!r}")
-        if sc in ("train", "val", "test", "heldout") and hasattr(cls, "scene_names"):
+        if sc in ("train", "val", "test", "development", "heldout") and hasattr(cls, "scene_names"):
             scenes += cls.scene_names(sc)
         else:
             if hasattr(cls, "check_scene"):
@@ -296,15 +316,23 @@ class Cell:
 
     @property
     def key(self) -> str:
-        """The cell's directory under the experiment's out: SCENE/VARIANT-SEED or SCENE/offline."""
-        return f"{self.scene}/{self.variant}-{self.seed}" if self.kind == "agent" else f"{self.scene}/offline"
+        """The cell's directory under the experiment's out: SCENE/VARIANT-SEED, SCENE/offline (the
+        baseline's first G-train draw) or SCENE/offline-K (draw K)."""
+        if self.kind == "agent":
+            return f"{self.scene}/{self.variant}-{self.seed}"
+        return f"{self.scene}/offline" if self.seed == 0 else f"{self.scene}/offline-{self.seed}"
+
+    @property
+    def train_gt(self) -> str:
+        """A baseline cell's G-train folder under the experiment's out (``SCENE/G-train``, ``-K``)."""
+        return f"{self.scene}/G-train" if self.seed == 0 else f"{self.scene}/G-train-{self.seed}"
 
 
 def plan_cells(cfg: ExperimentConfig) -> list[Cell]:
     """Every cell of the experiment, agent runs first, then the baselines."""
     cells = [Cell("agent", s, v, seed) for s in cfg.scenes for v in cfg.variants for seed in cfg.seeds]
     if cfg.baseline:
-        cells += [Cell("baseline", s, "offline", 0) for s in cfg.scenes]
+        cells += [Cell("baseline", s, "offline", k) for s in cfg.scenes for k in cfg.baseline_seeds]
     return cells
 
 
@@ -322,10 +350,13 @@ def cell_config(cfg: ExperimentConfig, cell: Cell) -> RunConfig:
 
 
 def _record(cfg: RunConfig, cell: Cell) -> dict:
-    """What a baseline cell depends on: the scene, G and the classifier; an agent cell: all of its tree."""
+    """What a baseline cell depends on: the scene, G, its G-train draw and the classifier; an agent cell:
+    all of its tree."""
     d = cfg.to_dict()
     if cell.kind == "baseline":
         d = {k: d[k] for k in ("env", "classifier", "groundtruth")}
+        if cell.seed:
+            d["baseline_seed"] = cell.seed
     return d
 
 
@@ -395,7 +426,7 @@ def _run_cell(cfg: ExperimentConfig, cell: Cell, cdir: RunDir, root: Path, progr
         gt = ground_truth_set(rc, root / cell.scene / "G")
         times["collect_gt"] = time.perf_counter() - t0
         t = time.perf_counter()
-        train_gt = ground_truth_set(rc, root / cell.scene / "G-train", seed=rc.groundtruth.train_seed)
+        train_gt = ground_truth_set(rc, root / cell.train_gt, seed=rc.groundtruth.train_seed + cell.seed)
         times["collect_train_gt"] = time.perf_counter() - t
         t = time.perf_counter()
         ev = offline_baseline(train_gt, gt, rc.classifier)
