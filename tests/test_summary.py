@@ -300,8 +300,9 @@ def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     assert "5 cells the folder has not" in r.output  # 6 shipped, kitchen_20 gtd-0 is the folder's
     s = json.loads((later / "summary.json").read_text())
     assert {v: s["variants"][v]["cells"] for v in s["variants"]} == {"gtd": 4, "nd": 1, "offline": 2}
-    k0 = [c for c in s["per_cell"] if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 0, "gtd")]
-    assert len(k0) == 1 and k0[0]["scores"]["f1_learned_pairs"] == pytest.approx(0.1)
+    assert "per_cell" not in s  # the per-cell scores are cells.csv's, stored once
+    k0 = [c for c in load_cells(later / "cells.csv") if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 0, "gtd")]
+    assert len(k0) == 1 and cell_scores(k0[0]["evaluation"])["f1_learned_pairs"] == pytest.approx(0.1)
     r = CliRunner().invoke(
         app, ["experiment", "summary", str(later), "--with", str(first / "cells.csv"), "--with-variant", "offline"]
     )
@@ -314,3 +315,24 @@ def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     assert (later / "table.tex").exists() and "cup" in (later / "table.csv").read_text()
     r = CliRunner().invoke(app, ["experiment", "summary", str(later), "--with", str(tmp_path / "nope.csv")])
     assert r.exit_code == 1 and "nope.csv: cannot read" in r.output
+
+
+def test_the_nested_bootstrap_redraws_seeds_within_scenes_and_pairs_with_the_baseline():
+    """Scenes redrawn, then each drawn scene's seeds: the interval holds the mean, is wider than the
+    scenes-only one when seeds disagree, collapses to the scenes-only one when they agree; a paired
+    difference redraws both sides within the same scenes."""
+    import numpy as np
+
+    from palop.evaluate.metrics import bootstrap_ci, nested_bootstrap_ci
+
+    rng = np.random.default_rng(4)
+    centre = rng.normal(0.8, 0.05, 12)
+    noisy = [list(c + rng.normal(0, 0.1, 3)) for c in centre]
+    lo, hi = nested_bootstrap_ci(noisy)
+    flat = bootstrap_ci([float(np.mean(g)) for g in noisy])
+    assert lo < np.mean([np.mean(g) for g in noisy]) < hi and hi - lo > flat[1] - flat[0]
+    same = [[c, c, c] for c in centre]
+    assert nested_bootstrap_ci(same) == pytest.approx(bootstrap_ci(list(centre)), abs=0.01)
+    d_lo, d_hi = nested_bootstrap_ci(noisy, against=[[x - 0.1 for x in g] for g in same])
+    assert d_lo < 0.1 < d_hi
+    assert nested_bootstrap_ci([[0.5, 0.6]]) is None

@@ -50,6 +50,37 @@ def bootstrap_ci(values, n: int = 2000, seed: int = 0) -> list[float] | None:
     return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
 
 
+def nested_bootstrap_ci(groups, n: int = 2000, seed: int = 0, against=None) -> list[float] | None:
+    """The 95% percentile interval of a mean over groups of each group's mean (scenes of seeds), by a
+    two-stage bootstrap: the groups drawn with replacement, then within each drawn group its values.
+
+    ``against`` (groups paired with ``groups``, e.g. the baseline's G-train draws of each scene): the
+    interval of the paired difference, each side's values redrawn within the same drawn group. None
+    below 2 groups."""
+    keep = [i for i, g in enumerate(groups) if len(g) and (against is None or len(against[i]))]
+    if len(keep) < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(keep), (n, len(keep)))
+
+    def means(gs) -> np.ndarray:
+        width = max(len(g) for g in gs)
+        vals = np.zeros((len(gs), width))
+        size = np.array([len(g) for g in gs], float)
+        for i, g in enumerate(gs):
+            vals[i, : len(g)] = g
+        chosen = picks  # (n, k): which group stands at each place
+        draws = np.floor(rng.random((n, len(gs), width)) * size[chosen][..., None]).astype(int)
+        live = np.arange(width)[None, None, :] < size[chosen][..., None]
+        picked = vals[chosen[..., None], draws] * live
+        return (picked.sum(axis=2) / size[chosen]).mean(axis=1)
+
+    m = means([np.asarray(groups[i], float) for i in keep])
+    if against is not None:
+        m = m - means([np.asarray(against[i], float) for i in keep])
+    return [float(np.percentile(m, 2.5)), float(np.percentile(m, 97.5))]
+
+
 def aggregate_scenes(results: list[dict]) -> dict:
     """Several scenes' results of one variant: |G| and |T| summed over the scenes where the pair was
     learned (|T|: what the scored models were trained on; ``T_final``: T at the runs' ends, every

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..evaluate.metrics import bootstrap_ci
+from ..evaluate.metrics import bootstrap_ci, nested_bootstrap_ci
 
 __all__ = [
     "cell_scores",
@@ -38,6 +38,7 @@ __all__ = [
     "read_cells_csv",
     "merge_cells",
     "pair_gap",
+    "pooled_by_property",
     "read_summaries",
     "render_compare",
     "render_gap",
@@ -87,6 +88,11 @@ def _scene_means(cs: list[dict], scenes: list[str], get) -> list[float]:
     return per_scene
 
 
+def _scene_values(cs: list[dict], scenes: list[str], get) -> list[list[float]]:
+    """Each scene's values (one a seed, or a G-train draw for the baseline), in ``scenes`` order."""
+    return [[x for c in cs if c["scene"] == sc and (x := get(c)) is not None] for sc in scenes]
+
+
 def _metric_row(cs: list[dict], scenes: list[str], get) -> dict:
     row: dict = {}
     for m in METRICS:
@@ -94,7 +100,21 @@ def _metric_row(cs: list[dict], scenes: list[str], get) -> dict:
         row[m] = float(np.mean(per_scene)) if per_scene else None
         row[m + "_ci95"] = bootstrap_ci(per_scene)
         row[m + "_scenes"] = len(per_scene)
+        if len({c["seed"] for c in cs}) > 1:  # scenes and, within each, its seeds (or G-train draws)
+            row[m + "_ci95_seeds"] = nested_bootstrap_ci(
+                _scene_values(cs, scenes, lambda c, m=m: (get(c) or {}).get(m))
+            )
     return row
+
+
+def _seed_means(cs: list[dict]) -> dict:
+    """Per seed: each metric's mean over the scenes that seed ran (the spread the seeds give)."""
+    out: dict = {}
+    for seed in sorted({c["seed"] for c in cs}):
+        mine = [c for c in cs if c["seed"] == seed]
+        vals = {m: [c["scores"][m] for c in mine if c["scores"].get(m) is not None] for m in METRICS}
+        out[str(seed)] = {m: float(np.mean(v)) if v else None for m, v in vals.items()}
+    return out
 
 
 def summarize(cells: list[dict]) -> dict:
@@ -112,6 +132,8 @@ def summarize(cells: list[dict]) -> dict:
         row["by_property"] = {
             q: _metric_row(cs, scenes, lambda c, q=q: c["scores"].get("by_property", {}).get(q)) for q in props
         }
+        if row["seeds"] > 1:
+            row["per_seed"] = _seed_means(cs)
         out[v] = row
     return out
 
@@ -136,7 +158,32 @@ def compare(cells: list[dict], variant: str, against: str = "offline") -> dict |
         out[m] = float(np.mean(diffs)) if diffs else None
         out[m + "_ci95"] = bootstrap_ci(diffs)
         out[m + "_at_least_as_good"] = sum(d >= 0 for d in diffs)
+        mine = [c for c in cells if c["variant"] == variant]
+        theirs = [c for c in cells if c["variant"] == against]
+        if len({c["seed"] for c in mine}) > 1 or len({c["seed"] for c in theirs}) > 1:
+            out[m + "_ci95_seeds"] = nested_bootstrap_ci(
+                _scene_values(mine, scenes, lambda c, m=m: c["scores"][m]),
+                against=_scene_values(theirs, scenes, lambda c, m=m: c["scores"][m]),
+            )
     return out
+
+
+def pooled_by_property(cells: list[dict]) -> dict:
+    """Per variant and property, as the paper's Table 2 pools: precision, recall and F1 over every
+    (scene, seed, pair) entry of the property that was learned, weighted by |G|, and how many entries.
+    (``summarize``'s ``by_property`` is the mean over scenes instead.) Cells need their evaluation."""
+    out: dict = {}
+    for c in cells:
+        for k, r in c.get("evaluation", {}).get("pairs", {}).items():
+            if r.get("G", 0) > 0 and r.get("precision") is not None:
+                out.setdefault(c["variant"], {}).setdefault(k.split(":", 1)[1], []).append(r)
+    return {
+        v: {
+            q: {"entries": len(rows), **{m: _weighted(rows, m) for m in ("precision", "recall", "f1")}}
+            for q, rows in sorted(props.items())
+        }
+        for v, props in sorted(out.items())
+    }
 
 
 def write_tables(root: Path, cells: list[dict]) -> dict:
@@ -168,12 +215,14 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
         c.setdefault("scores", cell_scores(c["evaluation"]))
     variants = sorted({c["variant"] for c in cells})
     summary = {
-        "how": "per cell, then the mean over seeds a scene, then over scenes; 95% intervals by bootstrap over scenes",
+        "how": "per cell, then the mean over seeds a scene, then over scenes; 95% intervals by bootstrap over "
+        "scenes (_ci95) and, with several seeds, over scenes and the seeds within each (_ci95_seeds); "
+        "the per-cell scores are cells.csv's",
         "variants": summarize(cells),
         "against_offline": {
             v: r for v in variants if v != "offline" and (r := compare(cells, v, "offline")) is not None
         },
-        "per_cell": [{k: c[k] for k in ("scene", "seed", "variant", "scores")} for c in cells],
+        "pooled_by_property": pooled_by_property(cells),
     }
     from ..safeio import atomic_file, atomic_write
 
