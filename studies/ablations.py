@@ -1,0 +1,83 @@
+"""What each change of a method is worth: both ablations of an experiment, paired by scene.
+
+Takes an experiment folder (or its cells.csv; ``--with CSV`` adds cells shipped from earlier shards)
+that ran ``[ablations] palop = ["leave-one-out", "add-one"]`` (``experiments/development.toml``) and
+prints, per change and detector, the leave-one-out effect (palop minus palop-without-it) and the
+add-one effect (paper-plus-it minus paper) on F1 over all present pairs and on precision: the mean
+over the scenes both variants finished, its 95% bootstrap interval over scenes, and in how many
+scenes the change helped. Writes the figures as JSON (``--out``; default a scratch file).
+
+    python studies/ablations.py runs/experiments/development [--with CSV ...] [--out FILE] [--save]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from _common import result_line, write_json  # noqa: E402
+
+from palop.experiments.summary import cell_scores, compare, load_cells, merge_cells  # noqa: E402
+
+METRICS = ("f1_all_present_pairs", "precision")
+
+
+def effects(cells: list[dict], method: str = "palop", against: str = "paper") -> dict:
+    """Per detector and change: the two ablations' paired differences (see the module's doc)."""
+    for c in cells:
+        c.setdefault("scores", cell_scores(c["evaluation"]))
+    variants = {c["variant"] for c in cells}
+    out: dict = {}
+    for v in sorted(variants):
+        m = re.fullmatch(rf"{method}-minus-(.+)-(\w+)", v)
+        if m:
+            change, det = m.groups()
+            r = compare(cells, f"{method}-{det}", v)
+            out.setdefault(det, {}).setdefault(change, {})["leave_one_out"] = r
+        m = re.fullmatch(rf"{against}-plus-(.+)-(\w+)", v)
+        if m:
+            change, det = m.groups()
+            r = compare(cells, v, f"{against}-{det}")
+            out.setdefault(det, {}).setdefault(change, {})["add_one"] = r
+    return out
+
+
+def _fmt(r: dict | None, m: str) -> str:
+    if not r or r.get(m) is None:
+        return "-"
+    ci = r.get(m + "_ci95")
+    iv = f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""
+    return f"{r[m]:+.3f}{iv} ({r[m + '_at_least_as_good']}/{r['scenes']})"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folder", type=Path, help="an experiment folder, or a cells.csv")
+    ap.add_argument("--with", dest="extra", type=Path, action="append", default=[], help="cells.csv of other shards")
+    ap.add_argument(
+        "--out", type=Path, default=Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "ablations.json"
+    )
+    a, _ = ap.parse_known_args()
+    cells = load_cells(a.folder)
+    for extra in a.extra:
+        cells, _n = merge_cells(cells, load_cells(extra))
+    res = effects(cells)
+    print(
+        f"{'detector':8s} {'change':12s} {'leave-one-out F1 all':>32s} {'add-one F1 all':>32s} {'leave-one-out P':>32s}"
+    )
+    for det, changes in res.items():
+        for ch, r in changes.items():
+            lo, ad = r.get("leave_one_out"), r.get("add_one")
+            print(
+                f"{det:8s} {ch:12s} {_fmt(lo, METRICS[0]):>32s} {_fmt(ad, METRICS[0]):>32s} {_fmt(lo, METRICS[1]):>32s}"
+            )
+    scenes = sorted({c["scene"] for c in cells})
+    write_json(a.out, {"scenes": scenes, "cells": len(cells), "effects": res})
+    print(result_line(scenes=len(scenes), cells=len(cells)))
+
+
+if __name__ == "__main__":
+    main()
