@@ -135,3 +135,26 @@ def test_the_shipped_weights_find_objects_in_a_validation_scene():
         obs = env.step("RotateLeft")
     env.close()
     assert total >= 5 and found / total >= 0.5, (found, total)
+
+
+def test_a_repeated_frame_is_detected_once_and_gives_the_same_detections():
+    from types import SimpleNamespace
+
+    from palop.perception.learned import PACKAGED_WEIGHTS, LearnedDetector
+
+    det = LearnedDetector(PACKAGED_WEIGHTS, score=0.05)
+    calls = []
+    model = det.model
+    det.model = lambda xs: calls.append(1) or model(xs)  # type: ignore[assignment]
+    rng = np.random.default_rng(0)
+    a = SimpleNamespace(rgb=rng.integers(0, 255, (96, 128, 3), dtype=np.uint8))
+    b = SimpleNamespace(rgb=a.rgb.copy())
+    b.rgb[0, 0, 0] ^= 1  # one value apart: another frame
+    first, again = det.detect(a), det.detect(a)
+    det.detect(b)
+    assert len(calls) == 2 and det.memo_hits == 1
+    assert [(d.type, d.box, d.score) for d in first] == [(d.type, d.box, d.score) for d in again]
+    assert all(np.array_equal(d.mask, e.mask) for d, e in zip(first, again))
+    det.memo_size = 0
+    det.detect(b)
+    assert len(calls) == 3

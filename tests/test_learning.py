@@ -555,3 +555,24 @@ def test_an_incomplete_ground_truth_set_is_refused_and_training_takes_the_runs_l
     with RunDir(tmp_path / "run").lock():
         with pytest.raises(RunLockedError, match="pid"):
             train_run(tmp_path / "run")
+
+
+def test_crops_with_the_same_pixels_go_through_the_backbone_once():
+    """Two crop files of one view (a pose the agent came back to) share one backbone pass; every key
+    gets features, and those of a distinct crop are its own."""
+    import numpy as np
+
+    from palop.learn.classifiers import FeatureCache
+
+    cache = FeatureCache(96, 1)
+    seen = []
+    net = cache.net()
+    cache._net = lambda x: seen.append(len(x)) or net(x)
+    rng = np.random.default_rng(1)
+    a, b = (rng.integers(0, 255, (40, 30, 3), dtype=np.uint8) for _ in range(2))
+    crops = {"a1": a, "a2": a.copy(), "b": b, "a3": a.copy()}
+    f = cache.features(list(crops), lambda ks: [crops[k] for k in ks])
+    assert sum(seen) == 2  # a and b, once each
+    assert np.array_equal(f[0], f[1]) and np.array_equal(f[0], f[3]) and not np.array_equal(f[0], f[2])
+    cache.features(["a4"], lambda ks: [a.copy()])  # a later call finds the pixels too
+    assert sum(seen) == 2 and cache.has("a4")

@@ -247,3 +247,37 @@ def test_the_segmentation_pass_leaves_out_only_geoms_it_cannot_see():
     finally:
         Offscreen._cull = cull  # type: ignore[method-assign]
     assert sum(left_out) > 0  # the check saw geoms left out
+
+
+def test_a_repeated_view_comes_from_the_frame_memo_with_the_pixels_a_render_gives():
+    """Back at a pose it left with the scene unchanged, the sim answers from its memo: the same RGB,
+    depth and instances a fresh render gives, as copies; a changed property is a new view."""
+    import palop.sim.house as house
+
+    env = make("household")
+    env.reset(0, "kitchen_21")
+    sim = env.world
+    first = sim.render()
+    env.step("RotateLeft")
+    env.step("RotateRight")
+    hits = sim.frame_hits
+    again = sim.render()
+    assert sim.frame_hits > hits
+    memo, house.FRAME_MEMO = house.FRAME_MEMO, 0
+    try:
+        fresh = sim.render()
+    finally:
+        house.FRAME_MEMO = memo
+    for a, b, c in ((first.rgb, again.rgb, fresh.rgb), (first.depth, again.depth, fresh.depth),
+                    (first.instance, again.instance, fresh.instance)):
+        assert np.array_equal(a, b) and np.array_equal(b, c)
+    again.rgb[:] = 0  # a caller's change to its frame does not reach the memo
+    assert np.array_equal(sim.render().rgb, fresh.rgb)
+    i = next(k for k, o in enumerate(sim.objects) if np.any(first.instance == k) and o.props)
+    prop = next(iter(sim.objects[i].props))
+    sim.set_properties(i, {prop: not sim.objects[i].props[prop]})
+    hits = sim.frame_hits
+    changed = sim.render()
+    assert sim.frame_hits == hits  # not a repeat: rendered anew
+    assert not np.array_equal(changed.rgb, fresh.rgb)
+    env.close()

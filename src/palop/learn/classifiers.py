@@ -176,6 +176,7 @@ class FeatureCache:
             raise ConfigError(f"layers must be one of {', '.join(LAYERS)}, got {layers!r}")
         self.size, self.threads, self.layers = input_size, threads, layers
         self.feats: dict[str, np.ndarray] = {}
+        self.by_pixels: dict[bytes, np.ndarray] = {}  # the same arrays, by the crop's pixels
         self._net = None
 
     @classmethod
@@ -212,17 +213,42 @@ class FeatureCache:
 
     def features(self, keys: Sequence[str], images: Callable[[list[str]], list[np.ndarray]]) -> np.ndarray:
         """Pooled features of the crops ``keys`` (computed for the missing ones only)."""
+        import hashlib
+
         torch = _torch()
         missing = [k for k in dict.fromkeys(keys) if k not in self.feats]
         old = torch.get_num_threads()
         torch.set_num_threads(self.threads)
+        pending: dict[bytes, tuple[list[str], np.ndarray]] = {}  # pixels -> the crops that have them
+
+        def run(batch: list[tuple[bytes, tuple[list[str], np.ndarray]]]) -> None:
+            x = torch.from_numpy(preprocess([im for _, (_, im) in batch], self.size))
+            for (h, (ks, _)), v in zip(batch, self.net()(x).numpy()):
+                self.by_pixels[h] = v
+                for k in ks:
+                    self.feats[k] = v
+
         try:
             for i in range(0, len(missing), BATCH):
                 ks = missing[i : i + BATCH]
-                x = torch.from_numpy(preprocess(images(ks), self.size))
-                f = self.net()(x).numpy()
-                for k, v in zip(ks, f):
-                    self.feats[k] = v
+                for k, im in zip(ks, images(ks)):
+                    # an agent sees the same view again (a pose it came back to): a crop with the same
+                    # pixels as one computed has its features; the backbone runs once a distinct crop
+                    a = np.ascontiguousarray(im)
+                    h = hashlib.blake2b(a.data, digest_size=16, person=str(a.shape).encode()[:16]).digest()
+                    if h in self.by_pixels:
+                        self.feats[k] = self.by_pixels[h]
+                    elif h in pending:
+                        pending[h][0].append(k)
+                    else:
+                        pending[h] = ([k], a)
+                while len(pending) >= BATCH:  # the oldest first
+                    batch = [(h, pending[h]) for h in list(pending)[:BATCH]]
+                    for h, _ in batch:
+                        del pending[h]
+                    run(batch)
+            if pending:
+                run(list(pending.items()))
         finally:
             torch.set_num_threads(old)
         return np.stack([self.feats[k] for k in keys]) if keys else np.zeros((0, LAYER_DIMS[self.layers]), np.float32)

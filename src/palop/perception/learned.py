@@ -271,6 +271,10 @@ def load_detector(weights: Path, fuse: bool = True):
     return model, data["categories"], data["size"]
 
 
+#: frames whose detections a LearnedDetector keeps (a few KB each: boxes, scores, labels)
+MEMO_FRAMES = 512
+
+
 class LearnedDetector(Detector):
     """``--detector learned[:WEIGHTS]``: boxes and types from palop's trained FCOS; the mask is the box."""
 
@@ -290,20 +294,45 @@ class LearnedDetector(Detector):
         self.score = score
         self.model.score_thresh = score
         self.threads = threads
+        # the network's answers of the latest frames, keyed by their pixels: an agent sees the same
+        # frame again and again (back at a pose it left, the scene unchanged: 40% of an episode's
+        # frames), and the same pixels give the same answer, so a repeat costs a hash, not a pass
+        self._memo: OrderedDict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self.memo_size = MEMO_FRAMES
+        self.memo_hits = 0
 
-    def detect(self, obs) -> list[Detection]:
+    def _raw(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Boxes, scores and labels of one frame (from the memo when these pixels were seen lately)."""
+        import hashlib
+
+        rgb = np.ascontiguousarray(rgb)
+        key = hashlib.blake2b(rgb.data, digest_size=16, person=str(rgb.shape).encode()[:16]).digest()
+        hit = self._memo.get(key) if self.memo_size > 0 else None
+        if hit is not None:
+            self._memo.move_to_end(key)
+            self.memo_hits += 1
+            return hit
         torch = self.torch
         old = torch.get_num_threads()
         torch.set_num_threads(self.threads)
         try:
-            x = torch.from_numpy(np.ascontiguousarray(obs.rgb)).permute(2, 0, 1).float() / 255.0
+            x = torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0
             with torch.inference_mode():
                 out = self.model([x])[0]
         finally:
             torch.set_num_threads(old)
+        raw = (out["boxes"].numpy(), out["scores"].numpy(), out["labels"].numpy())
+        if self.memo_size > 0:
+            self._memo[key] = raw
+            while len(self._memo) > self.memo_size:
+                self._memo.popitem(last=False)
+        return raw
+
+    def detect(self, obs) -> list[Detection]:
+        boxes, scores, labels = self._raw(obs.rgb)
         h, w = obs.rgb.shape[:2]
         dets = []
-        for b, s, lab in zip(out["boxes"].numpy(), out["scores"].numpy(), out["labels"].numpy()):
+        for b, s, lab in zip(boxes, scores, labels):
             x0, y0 = max(int(b[0]), 0), max(int(b[1]), 0)
             x1, y1 = min(int(math.ceil(b[2])), w), min(int(math.ceil(b[3])), h)
             if x1 - x0 < 2 or y1 - y0 < 2 or not 1 <= lab <= len(self.categories):

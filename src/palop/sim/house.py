@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,8 @@ __all__ = ["SimConfig", "HouseSim", "Frame", "OBJECT_ACTIONS", "NAV_ACTIONS"]
 
 OBJECT_ACTIONS = {a: (prop, i == 0) for prop, pair in ACTIONS.items() for i, a in enumerate(pair)}
 NAV_ACTIONS = MOVES
+#: frames a HouseSim keeps to answer a repeated view without rendering (about 0.55 MB each at 224 px)
+FRAME_MEMO = 64
 ALREADY = {
     ("is_open", True): "already open",
     ("is_open", False): "already closed",
@@ -138,6 +141,8 @@ class HouseSim:
         for i, o in enumerate(self.objects):
             self.geom_obj[o.geoms] = i
         self.pose = np.zeros(4)  # x, y, yaw (deg), horizon (deg, down positive)
+        self._frames: OrderedDict[bytes, tuple] = OrderedDict()  # the latest frames, by _visual_key
+        self.frame_hits = 0
         self.initial_props = [dict(o.props) for o in self.objects]
         self._apply_all()
 
@@ -234,7 +239,47 @@ class HouseSim:
         fwd = np.array([math.cos(pr) * math.cos(yr), math.cos(pr) * math.sin(yr), math.sin(pr)])
         return eye, fwd
 
+    def _visual_key(self) -> bytes:
+        """A digest of everything a frame's pixels depend on that can change in a scene: the agent's
+        pose, the colours and lights property values set, the joints and the bodies' placements."""
+        import hashlib
+
+        m, d = self.model, self.data
+        h = hashlib.blake2b(digest_size=16)
+        for a in (self.pose, m.geom_rgba, m.light_active, d.qpos, d.geom_xpos, d.geom_xmat):
+            h.update(np.ascontiguousarray(a).data)
+        h.update(bytes([bool(self.cfg.renderDepthImage), bool(self.cfg.renderInstanceSegmentation)]))
+        return h.digest()
+
     def render(self) -> Frame:
+        """The agent's view now. A view rendered lately is not rendered again: an agent comes back to a
+        pose it left with the scene unchanged (a third of an episode's frames), and the same state gives
+        the same pixels (copies of the kept frame, keyed by :meth:`_visual_key`)."""
+        key = self._visual_key() if FRAME_MEMO > 0 else b""
+        hit = self._frames.get(key) if key else None
+        if hit is not None:
+            self._frames.move_to_end(key)
+            self.frame_hits += 1
+            rgb, depth, inst = hit
+            return Frame(
+                rgb.copy(),
+                None if depth is None else depth.copy(),
+                None if inst is None else inst.copy(),
+                self.intrinsics(),
+                self.cam_to_world(),
+            )
+        frame = self._render()
+        if key:
+            self._frames[key] = (
+                frame.rgb.copy(),
+                None if frame.depth is None else frame.depth.copy(),
+                None if frame.instance is None else frame.instance.copy(),
+            )
+            while len(self._frames) > FRAME_MEMO:
+                self._frames.popitem(last=False)
+        return frame
+
+    def _render(self) -> Frame:
         eye, fwd = self._camera()
         dist = 1.0
         self.cam.lookat[:] = eye + fwd * dist
