@@ -73,6 +73,7 @@ nav:
   - Results:
       - The protocol and its tables: results.md
       - "The pre-registered protocol (held-out layouts)": results/final/protocol.md
+      - "Development: the ablations (40 scenes)": results/ablations.md
       - History of the runs: results/history.md
       - Development on the validation scenes: results/development.md
   - Benchmarks: benchmarks.md

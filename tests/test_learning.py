@@ -458,6 +458,40 @@ def test_replaying_a_ground_truth_set_gives_its_poses_and_every_objects_values(l
     assert other["poses"] != r["poses"]
 
 
+def test_the_natural_ground_truth_design_keeps_values_and_changes_one_at_a_time(tmp_path):
+    """design = "natural": the scene's own values first, then one object's property every
+    NATURAL_CHANGE poses, every other value kept; free poses; the same draws again from the seed;
+    a collection in that design reads back with those labels, and an unknown design is refused."""
+    from palop.envs import make
+    from palop.errors import ConfigError
+    from palop.evaluate.groundtruth import NATURAL_CHANGE, collect_gt, replay_gt
+    from palop.learn import Dataset
+
+    r = replay_gt("kitchen_21", poses=4 * NATURAL_CHANGE, seed=5, design="natural")
+    assert replay_gt("kitchen_21", poses=4 * NATURAL_CHANGE, seed=5, design="natural") == r
+    env = make("household", scene="kitchen_21")
+    env.reset(seed=5)
+    start = {o["objectId"]: o["properties"] for o in env.ground_truth()}
+    assert r["values"][0] == start
+    for k in range(1, len(r["values"])):
+        a, b = r["values"][k - 1], r["values"][k]
+        changed = [(i, p) for i in a for p in a[i] if a[i][p] != b[i][p]]
+        assert len(changed) == (1 if k % NATURAL_CHANGE == 0 else 0), (k, changed)
+    assert all(env.is_free(x, y) for x, y in r["poses"])
+    env.close()
+    assert r["poses"] != replay_gt("kitchen_21", poses=4 * NATURAL_CHANGE, seed=5)["poses"]
+    counts = collect_gt("kitchen_21", tmp_path / "g", poses=2 * NATURAL_CHANGE, seed=5, design="natural")
+    assert counts
+    G = Dataset(tmp_path / "g")
+    try:
+        for s in G.samples():
+            assert r["values"][s.step][s.const][s.prop] == s.positive
+    finally:
+        G.close()
+    with pytest.raises(ConfigError, match="unknown ground-truth design 'nice'"):
+        collect_gt("kitchen_21", tmp_path / "h", poses=2, design="nice")
+
+
 def test_report_renders_in_a_browser(learned_run, tmp_path):
     import shutil
 

@@ -278,6 +278,16 @@ def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
     (tmp_path / "other.csv").write_text("a,b\n1,2\n")
     with pytest.raises(ConfigError, match=r"other\.csv:1: not a palop cells\.csv"):
         load_cells(tmp_path / "other.csv")
+    import gzip
+
+    packed = tmp_path / "packed"
+    packed.mkdir()
+    (packed / "cells.csv.gz").write_bytes(gzip.compress((root / "cells.csv").read_bytes(), mtime=0))
+    for where in (packed / "cells.csv.gz", packed):  # compressed, as a file or in its folder
+        assert summarize([{**c, "scores": cell_scores(c["evaluation"])} for c in load_cells(where)]) == s["variants"]
+    (tmp_path / "cut.csv.gz").write_bytes((packed / "cells.csv.gz").read_bytes()[:40])
+    with pytest.raises(ConfigError, match=r"cut\.csv\.gz: not a readable cells\.csv\.gz"):
+        load_cells(tmp_path / "cut.csv.gz")
 
 
 def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):

@@ -68,6 +68,12 @@ def collect_gt_cmd(
     poses: int = typer.Option(600, "--poses", min=1, help="random poses to take"),
     seed: int = typer.Option(G_SEED, "--seed", min=0, max=2**31 - 1, help="a different seed gives a disjoint set"),
     env: str = typer.Option("household", "--env", help="a simulator environment (see `palop envs`)"),
+    design: str = typer.Option(
+        "redraw",
+        "--design",
+        help="redraw (the paper's: every object's values drawn again every 5 poses) or natural "
+        "(the scene's values kept, one object's property changed every 25 poses)",
+    ),
 ) -> None:
     """Collect a ground-truth set G[t,p] of a scene: random poses, labels from the simulator."""
     from rich.progress import Progress
@@ -82,6 +88,7 @@ def collect_gt_cmd(
             poses=poses,
             seed=seed,
             env=env,
+            design=design,
             progress=lambda k, n, s: bar.update(task, completed=k, description=f"poses ({s} crops)"),
         )
     typer.echo(f"wrote {out}: {sum(counts.values())} samples over {len({k.rsplit(':', 1)[0] for k in counts})} pairs")

@@ -51,8 +51,10 @@ def collect_gt(
     run: str = "gt",
     env: str = "household",
     settings: dict | None = None,
+    design: str = "redraw",
 ) -> dict:
     """Collect G for one scene of environment ``env`` into ``out``; returns counts per (type, prop, value).
+    ``design`` is how poses and values are drawn (:func:`gt_views`: the paper's ``redraw``, or ``natural``).
 
     The environment must be a :class:`~palop.envs.base.SimulatorEnv` (it sets property values and
     says which hold); ``settings`` are its own, beside the image size and field of view (unset: the
@@ -64,6 +66,8 @@ def collect_gt(
     out = Path(out)
     if RunDir(out).dataset.exists():
         raise ConfigError(f"{out} already holds a dataset; choose another --out")
+    if design not in DESIGNS:
+        raise ConfigError(f"unknown ground-truth design {design!r}; one of {', '.join(DESIGNS)}")
     rng = np.random.default_rng(seed)  # gt_views draws everything from it: replay_gt replays it
     size = {k: v for k, v in (("width", width), ("height", height), ("fieldOfView", fov)) if v is not None}
     sim = make(env, scene=scene, **size, **(settings or {}))
@@ -75,7 +79,7 @@ def collect_gt(
     try:
         sim.reset(seed=seed)
         objs = sim.ground_truth()
-        for k, _, (x, y, yaw, hor) in gt_views(sim, objs, rng, poses, reshuffle, aim_fraction):
+        for k, _, (x, y, yaw, hor) in gt_views(sim, objs, rng, poses, reshuffle, aim_fraction, design):
             obs = sim.step(
                 {
                     "action": "Teleport",
@@ -131,12 +135,33 @@ def collect_gt(
         sim.close()
 
 
-def gt_views(sim, objs: list[dict], rng, poses: int, reshuffle: int = 5, aim_fraction: float = 0.7):
+DESIGNS = ("redraw", "natural")
+#: ``design = "natural"``: poses between two changes of one object's property
+NATURAL_CHANGE = 25
+
+
+def gt_views(
+    sim, objs: list[dict], rng, poses: int, reshuffle: int = 5, aim_fraction: float = 0.7, design: str = "redraw"
+):
     """G's random navigation, drawn from ``rng`` and nothing else: for each pose ``k``, (k, the new
-    property values of every object when they are drawn again (every ``reshuffle`` poses; set on
-    ``sim`` at once) or None, (x, y, heading, horizon)). Nothing is rendered here (``sim`` answers
-    ``bounds``, ``is_free``, ``camera_height`` and ``set_properties``), so :func:`replay_gt` gets
-    the same poses and values without rendering."""
+    property values of every object when they change (set on ``sim`` at once) or None, (x, y,
+    heading, horizon)). Nothing is rendered here (``sim`` answers ``bounds``, ``is_free``,
+    ``camera_height`` and ``set_properties``), so :func:`replay_gt` gets the same poses and values
+    without rendering.
+
+    ``design = "redraw"`` is the paper's G: every ``reshuffle`` poses the values of every object are
+    drawn again (even odds), and most poses (``aim_fraction``) look at a chosen object from 0.5-2 m.
+    ``design = "natural"`` is a house in use, for a check that a method's figures do not hang on
+    that design: the objects keep the values the scene starts with, save that every
+    ``NATURAL_CHANGE`` poses one object, drawn at random, has one property set to its other value
+    (values persist, one change at a time, each object's other properties as they were); a pose
+    is a free position drawn over the whole room, looking at an object within 2.5 m of it
+    (within 45 degrees) when there is one, else anywhere."""
+    if design not in DESIGNS:
+        raise ConfigError(f"unknown ground-truth design {design!r}; one of {', '.join(DESIGNS)}")
+    if design == "natural":
+        yield from _natural_views(sim, objs, rng, poses)
+        return
     x0, y0, x1, y1 = sim.bounds()
     for k in range(poses):
         values = None
@@ -164,6 +189,41 @@ def gt_views(sim, objs: list[dict], rng, poses: int, reshuffle: int = 5, aim_fra
         yield k, values, (float(x), float(y), float(yaw), float(hor))
 
 
+def _natural_views(sim, objs: list[dict], rng, poses: int):
+    """``design = "natural"`` of :func:`gt_views`."""
+    x0, y0, x1, y1 = sim.bounds()
+    can_hold = getattr(sim, "can_hold", None)
+    cur = {o["objectId"]: dict(o["properties"]) for o in objs}
+    changeable = [o for o in objs if o["properties"]]
+    for k in range(poses):
+        values = None
+        if k == 0:
+            values = {i: dict(v) for i, v in cur.items()}
+        elif k % NATURAL_CHANGE == 0 and changeable:
+            for _ in range(16):  # an object and a property whose other value the object can hold
+                o = changeable[int(rng.integers(len(changeable)))]
+                p = sorted(o["properties"])[int(rng.integers(len(o["properties"])))]
+                new = {**cur[o["objectId"]], p: not cur[o["objectId"]][p]}
+                if can_hold is None or can_hold(o["objectType"], new):
+                    cur[o["objectId"]] = new
+                    sim.set_properties(o["objectId"], new)
+                    values = {i: dict(v) for i, v in cur.items()}
+                    break
+        for _ in range(200):
+            x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+            if sim.is_free(x, y):
+                break
+        near = [o for o in objs if math.hypot(o["position"][0] - x, o["position"][1] - y) <= 2.5]
+        if near:
+            tgt = near[int(rng.integers(len(near)))]["position"]
+            yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-45, 45)
+            hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
+            hor = float(np.clip(hor + rng.uniform(-15, 15), -30, 60))
+        else:
+            yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
+        yield k, values, (float(x), float(y), float(yaw), float(hor))
+
+
 def _draw(sim, o: dict, rng) -> dict[str, bool]:
     """Each property of ``o`` true or false with even odds, drawn again while the simulator says the
     object cannot hold the combination (``can_hold``; a simulator without it holds any)."""
@@ -183,6 +243,7 @@ def replay_gt(
     aim_fraction: float = 0.7,
     env: str = "household",
     settings: dict | None = None,
+    design: str = "redraw",
 ) -> dict:
     """What :func:`collect_gt` with these arguments did, without rendering: ``objects`` (each object's
     metadata after the reset: id, type, position), ``values`` (per pose, every object's property
@@ -197,7 +258,7 @@ def replay_gt(
         objs = sim.ground_truth()
         cur = {o["objectId"]: dict(o["properties"]) for o in objs}
         values, where = [], []
-        for _, new, pose in gt_views(sim, objs, rng, poses, reshuffle, aim_fraction):
+        for _, new, pose in gt_views(sim, objs, rng, poses, reshuffle, aim_fraction, design):
             cur = new if new is not None else cur
             values.append(cur)
             where.append(pose[:2])

@@ -19,6 +19,7 @@ the |T| the scored model was trained on, P, R, F1.
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ __all__ = [
     "read_summaries",
     "render_compare",
     "render_gap",
+    "render_ablations",
     "METRICS",
 ]
 
@@ -334,18 +336,28 @@ CELLS_CSV_OPTIONAL = ("G_objects", "T_objects")
 
 
 def read_cells_csv(path: Path) -> list[dict]:
-    """The cells of a ``cells.csv`` (:func:`write_summary`'s, e.g. one shipped under ``docs/results``)
-    as :func:`load_cells` gives them: one dict per (scene, seed, variant) with the pairs' rows as its
-    evaluation. A malformed row raises :class:`~palop.errors.ConfigError` naming the file and line."""
+    """The cells of a ``cells.csv`` or ``cells.csv.gz`` (:func:`write_summary`'s, e.g. one shipped
+    under ``docs/results``) as :func:`load_cells` gives them: one dict per (scene, seed, variant) with
+    the pairs' rows as its evaluation. A malformed row raises :class:`~palop.errors.ConfigError`
+    naming the file and line."""
     from ..errors import ConfigError
 
     path = Path(path)
-    floats = ("precision", "recall", "f1")
-    cells: dict[tuple, dict] = {}
-    try:
-        fh = open(path, newline="")
+    try:  # a shipped one may be compressed (cells.csv.gz)
+        fh = gzip.open(path, "rt", newline="") if path.suffix == ".gz" else open(path, newline="")
     except OSError as e:
         raise ConfigError(f"{path}: cannot read ({e.strerror})") from e
+    try:
+        return _read_cells(path, fh)
+    except (OSError, EOFError) as e:  # a damaged .gz: gzip.BadGzipFile, or cut short
+        raise ConfigError(f"{path}: not a readable cells.csv.gz ({e})") from e
+
+
+def _read_cells(path: Path, fh) -> list[dict]:
+    from ..errors import ConfigError
+
+    floats = ("precision", "recall", "f1")
+    cells: dict[tuple, dict] = {}
     with fh:
         reader = csv.DictReader(fh)
         missing = [c for c in CELLS_CSV_COLUMNS if c not in (reader.fieldnames or [])]
@@ -389,12 +401,14 @@ def load_cells(root: Path) -> list[dict]:
     from ..errors import ConfigError
 
     root = Path(root)
-    if root.is_file() and root.suffix == ".csv":
+    if root.is_file() and root.name.endswith((".csv", ".csv.gz")):
         return read_cells_csv(root)
     if not root.is_dir():
         raise ConfigError(f"{root}: not an experiment folder (give the [experiment] out of a config) nor a cells.csv")
-    if not any(root.glob("*/*/done.json")) and (root / "cells.csv").is_file():
-        return read_cells_csv(root / "cells.csv")
+    if not any(root.glob("*/*/done.json")):
+        for name in ("cells.csv", "cells.csv.gz"):
+            if (root / name).is_file():
+                return read_cells_csv(root / name)
     cells = []
     for done in sorted(root.glob("*/*/done.json")):
         try:
@@ -458,6 +472,35 @@ def render_runs(named: list[tuple[str, dict]]) -> str:
             f"{_fig(g, 'precision')} | {_fig(g, 'recall')} | {_fig(vs_o, 'f1_all_present_pairs', True)} | "
             f"{cells(n)} | {_fig(n, 'coverage')} | {nd_pr} | {_fig(o, 'f1_all_present_pairs')} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+def render_ablations(ablations: dict) -> str:
+    """Both ablations of a method as Markdown, from ``studies/ablations.py``'s JSON (``effects``: per
+    detector and change, ``leave_one_out`` = the method minus the method without the change, and
+    ``add_one`` = the paper's method with it minus without): each change's mean paired difference in
+    F1 over all present pairs and in precision, its 95% interval over scenes, and in how many scenes
+    the change did at least as well."""
+
+    def cell(r: dict | None, m: str) -> str:
+        if not r or r.get(m) is None:
+            return "-"
+        ci = r.get(m + "_ci95")
+        iv = f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""
+        return f"{r[m]:+.3f}{iv} ({r.get(m + '_at_least_as_good', '-')} / {r.get('scenes', '-')})"
+
+    lines = [
+        "| detector | change | leave-one-out: F1, all present pairs | leave-one-out: precision "
+        "| add-one: F1, all present pairs | add-one: precision |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for det, changes in sorted(ablations.get("effects", {}).items()):
+        for ch, r in sorted(changes.items()):
+            lo, ad = r.get("leave_one_out"), r.get("add_one")
+            lines.append(
+                f"| {det} | `{ch}` | {cell(lo, 'f1_all_present_pairs')} | {cell(lo, 'precision')} "
+                f"| {cell(ad, 'f1_all_present_pairs')} | {cell(ad, 'precision')} |"
+            )
     return "\n".join(lines) + "\n"
 
 
