@@ -218,3 +218,25 @@ def test_rollback_removes_what_a_stopped_segment_saved_after_its_checkpoint(tmp_
     assert ds.rollback(after_step=5, before_segment=1) == 0
     ds.close()
     assert len(Dataset(tmp_path / "run")) == 6  # the index says the same after a reopen
+
+
+def test_a_crop_with_the_pixels_of_an_earlier_one_is_stored_once(tmp_path):
+    """A repeated view's crop is a hard link of the first file: its own name and row, the same bytes
+    stored once; a rollback of one leaves the other whole; other pixels get a file of their own."""
+    ds = Dataset.open(tmp_path / "run")
+    crop = np.random.default_rng(0).integers(0, 255, (12, 10, 3), dtype=np.uint8)
+    kw = dict(run="r", scene="kitchen_25", segment=0, const="cup_0", type="cup", prop="dirty", positive=True,
+              box=(1, 2, 11, 14), pose=(0, 0, 0, 30), detector="gt", source="observe", truth=True)
+    for step in (1, 2):
+        ds.add(step=step, crop=crop.copy(), **kw)
+    other = crop.copy()
+    other[0, 0, 0] ^= 1
+    ds.add(step=3, crop=other, **kw)
+    a, b, c = (ds.file_path(s.file) for s in sorted(ds.samples(), key=lambda s: s.step))
+    assert a != b and os.path.samefile(a, b) and os.stat(a).st_nlink == 2
+    assert not os.path.samefile(a, c)
+    assert np.array_equal(np.asarray(Image.open(b)), crop) and np.array_equal(np.asarray(Image.open(c)), other)
+    assert not list((tmp_path / "run" / "images").rglob("*.tmp"))
+    assert ds.rollback(after_step=1, before_segment=1) == 2
+    assert a.exists() and not b.exists() and np.array_equal(np.asarray(Image.open(a)), crop)
+    ds.close()

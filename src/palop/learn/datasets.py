@@ -11,6 +11,7 @@ again; the sample key (run, segment, step, constant, property) is unique, so not
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import sqlite3
@@ -73,6 +74,27 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
     atomic_write(path, lambda fh: Image.fromarray(rgb).save(fh, format="PNG"), sync=False)
 
 
+def _link_crop(src: Path, path: Path) -> bool:
+    """``path`` made a hard link of the crop ``src`` (the same pixels, stored once), renamed into place
+    whole like a written one; False where the file system has no hard links (the crop is written)."""
+    import secrets
+
+    from ..safeio import _check_target
+
+    _check_target(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")  # what repair() removes
+    try:
+        os.link(src, tmp)
+    except OSError:
+        return False
+    try:
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        return False
+    return True
+
+
 class Dataset:
     """``T[t,p]`` of one run directory: ``DIR/dataset.sqlite`` and ``DIR/images/TYPE/*.png``."""
 
@@ -100,6 +122,9 @@ class Dataset:
             ) from e
         self._counts: dict[tuple[str, str, bool], int] = {}
         self._dirs: set[Path] = set()  # image folders checked to lie inside the run
+        # crops written by this process, by their pixels: a repeated view (the agent back at a pose,
+        # the scene unchanged: half of an episode's crops) is a hard link of the first file
+        self._by_pixels: dict[bytes, Path] = {}
         for t, p, pos, n in self.db.execute("SELECT type, prop, positive, COUNT(*) FROM samples GROUP BY 1, 2, 3"):
             self._counts[(t, p, bool(pos))] = n
 
@@ -170,7 +195,12 @@ class Dataset:
                 if not path.parent.resolve().is_relative_to(self.root.resolve()):
                     raise ConfigError(f"{path.parent} leads out of the run {self.root} (a link); nothing written")
                 self._dirs.add(path.parent)
-            _write_png(path, crop)
+            a = np.ascontiguousarray(crop)
+            h = hashlib.blake2b(a.data, digest_size=16, person=str(a.shape).encode()[:16]).digest()
+            src = self._by_pixels.get(h)
+            if src is None or not src.is_file() or not _link_crop(src, path):
+                _write_png(path, a)
+                self._by_pixels[h] = path
         cur = self.db.execute(
             "INSERT INTO samples (run, scene, segment, step, const, type, prop, value, positive, x0, y0, x1, y1,"
             " pose_x, pose_y, pose_yaw, pose_horizon, detector, source, file, truth, created)"
