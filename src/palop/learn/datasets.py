@@ -125,6 +125,7 @@ class Dataset:
         # crops written by this process, by their pixels: a repeated view (the agent back at a pose,
         # the scene unchanged: half of an episode's crops) is a hard link of the first file
         self._by_pixels: dict[bytes, Path] = {}
+        self._real: Path | None = None  # images/ resolved (file_path)
         for t, p, pos, n in self.db.execute("SELECT type, prop, positive, COUNT(*) FROM samples GROUP BY 1, 2, 3"):
             self._counts[(t, p, bool(pos))] = n
 
@@ -324,10 +325,15 @@ class Dataset:
         An index is data from disk: a name such as ``../../etc/hostname`` in it must not make palop
         read (or copy) a file elsewhere.
         """
-        if self.images.is_symlink() or not self.images.resolve().is_relative_to(self.root.resolve()):
+        if self.images.is_symlink():
             raise ConfigError(f"{self.images} is a link out of the run {self.root}; refusing to read through it")
+        if self._real is None:  # where images/ really is, resolved once (each file is still resolved)
+            real = self.images.resolve()
+            if not real.is_relative_to(self.root.resolve()):
+                raise ConfigError(f"{self.images} is a link out of the run {self.root}; refusing to read through it")
+            self._real = real
         p = (self.root / rel).resolve()
-        if not p.is_relative_to(self.images.resolve()):
+        if not p.is_relative_to(self._real):
             raise ConfigError(
                 f"{self.root / RunDir.DATASET}: sample file {rel!r} lies outside {self.images}; "
                 "the index was altered or is not palop's"
