@@ -225,6 +225,34 @@ def test_refine_spends_the_rest_of_the_budget_where_the_classifier_is_unsure(tmp
     assert s0["stop"] == "goal" and s0["iterations"] < 400 and s0["refined"]["visits"] == 0
 
 
+def test_after_train_visits_the_unsure_pair_in_the_main_loop_until_it_is_sure(tmp_path):
+    """refine.after_train: right after the Train action, visits of the pair's most unsure object and
+    value (each one retraining it), before the goal is checked again; none when it is sure already."""
+    from dataclasses import replace
+
+    def run(confident, out):
+        cfg = run_config("bathroom_20", 500, "faucet:toggled", classifier="efficientnet-lite0-linear", sufficient=10)
+        cfg = replace(cfg, agent=replace(cfg.agent, refine=replace(cfg.agent.refine, after_train=2, confident=confident)))
+        s = run_agent(cfg, out)
+        return s, [json.loads(x) for x in (out / "trace.jsonl").read_text().splitlines()]
+
+    s, lines = run(1e-6, tmp_path / "unsure")  # never sure: both visits
+    ev = [x for x in lines if x["event"] == "after_train"]
+    trained = [x for x in lines if x["event"] == "action" and x["action"].startswith("(train")]
+    assert len(ev) == 2 and trained and min(x["iteration"] for x in ev) >= trained[0]["iteration"]
+    end = next(x for x in lines if x["event"] == "end")
+    assert all(x["iteration"] <= end["iterations"] for x in ev) and s["refined"]["visits"] == 2
+    assert sum(x["samples_added"] for x in ev) > 0 and s["refined"]["retrained"] >= 1
+    rec = json.loads((tmp_path / "unsure" / "models" / "faucet-toggled.json").read_text())
+    assert rec["positives"] + rec["negatives"] > 20  # retrained on what the visits added
+    from palop.agent import trace_summary
+
+    assert sum(trace_summary(tmp_path / "unsure")["actions"]["after_train"].values()) == 2
+    s, lines = run(10.0, tmp_path / "sure")  # any loss is below 10: sure at once, no visit
+    assert not [x for x in lines if x["event"] == "after_train"] and s["refined"]["visits"] == 0
+    assert [x for x in lines if x["event"] == "sure"]
+
+
 def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_survives_a_checkpoint(tmp_path):
     from types import SimpleNamespace
 

@@ -243,6 +243,14 @@ def test_experiment_compare_pairs_cells_by_scene_and_seed(tmp_path):
     assert "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 2 / 2 / 0 |" in r.output
     r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"), "--variant", "nd"])
     assert r.exit_code == 1 and "no (scene, seed) of variant 'nd' in common" in r.output
+    renamed = [{**c, "variant": "palop-unsure-gtd" if c["variant"] == "gtd" else c["variant"]}
+               for c in _cells([0.8, 0.6], [0.9, 0.5])]
+    _write_folder(tmp_path / "u", renamed)  # a method file's variant, against the other's gtd
+    r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "u"), str(tmp_path / "b"),
+                                 "--variant", "palop-unsure-gtd", "--against", "gtd"])
+    assert r.exit_code == 0, r.output
+    assert "palop-unsure-gtd against gtd, 4 (scene, seed) pairs" in r.output
+    assert "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 2 / 2 / 0 |" in r.output
 
 
 def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):

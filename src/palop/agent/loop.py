@@ -250,7 +250,12 @@ class Agent:
                     stop = f"planner: {r}"
                     self._trace({"event": "no_plan", "result": str(r)})
                     break
+                trained = {k: v.get("iteration") for k, v in self.trained.items()}
                 self.step_plan(r)
+                if self.cfg.refine.after_train:  # observation where the new classifiers are unsure
+                    for p in self.pairs:
+                        if str(p) in self.trained and self.trained[str(p)].get("iteration") != trained.get(str(p)):
+                            Refiner(self).after_train(p)
         except OutOfBudget:
             stop = "goal" if stop == "goal" else "budget"  # the goal held before refining spent the rest
         summary = self.summary(stop, time.perf_counter() - t0)

@@ -155,10 +155,14 @@ class Refiner:
         here = self.a.obs.pose
         return float(math.hypot(pos[0] - here[0], pos[1] - here[1]))
 
-    def pick(self, cands: list[tuple[str, Pair, str, bool]]) -> tuple[str, Pair, str, bool]:
-        mode, st = self.a.cfg.refine.mode, self.st
+    def pick(
+        self, cands: list[tuple[str, Pair, str, bool]], mode: str | None = None, loss: dict | None = None
+    ) -> tuple[str, Pair, str, bool]:
+        """The candidate to visit next (``mode``: the config's unless given); ``loss`` (filled for
+        ``"unsure"``) gets each candidate's held-out loss, a fresh one else the last visit's."""
+        mode, st = mode or self.a.cfg.refine.mode, self.st
         if mode == "unsure":
-            loss = {}
+            loss = {} if loss is None else loss
             for key, p, o, v in cands:
                 fresh = self.held_out_loss(p, o, v)
                 loss[key] = fresh if fresh is not None else st.loss.get(key, _COIN)
@@ -211,10 +215,90 @@ class Refiner:
         a.k.clear_near()
         return float(np.mean(losses)) if losses else None
 
+    def after_train(self, pair: Pair) -> int:
+        """``refine.after_train``: right after ``pair``'s Train action, in the main loop, visit the
+        object and value its classifier is most unsure about (the ``"unsure"`` pick over the pair's
+        candidates), retrain, and again, while that held-out loss is at least ``refine.confident``
+        and fewer than ``after_train`` visits were made. Returns the visits made."""
+        a, cfg = self.a, self.a.cfg.refine
+        made = 0
+        while made < cfg.after_train and a.iteration < a.budget_end:
+            cands = [c for c in self.candidates() if c[1] == pair]
+            if not cands:
+                break
+            loss: dict = {}
+            key, p, const, value = self.pick(cands, "unsure", loss)
+            if loss[key] < cfg.confident:  # sure of every object and value the agent can show it
+                a._trace({"event": "sure", "iteration": a.iteration, "pair": str(pair), "loss": round(loss[key], 4)})
+                break
+            it0 = a.iteration
+            self.round(key, p, const, value, "after_train")
+            made += 1
+            if a.iteration == it0:  # nothing reachable: no operation spent
+                break
+        return made
+
+    def round(self, key: str, pair: Pair, const: str, value: bool, why: str = "refine") -> None:
+        """One visit (the value set first by acting when the object has the other), the pair retrained
+        on what it added, traced and checkpointed."""
+        a, st = self.a, self.st
+        it0, n0 = a.iteration, len(a.ds)
+        loss = None
+        try:
+            flip = a.k.known_value(const, pair.prop) != value
+            if flip:
+                st.flips += 1
+            if not flip or self.set_value(pair, const, value):
+                loss = self.visit(pair, const, value)
+            elif const in a.k.objects:
+                st.unreachable.add(key)
+        finally:
+            st.visits[key] = st.visits.get(key, 0) + 1
+            st.rounds += 1
+            st.iterations += a.iteration - it0
+            st.samples += len(a.ds) - n0
+        if loss is not None:
+            st.loss[key] = loss
+        outcome = "no view"
+        if len(a.ds) > n0:
+            info = a.x.train(pair.type, pair.prop)
+            st.retrained += 1
+            outcome = f"{len(a.ds) - n0} samples; {info}"
+        a._trace(
+            {
+                "event": why,
+                "iteration": a.iteration,
+                "ops": a.iteration - it0,
+                "pair": str(pair),
+                "object": const,
+                "value": value,
+                "flip": flip,
+                "held_out_loss": None if loss is None else round(loss, 4),
+                "visits": st.visits[key],
+                "outcome": outcome,
+                "samples_added": len(a.ds) - n0,
+            }
+        )
+        if hasattr(a.env, "get_state"):
+            a.save_checkpoint()
+        if a.progress:
+            a.progress(
+                {
+                    "iteration": a.iteration,
+                    "budget": a.budget_end,
+                    "action": f"{why}({pair}, {const})",
+                    "outcome": outcome,
+                    "samples": len(a.ds),
+                    "objects": len(a.k.objects),
+                    "done": sum(a.k.pair_done(p.type, p.prop) for p in a.pairs),
+                    "pairs": len(a.pairs),
+                }
+            )
+
     def run(self) -> None:
         """Visit, retrain, pick again, until the budget is spent or nothing is left to refine (an
         :class:`~palop.agent.executor.OutOfBudget` from a low-level step ends it, as any routine)."""
-        a, st = self.a, self.st
+        a = self.a
         idle = 0
         while a.iteration < a.budget_end:
             cands = self.candidates()
@@ -222,58 +306,8 @@ class Refiner:
                 a._trace({"event": "refine_end", "iteration": a.iteration, "why": "no object of known value"})
                 return
             key, pair, const, value = self.pick(cands)
-            it0, n0 = a.iteration, len(a.ds)
-            loss = None
-            try:
-                flip = a.k.known_value(const, pair.prop) != value
-                if flip:
-                    st.flips += 1
-                if not flip or self.set_value(pair, const, value):
-                    loss = self.visit(pair, const, value)
-                elif const in a.k.objects:
-                    st.unreachable.add(key)
-            finally:
-                st.visits[key] = st.visits.get(key, 0) + 1
-                st.rounds += 1
-                st.iterations += a.iteration - it0
-                st.samples += len(a.ds) - n0
-            if loss is not None:
-                st.loss[key] = loss
-            outcome = "no view"
-            if len(a.ds) > n0:
-                info = a.x.train(pair.type, pair.prop)
-                st.retrained += 1
-                outcome = f"{len(a.ds) - n0} samples; {info}"
-            a._trace(
-                {
-                    "event": "refine",
-                    "iteration": a.iteration,
-                    "ops": a.iteration - it0,
-                    "pair": str(pair),
-                    "object": const,
-                    "value": value,
-                    "flip": flip,
-                    "held_out_loss": None if loss is None else round(loss, 4),
-                    "visits": st.visits[key],
-                    "outcome": outcome,
-                    "samples_added": len(a.ds) - n0,
-                }
-            )
-            if hasattr(a.env, "get_state"):
-                a.save_checkpoint()
-            if a.progress:
-                a.progress(
-                    {
-                        "iteration": a.iteration,
-                        "budget": a.budget_end,
-                        "action": f"refine({pair}, {const})",
-                        "outcome": outcome,
-                        "samples": len(a.ds),
-                        "objects": len(a.k.objects),
-                        "done": len(a.pairs),
-                        "pairs": len(a.pairs),
-                    }
-                )
+            it0 = a.iteration
+            self.round(key, pair, const, value)
             idle = idle + 1 if a.iteration == it0 else 0
             if idle >= max(3, len(cands)):  # every object tried without one operation spent: stuck
                 a._trace({"event": "refine_end", "iteration": a.iteration, "why": "no viewpoint reachable"})

@@ -340,10 +340,10 @@ def trace_summary(run_dir: Path) -> dict:
             actions[name][kind] += 1
             total += to_int(r.get("samples_added"))
             samples_over.append((to_int(r.get("iteration")), total))
-        elif ev == "refine":  # a visit of the refine phase after the goal
+        elif ev in ("refine", "after_train"):  # a visit after the goal, or after a Train action
             kind = "samples" if r.get("samples_added") else "no view"
-            actions.setdefault("refine", {}).setdefault(kind, 0)
-            actions["refine"][kind] += 1
+            actions.setdefault(ev, {}).setdefault(kind, 0)
+            actions[ev][kind] += 1
             total += to_int(r.get("samples_added"))
             samples_over.append((to_int(r.get("iteration")), total))
         elif ev == "end":

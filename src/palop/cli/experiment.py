@@ -169,16 +169,23 @@ def experiment_compare(
     a: Path = typer.Argument(..., help="an experiment's folder, or a cells.csv (the one compared)"),
     b: Path = typer.Argument(..., help="another experiment's folder, or a cells.csv (the reference)"),
     variant: str = typer.Option("gtd", "--variant", help="the variant compared (e.g. palop-gtd, gtd, offline)"),
+    against: str | None = typer.Option(
+        None, "--against", help="B's variant, when it is named otherwise (default: --variant's)"
+    ),
     json_out: Path | None = typer.Option(None, "--json", help="also write the comparison here (JSON)"),
 ) -> None:
     """Two experiments paired by scene and seed: per metric the means, the median difference A - B, and
     in how many pairs A is higher or lower."""
     from ..experiments.summary import compare_experiments, load_cells, render_compare
 
-    r = compare_experiments(load_cells(a), load_cells(b), variant)
+    r = compare_experiments(load_cells(a), load_cells(b), variant, against)
     if not r["pairs"]:
-        raise ConfigError(f"{a} and {b} have no (scene, seed) of variant {variant!r} in common (--variant)")
-    typer.echo(render_compare(r, str(a), str(b), variant), nl=False)
+        raise ConfigError(
+            f"{a} and {b} have no (scene, seed) of variant {variant!r}"
+            + (f" against {against!r}" if against and against != variant else "")
+            + " in common (--variant, --against)"
+        )
+    typer.echo(render_compare(r, str(a), str(b), r["variant"]), nl=False)
     _keep(r, json_out)
 
 

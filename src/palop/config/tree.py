@@ -210,6 +210,13 @@ class RefineConfig:
     mode: str = _f("none", "after the goal", choices=("none", "unsure", "cycle"))
     views: int = _f(3, "viewpoints a refine visit goes to", lo=1)
     far: float = _f(2.5, "refine viewpoints at most this far from the object's side, metres", above=0)
+    # in the main loop, not after the goal: right after a pair's Train action, up to this many visits
+    # to the object and value its new classifier is most unsure about (as "unsure" picks), each
+    # retraining it, while that held-out loss is at least ``confident``
+    after_train: int = _f(0, "visits after each Train action while the pair is unsure (0: off)", lo=0)
+    confident: float = _f(
+        0.3, "held-out mean cross-entropy below which a pair is sure (a coin's: ln 2 = 0.69)", above=0
+    )
 
 
 @dataclass

@@ -78,16 +78,16 @@ def _actions(rd: RunDir) -> tuple[list[dict], list[dict]]:
                     "pose": r.get("pose"),
                 }
             )
-        elif ev == "refine":  # a refine visit after the goal (palop.agent.refine)
+        elif ev in ("refine", "after_train"):  # a refine visit after the goal, or after a Train action
             it = to_int(r.get("iteration"))
             loss = r.get("held_out_loss")
             acts.append(
                 {
                     "i0": it - to_int(r.get("ops")),
                     "i1": it,
-                    "name": "refine",
-                    "kind": "refine",
-                    "action": f"refine({r.get('pair', '')}, {r.get('object', '')})",
+                    "name": ev,
+                    "kind": ev,
+                    "action": f"{ev}({r.get('pair', '')}, {r.get('object', '')})",
                     "outcome": str(r.get("outcome", ""))
                     + ("" if loss is None else f"; held-out loss before: {float(loss):.3f}"),
                     "plan": [],

@@ -504,14 +504,17 @@ def render_ablations(ablations: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def compare_experiments(a: list[dict], b: list[dict], variant: str = "gtd") -> dict:
-    """Two experiments' cells (:func:`load_cells`) of one variant, paired by (scene, seed): per metric,
-    the median and mean of ``a - b``, in how many pairs ``a`` is higher, lower, equal, and both means."""
+def compare_experiments(a: list[dict], b: list[dict], variant: str = "gtd", against: str | None = None) -> dict:
+    """Two experiments' cells (:func:`load_cells`) of one variant (``against``: ``b``'s variant, when it
+    is named otherwise, e.g. a method file's variant against ``palop-gtd``), paired by (scene, seed):
+    per metric, the median and mean of ``a - b``, in how many pairs ``a`` is higher, lower, equal,
+    and both means."""
+    against = against or variant
     ka = {(c["scene"], c["seed"]): c for c in a if c["variant"] == variant}
-    kb = {(c["scene"], c["seed"]): c for c in b if c["variant"] == variant}
+    kb = {(c["scene"], c["seed"]): c for c in b if c["variant"] == against}
     both = sorted(set(ka) & set(kb))
     out: dict = {
-        "variant": variant,
+        "variant": variant if against == variant else f"{variant} against {against}",
         "pairs": len(both),
         "cells": [f"{s}/{variant}-{d}" for s, d in both],
         "metrics": {},
