@@ -96,6 +96,25 @@ def test_an_edited_experiment_is_refused_or_rerun_never_reused(tmp_path):
     assert list((tmp_path / "out" / "grid_1").glob("paper-gtd-0.replaced-*"))  # the old cell kept aside
 
 
+def test_a_cell_run_before_an_option_existed_is_reused_while_the_option_is_at_its_default(tmp_path):
+    """A palop that added an option (its default: what the older one did) reuses the cells the older
+    one ran; set to anything else, the option is a change like any other."""
+    cfg = load_config(_grid(tmp_path))
+    run_experiment(cfg, workers=1)
+    rec_path = tmp_path / "out" / "grid_1" / "paper-gtd-0" / "cell.json"
+    done = rec_path.with_name("done.json")
+    first = done.read_text()
+    rec = json.loads(rec_path.read_text())
+    del rec["config"]["agent"]["refine"]["after_train"]  # as recorded by a palop without the option
+    rec["hash"] = "0123456789abcdef"
+    rec_path.write_text(json.dumps(rec))
+    run_experiment(load_config(_grid(tmp_path)), workers=1)
+    assert done.read_text() == first  # reused
+    edited = load_config(_grid(tmp_path, run="[run.agent.refine]\nafter_train = 2\n"))
+    with pytest.raises(ChangedCellsError, match=r"agent.refine.after_train: None -> 2"):
+        run_experiment(edited, workers=1)
+
+
 def test_tiny_experiment_on_ray_local_then_resume_and_a_failed_cell(tmp_path):
     pytest.importorskip("ray")
     pytest.importorskip("torch")

@@ -367,9 +367,13 @@ class ChangedCellsError(ConfigError):
 def check_cells(cfg: ExperimentConfig, rerun_changed: bool = False) -> list[Cell]:
     """The cells whose folder holds a run of another config: refused (ChangedCellsError listing each
     with both hashes and the changed keys) or, with ``rerun_changed``, their folders moved aside to
-    ``KEY.replaced-HASH`` so that they run anew. Returns the cells to rerun."""
+    ``KEY.replaced-HASH`` so that they run anew. Returns the cells to rerun.
+
+    A key that the cell's record lacks (an option added to palop since the cell ran) and that the
+    experiment leaves at its default is no change: the cell ran what that default does."""
     root = Path(cfg.out)
     changed: list[tuple[Cell, str, str, list[str]]] = []
+    defaults = flatten(RunConfig().to_dict())
     for c in plan_cells(cfg):
         d = root / c.key
         if not d.exists() or not any(d.iterdir()):
@@ -385,7 +389,10 @@ def check_cells(cfg: ExperimentConfig, rerun_changed: bool = False) -> list[Cell
         if old != config_hash(want):
             a, b = flatten(have) if isinstance(have, dict) else {}, flatten(want)
             keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-            changed.append((c, old, config_hash(want), [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in keys]))
+            # a key the cell's palop did not have yet, at its default (what that palop did): the same run
+            keys = [k for k in keys if not (k not in a and k in defaults and b[k] == defaults[k])]
+            if keys:
+                changed.append((c, old, config_hash(want), [f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in keys]))
     if changed and not rerun_changed:
         lines = [f"  {c.key}: on disk {old}, now {new}; {'; '.join(keys[:6])}" for c, old, new, keys in changed[:20]]
         more = f"\n  ... and {len(changed) - 20} more" if len(changed) > 20 else ""
