@@ -253,6 +253,24 @@ def test_after_train_visits_the_unsure_pair_in_the_main_loop_until_it_is_sure(tm
     assert [x for x in lines if x["event"] == "sure"]
 
 
+def test_after_train_leaves_the_budget_the_open_pairs_need():
+    """spare(): the budget left minus the open pairs at the done pairs' mean cost so far."""
+    from types import SimpleNamespace
+
+    from palop.agent.refine import Refiner
+    from palop.pddl import Pair
+
+    pairs = [Pair("cup", "dirty"), Pair("cup", "filled"), Pair("mug", "dirty"), Pair("mug", "filled")]
+    done = {"cup:dirty", "cup:filled"}
+    a = SimpleNamespace(budget_end=2000, cfg=SimpleNamespace(budget=SimpleNamespace(iterations=2000)),
+                        k=SimpleNamespace(pair_done=lambda t, p: f"{t}:{p}" in done), pairs=pairs,
+                        iteration=600, refined=None)
+    r = Refiner(a)
+    assert r.spare() == (2000 - 600) - 2 * 300  # two open pairs at 300 iterations each
+    a.iteration = 1400
+    assert r.spare() < 0  # 600 left, two pairs at 700 each: nothing to spare
+
+
 def test_refine_cycle_takes_the_least_visited_then_the_nearest_and_its_state_survives_a_checkpoint(tmp_path):
     from types import SimpleNamespace
 

@@ -218,11 +218,12 @@ class Refiner:
     def after_train(self, pair: Pair) -> int:
         """``refine.after_train``: right after ``pair``'s Train action, in the main loop, visit the
         object and value its classifier is most unsure about (the ``"unsure"`` pick over the pair's
-        candidates), retrain, and again, while that held-out loss is at least ``refine.confident``
-        and fewer than ``after_train`` visits were made. Returns the visits made."""
+        candidates), retrain, and again, while that held-out loss is at least ``refine.confident``,
+        fewer than ``after_train`` visits were made and the budget has room to spare (:meth:`spare`:
+        the pairs still to learn come first). Returns the visits made."""
         a, cfg = self.a, self.a.cfg.refine
         made = 0
-        while made < cfg.after_train and a.iteration < a.budget_end:
+        while made < cfg.after_train and a.iteration < a.budget_end and self.spare() > 0:
             cands = [c for c in self.candidates() if c[1] == pair]
             if not cands:
                 break
@@ -237,6 +238,15 @@ class Refiner:
             if a.iteration == it0:  # nothing reachable: no operation spent
                 break
         return made
+
+    def spare(self) -> float:
+        """Iterations the budget has beyond what the pairs not done yet are expected to take, at the
+        rate the done ones took so far (their iterations, visits included, over their number)."""
+        a = self.a
+        start = a.budget_end - a.cfg.budget.iterations
+        done = sum(a.k.pair_done(p.type, p.prop) for p in a.pairs)
+        per = (a.iteration - start) / max(1, done)
+        return (a.budget_end - a.iteration) - (len(a.pairs) - done) * per
 
     def round(self, key: str, pair: Pair, const: str, value: bool, why: str = "refine") -> None:
         """One visit (the value set first by acting when the object has the other), the pair retrained
