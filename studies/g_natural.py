@@ -13,7 +13,8 @@ positives, F1 0 for every method, or nothing to tell apart); on G, every present
 experiment scored them.
 
 Writes into ``--out`` (default: a scratch folder) ``summary.json`` and ``cells.csv`` of the cells on
-G-natural (the variants as the experiment named them), and ``g_natural.json``: per variant, F1 over
+G-natural (the variants as the experiment named them; with ``--save``, into
+``docs/results/development/g-natural/``, only ``cells.csv.gz``), and ``g_natural.json``: per variant, F1 over
 all present pairs and precision on G and on G-natural, paired by scene, and per change of both
 ablations its effect on either G. G-natural folders are kept in each scene's folder of the
 experiment (``SCENE/G-natural``), beside G, and reused by a later run.
@@ -113,6 +114,12 @@ def main() -> None:
         c.setdefault("scores", cell_scores(c["evaluation"]))
     out.mkdir(parents=True, exist_ok=True)
     write_summary(out, [dict(c) for c in natural])
+    if a.save:  # shipped compact: the per-pair rows compressed, the figures in g_natural.json
+        import gzip
+
+        (out / "cells.csv.gz").write_bytes(gzip.compress((out / "cells.csv").read_bytes(), 9, mtime=0))
+        for name in ("cells.csv", "summary.json"):
+            (out / name).unlink()
     both: dict = {"scenes": sorted(names), "seed": NATURAL_SEED, "variants": {}, "ablations": {}}
     s_g, s_n = summarize(on_g), summarize(natural)
     for v in sorted(set(s_g) & set(s_n)):

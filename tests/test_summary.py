@@ -147,7 +147,24 @@ def _write_folder(root, cells):
         kind = "baseline" if c["variant"] == "offline" else "agent"
         cell = {"kind": kind, "scene": c["scene"], "variant": c["variant"], "seed": c["seed"]}
         # the recorded path is where the folder was made: moved since, the evaluation beside it is read
-        (d / "done.json").write_text(json.dumps({"cell": cell, "evaluation": "/gone/evaluation.json"}))
+        done = {"cell": cell, "evaluation": "/gone/evaluation.json"}
+        if "seconds" in c:
+            done["seconds"] = {"agent": c["seconds"] - 1, "total": c["seconds"]}
+        (d / "done.json").write_text(json.dumps(done))
+
+
+def test_each_cells_seconds_go_from_its_done_json_to_cells_csv_and_the_summarys_medians(tmp_path):
+    root = tmp_path / "exp"
+    cells = _cells([0.8, 0.6], [0.9, 0.5])
+    for k, c in enumerate(cells):
+        c["seconds"] = 100.0 + k
+    _write_folder(root, cells)
+    s = write_summary(root, load_cells(root))
+    assert s["variants"]["gtd"]["seconds"] == {"cells": 4, "median": 102.0, "total": 100 + 101 + 103 + 104.0}
+    back = {(c["scene"], c["seed"], c["variant"]): c["seconds"] for c in load_cells(root / "cells.csv")}
+    assert back == {(c["scene"], c["seed"], c["variant"]): c["seconds"] for c in cells}
+    (tmp_path / "again").mkdir()
+    assert write_summary(tmp_path / "again", load_cells(root / "cells.csv"))["variants"] == s["variants"]
 
 
 def test_experiment_summary_command_rescores_a_folder(tmp_path):

@@ -136,6 +136,9 @@ def summarize(cells: list[dict]) -> dict:
         }
         if row["seeds"] > 1:
             row["per_seed"] = _seed_means(cs)
+        secs = [float(c["seconds"]) for c in cs if c.get("seconds") is not None]
+        if secs:  # each cell's own are in cells.csv
+            row["seconds"] = {"cells": len(secs), "median": float(np.median(secs)), "total": float(np.sum(secs))}
         out[v] = row
     return out
 
@@ -231,7 +234,7 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
     atomic_write(root / "summary.json", json.dumps(summary, indent=1))
     with atomic_file(root / "cells.csv", binary=False) as fh:
         w = csv.writer(fh)
-        w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL)
+        w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL + CELLS_CSV_CELL)
         for c in cells:
             for pair, r in sorted(c["evaluation"]["pairs"].items()):
                 w.writerow(
@@ -248,6 +251,7 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
                         r.get("recall"),
                         r.get("f1"),
                         *(r.get(k) for k in CELLS_CSV_OPTIONAL),
+                        *(c.get(k) for k in CELLS_CSV_CELL),
                     ]
                 )
     return summary
@@ -333,6 +337,8 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
 CELLS_CSV_COLUMNS = ("scene", "seed", "variant", "pair", "G", "G_pos", "T", "T_trained", "precision", "recall", "f1")
 # later columns (evaluations from before them leave them empty; a file without them still reads)
 CELLS_CSV_OPTIONAL = ("G_objects", "T_objects")
+# a cell's own figures, the same on each of its rows: its wall seconds (done.json's total)
+CELLS_CSV_CELL = ("seconds",)
 
 
 def read_cells_csv(path: Path) -> list[dict]:
@@ -378,6 +384,11 @@ def _read_cells(path: Path, fh) -> list[dict]:
             cell = cells.setdefault(
                 key, {"scene": key[0], "seed": seed, "variant": key[2], "evaluation": {"variant": key[2], "pairs": {}}}
             )
+            if row.get("seconds") not in ("", None) and "seconds" not in cell:
+                try:
+                    cell["seconds"] = float(row["seconds"])
+                except ValueError as e:
+                    raise ConfigError(f"{path}:{line}: seconds: {e}") from e
             cell["evaluation"]["pairs"][row["pair"]] = r
     if not cells:
         raise ConfigError(f"{path}: no cell in it")
@@ -420,7 +431,11 @@ def load_cells(root: Path) -> list[dict]:
             ev = json.loads(ev_path.read_text())
         except (json.JSONDecodeError, KeyError, OSError, TypeError, AttributeError) as e:
             raise ConfigError(f"{done}: not a finished palop cell ({type(e).__name__}: {e})") from e
-        cells.append({"scene": cell["scene"], "seed": cell["seed"], "variant": ev["variant"], "evaluation": ev})
+        c = {"scene": cell["scene"], "seed": cell["seed"], "variant": ev["variant"], "evaluation": ev}
+        total = d.get("seconds", {}).get("total") if isinstance(d.get("seconds"), dict) else None
+        if isinstance(total, int | float):
+            c["seconds"] = float(total)
+        cells.append(c)
     if not cells:
         raise ConfigError(f"{root}: no finished cell (SCENE/VARIANT-SEED/done.json) under it")
     return cells
