@@ -254,7 +254,7 @@ def test_after_train_visits_the_unsure_pair_in_the_main_loop_until_it_is_sure(tm
 
 
 def test_after_train_leaves_the_budget_the_open_pairs_need():
-    """spare(): the budget left minus the open pairs at the done pairs' mean cost so far."""
+    """spare(): the budget left minus the open pairs of the types seen, at the done pairs' mean cost."""
     from types import SimpleNamespace
 
     from palop.agent.refine import Refiner
@@ -262,8 +262,10 @@ def test_after_train_leaves_the_budget_the_open_pairs_need():
 
     pairs = [Pair("cup", "dirty"), Pair("cup", "filled"), Pair("mug", "dirty"), Pair("mug", "filled")]
     done = {"cup:dirty", "cup:filled"}
+    pairs.append(Pair("kettle", "filled"))  # a type not seen: not counted
     a = SimpleNamespace(budget_end=2000, cfg=SimpleNamespace(budget=SimpleNamespace(iterations=2000)),
-                        k=SimpleNamespace(pair_done=lambda t, p: f"{t}:{p}" in done), pairs=pairs,
+                        k=SimpleNamespace(pair_done=lambda t, p: f"{t}:{p}" in done,
+                                          objects={"cup_0": "cup", "mug_0": "mug"}), pairs=pairs,
                         iteration=600, refined=None)
     r = Refiner(a)
     assert r.spare() == (2000 - 600) - 2 * 300  # two open pairs at 300 iterations each

@@ -240,13 +240,17 @@ class Refiner:
         return made
 
     def spare(self) -> float:
-        """Iterations the budget has beyond what the pairs not done yet are expected to take, at the
-        rate the done ones took so far (their iterations, visits included, over their number)."""
+        """Iterations the budget has beyond what the open pairs of the types seen so far are expected
+        to take, at the rate the done pairs took (their iterations, visits included, over their
+        number). A type not seen yet is not counted: the domain names every type it could hold, and
+        most of those pairs end with one exploration, not with views."""
         a = self.a
         start = a.budget_end - a.cfg.budget.iterations
+        seen = set(a.k.objects.values())
         done = sum(a.k.pair_done(p.type, p.prop) for p in a.pairs)
+        open_ = sum(not a.k.pair_done(p.type, p.prop) and p.type in seen for p in a.pairs)
         per = (a.iteration - start) / max(1, done)
-        return (a.budget_end - a.iteration) - (len(a.pairs) - done) * per
+        return (a.budget_end - a.iteration) - open_ * per
 
     def round(self, key: str, pair: Pair, const: str, value: bool, why: str = "refine") -> None:
         """One visit (the value set first by acting when the object has the other), the pair retrained
