@@ -203,3 +203,32 @@ def test_the_baseline_takes_several_g_train_draws_and_the_development_split_is_v
         load_config(p)
     dev = expand_scenes(["development"])
     assert len(dev) == 40 and {int(s.rsplit("_", 1)[1]) for s in dev} == set(range(20, 30))
+
+
+def test_a_frozen_run_takes_the_code_and_the_config_of_its_commit(tmp_path):
+    """scripts/frozen_run.sh: a worktree of the commit, palop and the experiment file from it."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    if not (root / ".git").exists() or not (root / ".venv" / "bin" / "palop").exists():
+        pytest.skip("needs the repository's git history and its .venv")
+    env = {**os.environ, "PALOP_FROZEN_DIR": str(tmp_path / "frozen")}
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True).stdout.strip()
+    try:
+        r = subprocess.run(
+            ["sh", "scripts/frozen_run.sh", "HEAD", "experiments/grid-methods.toml", "--out", str(tmp_path / "e"),
+             "--workers", "1", "--scenes", "grid_1", "--set", "agent.budget.iterations=60",
+             "--set", "groundtruth.poses=10"],
+            cwd=root, env=env, capture_output=True, text=True, timeout=300,
+        )
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert f"from {tmp_path / 'frozen' / head}" in r.stderr
+        assert (tmp_path / "e" / "summary.json").exists()
+        bad = subprocess.run(["sh", "scripts/frozen_run.sh", "HEAD", "experiments/nope.toml"], cwd=root, env=env,
+                             capture_output=True, text=True)
+        assert bad.returncode == 2 and "is not in commit" in bad.stderr
+    finally:
+        subprocess.run(["git", "worktree", "remove", "--force", str(tmp_path / "frozen" / head)], cwd=root,
+                       capture_output=True)
