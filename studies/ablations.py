@@ -20,9 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from _common import result_line, write_json  # noqa: E402
 
-from palop.experiments.summary import cell_scores, compare, load_cells, merge_cells  # noqa: E402
-
-METRICS = ("f1_all_present_pairs", "precision")
+from palop.experiments.summary import cell_scores, compare, load_cells, merge_cells, render_ablations  # noqa: E402
 
 
 def effects(cells: list[dict], method: str = "palop", against: str = "paper") -> dict:
@@ -45,14 +43,6 @@ def effects(cells: list[dict], method: str = "palop", against: str = "paper") ->
     return out
 
 
-def _fmt(r: dict | None, m: str) -> str:
-    if not r or r.get(m) is None:
-        return "-"
-    ci = r.get(m + "_ci95")
-    iv = f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""
-    return f"{r[m]:+.3f}{iv} ({r[m + '_at_least_as_good']}/{r['scenes']})"
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path, help="an experiment folder, or a cells.csv")
@@ -65,15 +55,7 @@ def main() -> None:
     for extra in a.extra:
         cells, _n = merge_cells(cells, load_cells(extra))
     res = effects(cells)
-    print(
-        f"{'detector':8s} {'change':12s} {'leave-one-out F1 all':>32s} {'add-one F1 all':>32s} {'leave-one-out P':>32s}"
-    )
-    for det, changes in res.items():
-        for ch, r in changes.items():
-            lo, ad = r.get("leave_one_out"), r.get("add_one")
-            print(
-                f"{det:8s} {ch:12s} {_fmt(lo, METRICS[0]):>32s} {_fmt(ad, METRICS[0]):>32s} {_fmt(lo, METRICS[1]):>32s}"
-            )
+    print(render_ablations({"effects": res}), end="")
     scenes = sorted({c["scene"] for c in cells})
     write_json(a.out, {"scenes": scenes, "cells": len(cells), "effects": res})
     print(result_line(scenes=len(scenes), cells=len(cells)))

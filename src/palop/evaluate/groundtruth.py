@@ -180,13 +180,18 @@ def gt_views(
                 x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
             if sim.is_free(x, y):
                 break
-        if aim:
-            yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-30, 30)
-            hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
-            hor = float(np.clip(hor + rng.uniform(-10, 10), -30, 60))
-        else:
-            yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
+        yaw, hor = _heading(sim, rng, x, y, tgt if aim else None, 30, 10)
         yield k, values, (float(x), float(y), float(yaw), float(hor))
+
+
+def _heading(sim, rng, x: float, y: float, tgt, turn: float, tilt: float) -> tuple[float, float]:
+    """Heading and horizon from (x, y): towards ``tgt`` give or take ``turn`` and ``tilt`` degrees
+    (the horizon within -30..60), or anywhere at one of four horizons when ``tgt`` is None."""
+    if tgt is None:
+        return rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
+    yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-turn, turn)
+    hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
+    return yaw, float(np.clip(hor + rng.uniform(-tilt, tilt), -30, 60))
 
 
 def _natural_views(sim, objs: list[dict], rng, poses: int):
@@ -214,13 +219,8 @@ def _natural_views(sim, objs: list[dict], rng, poses: int):
             if sim.is_free(x, y):
                 break
         near = [o for o in objs if math.hypot(o["position"][0] - x, o["position"][1] - y) <= 2.5]
-        if near:
-            tgt = near[int(rng.integers(len(near)))]["position"]
-            yaw = math.degrees(math.atan2(tgt[1] - y, tgt[0] - x)) + rng.uniform(-45, 45)
-            hor = math.degrees(math.atan2(sim.camera_height - tgt[2], math.hypot(tgt[0] - x, tgt[1] - y)))
-            hor = float(np.clip(hor + rng.uniform(-15, 15), -30, 60))
-        else:
-            yaw, hor = rng.uniform(0, 360), float(rng.choice([0.0, 15.0, 30.0, 45.0]))
+        tgt = near[int(rng.integers(len(near)))]["position"] if near else None
+        yaw, hor = _heading(sim, rng, x, y, tgt, 45, 15)
         yield k, values, (float(x), float(y), float(yaw), float(hor))
 
 
