@@ -610,3 +610,34 @@ def test_crops_with_the_same_pixels_go_through_the_backbone_once():
     assert np.array_equal(f[0], f[1]) and np.array_equal(f[0], f[3]) and not np.array_equal(f[0], f[2])
     cache.features(["a4"], lambda ks: [a.copy()])  # a later call finds the pixels too
     assert sum(seen) == 2 and cache.has("a4")
+
+
+def test_g_natural_scores_each_finished_cell_on_the_pairs_the_second_design_holds_both_values_of(
+    learned_run, tmp_path
+):
+    """studies/g_natural.py: G-natural collected once a scene, a finished cell's models scored on
+    it (the evaluation kept beside done.json), only pairs with both values in it counted."""
+    import json
+    import shutil
+    import sys
+    from pathlib import Path
+
+    sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("studies", "benchmarks")]
+    from g_natural import score_scene
+
+    run, _, _ = learned_run
+    cell = tmp_path / "exp" / "bathroom_25" / "palop-gtd-0"
+    shutil.copytree(run, cell / "run")
+    (cell / "done.json").write_text(json.dumps(
+        {"cell": {"kind": "agent", "scene": "bathroom_25", "variant": "palop-gtd", "seed": 0}}))
+    (tmp_path / "exp" / "bathroom_25" / "G").mkdir()
+    cells = score_scene(tmp_path / "exp" / "bathroom_25", poses=60)
+    assert (tmp_path / "exp" / "bathroom_25" / "G-natural" / "complete").exists()
+    assert len(cells) == 1 and cells[0]["variant"] == "palop-gtd"
+    full = json.loads((cell / "evaluation-natural.json").read_text())
+    kept = cells[0]["evaluation"]["pairs"]
+    assert set(kept) <= set(full["pairs"])
+    assert all(0 < r["G_pos"] < r["G"] for r in kept.values())
+    assert all(k in kept for k, r in full["pairs"].items() if 0 < r["G_pos"] < r["G"])
+    again = score_scene(tmp_path / "exp" / "bathroom_25", poses=60)  # the kept evaluation, not a new one
+    assert again == cells and not list(cell.glob("evaluation-natural.1.json"))
