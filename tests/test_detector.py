@@ -158,3 +158,16 @@ def test_a_repeated_frame_is_detected_once_and_gives_the_same_detections():
     det.memo_size = 0
     det.detect(b)
     assert len(calls) == 3
+
+
+def test_recall_by_size_counts_each_box_by_its_side_at_the_threshold():
+    from palop.learn.detection import recall_by_size
+
+    gts = {1: {0: [[0, 0, 10, 10], [50, 50, 150, 150]]}, 2: {0: [[20, 20, 60, 60]]}}
+    dets = {1: [(0, 0.9, np.array([0, 0, 10, 10])), (0, 0.2, np.array([50, 50, 150, 150]))],
+            2: [(0, 0.8, np.array([100, 100, 120, 120]))]}  # a miss: no overlap
+    r = recall_by_size(dets, gts, score=0.5)
+    assert r["<16"] == {"instances": 1, "recall": 1.0}
+    assert r[">=64"] == {"instances": 1, "recall": 0.0}  # found only below the threshold
+    assert r["32-64"] == {"instances": 1, "recall": 0.0} and r["16-32"] == {"instances": 0, "recall": None}
+    assert recall_by_size(dets, gts, score=0.1)[">=64"]["recall"] == 1.0

@@ -362,6 +362,44 @@ def _match(dets: list[tuple[int, float, np.ndarray]], gts: dict[int, np.ndarray]
     return np.array([d[1] for d in dets]), tp, npos
 
 
+#: box sides (the square root of its area, pixels) that bound the size classes of recall_by_size
+SIZE_EDGES = (16, 32, 64)
+
+
+def recall_by_size(
+    dets: dict[int, list[tuple[int, float, np.ndarray]]],
+    gts: dict[int, dict[int, list]],
+    score: float,
+    iou: float = 0.5,
+    edges: tuple[int, ...] = SIZE_EDGES,
+) -> dict[str, dict]:
+    """Recall at one score threshold (the agent's) by the ground-truth box's size, the square root of
+    its area: ``<16``, ``16-32``, ``32-64``, ``>=64`` pixels (``edges``). ``dets``: class -> (image,
+    score, box); ``gts``: class -> image -> boxes. A box is found by a detection of its class with
+    IoU >= ``iou`` (greedy by falling score, as for AP)."""
+    names = [f"<{edges[0]}"] + [f"{a}-{b}" for a, b in zip(edges, edges[1:])] + [f">={edges[-1]}"]
+    found = dict.fromkeys(names, 0)
+    total = dict.fromkeys(names, 0)
+    for c, per_image in gts.items():
+        g = {k: np.array(v, float).reshape(-1, 4) for k, v in per_image.items()}
+        kept = sorted((d for d in dets.get(c, []) if d[1] >= score), key=lambda d: -d[1])
+        used = {k: np.zeros(len(v), bool) for k, v in g.items()}
+        for img, _, box in kept:
+            if img not in g or not len(g[img]):
+                continue
+            o = _iou(np.asarray(box, float)[None], g[img])[0]
+            j = int(o.argmax())
+            if o[j] >= iou and not used[img][j]:  # as _match: the best overlap, if not taken yet
+                used[img][j] = True
+        for img, boxes in g.items():
+            side = np.sqrt(np.clip(boxes[:, 2] - boxes[:, 0], 0, None) * np.clip(boxes[:, 3] - boxes[:, 1], 0, None))
+            for s_, hit in zip(side, used[img]):
+                name = names[int(np.searchsorted(edges, s_, side="right"))]
+                total[name] += 1
+                found[name] += int(hit)
+    return {n: {"instances": total[n], "recall": found[n] / total[n] if total[n] else None} for n in names}
+
+
 def average_precision(
     dets: list[tuple[int, float, np.ndarray]], gts: dict[int, np.ndarray], iou: float = 0.5
 ) -> tuple[float, float]:
@@ -439,6 +477,12 @@ def evaluate_detector(
     thr = best_threshold(
         np.concatenate(all_s) if all_s else np.zeros(0), np.concatenate(all_tp) if all_tp else np.zeros(0), all_pos
     )
+    by_size = recall_by_size(dets, gts, float(thr.get("score", 0.0)))  # at the threshold the agent uses
+    for c in gts:  # each type's recall at that threshold too, beside its recall at any score
+        r = recall_by_size({c: dets.get(c, [])}, {c: gts[c]}, float(thr.get("score", 0.0)))
+        n_c = sum(v["instances"] for v in r.values())
+        found = sum((v["recall"] or 0.0) * v["instances"] for v in r.values())
+        per_type[ds.categories[c]]["recall_at_threshold"] = found / n_c if n_c else None
     return {
         "map50": float(np.mean(aps)) if aps else 0.0,
         "images": n,
@@ -446,4 +490,5 @@ def evaluate_detector(
         "threads": threads,
         "per_type": per_type,
         "best_f1_threshold": thr,
+        "recall_by_size": by_size,
     }
