@@ -74,6 +74,11 @@ def test_a_grid_experiment_runs_every_method(tmp_path):
     assert set(s["variants"]) == {"paper-gtd", "palop-gtd"}
     cell = json.loads((tmp_path / "e" / "grid_1" / "palop-gtd-0" / "cell.json").read_text())
     assert cell["config"]["agent"]["observe"]["sufficient"] == 30 and cell["config"]["env"]["name"] == "grid"
+    import palop
+
+    code = cell["code"]  # the code that ran it: version, where from, and the commit of a git checkout
+    assert code["version"] == palop.__version__ and code["path"] == str(Path(palop.__file__).resolve().parent)
+    assert "commit" not in code or len(code["commit"]) == 40
 
 
 def test_an_edited_experiment_is_refused_or_rerun_never_reused(tmp_path):

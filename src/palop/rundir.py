@@ -268,6 +268,36 @@ class RunDir:
         return segs, its
 
 
+_CODE: dict | None = None
+
+
+def code_version() -> dict:
+    """The palop that runs: its version, where it is imported from, and, when that is a git checkout,
+    its commit and whether its source differs from it (``dirty``). Read once a process; a cell keeps
+    it in ``cell.json``, so each result names the code that made it."""
+    global _CODE
+    if _CODE is None:
+        import subprocess
+
+        from . import __version__
+
+        src = Path(__file__).resolve().parent
+        out: dict = {"version": __version__, "path": str(src)}
+        try:
+            git = ["git", "-C", str(src)]
+            r = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+            if r.returncode == 0:
+                out["commit"] = r.stdout.strip()
+                st = subprocess.run(
+                    [*git, "status", "--porcelain", "--", "."], capture_output=True, text=True, timeout=10
+                )
+                out["dirty"] = bool(st.stdout.strip()) if st.returncode == 0 else None
+        except (OSError, subprocess.SubprocessError):  # no git here: the version is what there is
+            pass
+        _CODE = out
+    return dict(_CODE)
+
+
 def to_int(v: Any) -> int:
     """An iteration count from a trace record: 0 for anything that is not a finite number."""
     try:

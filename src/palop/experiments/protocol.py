@@ -52,7 +52,7 @@ from ..config import (
     read_toml,
 )
 from ..errors import ConfigError, MissingDependencyError
-from ..rundir import RunDir, die_with_parent, write_json
+from ..rundir import RunDir, code_version, die_with_parent, write_json
 
 __all__ = [
     "Cell",
@@ -427,7 +427,7 @@ def _run_cell(cfg: ExperimentConfig, cell: Cell, cdir: RunDir, root: Path, progr
     t0 = time.perf_counter()
     rc = cell_config(cfg, cell)
     rec = _record(rc, cell)
-    write_json(cdir.root / CELL_RECORD, {"hash": config_hash(rec), "config": rec})
+    write_json(cdir.root / CELL_RECORD, {"hash": config_hash(rec), "config": rec, "code": code_version()})
     if cell.kind == "baseline":
         times: dict[str, float] = {}
         gt = ground_truth_set(rc, root / cell.scene / "G")
