@@ -12,11 +12,11 @@ only the pairs it holds both values of are scored (a pair whose objects all kept
 positives, F1 0 for every method, or nothing to tell apart); on G, every present pair, as the
 experiment scored them.
 
-Writes into ``--out`` (default: a scratch folder) ``summary.json`` and ``cells.csv`` of the cells on
-G-natural (the variants as the experiment named them; with ``--save``, into
-``docs/results/development/g-natural/``, only ``cells.csv.gz``), and ``g_natural.json``: per variant, F1 over
-all present pairs and precision on G and on G-natural, paired by scene, and per change of both
-ablations its effect on either G. G-natural folders are kept in each scene's folder of the
+Writes into ``--out`` (default: a scratch folder; ``--save``: ``docs/results/development/g-natural/``)
+``cells.csv.gz``, the per-pair scores of the cells on G-natural (the variants as the experiment
+named them; ``palop experiment summary`` and ``compare`` read it), and ``g_natural.json``: per variant,
+F1 over all present pairs, precision, recall and coverage on G and on G-natural, and per change its
+leave-one-out effect on F1 and precision on either G. G-natural folders are kept in each scene's folder of the
 experiment (``SCENE/G-natural``), beside G, and reused by a later run.
 
     python studies/g_natural.py runs/experiments/development [--scenes a,b] [--out DIR] [--save]
@@ -113,13 +113,11 @@ def main() -> None:
     for c in on_g + natural:
         c.setdefault("scores", cell_scores(c["evaluation"]))
     out.mkdir(parents=True, exist_ok=True)
-    write_summary(out, [dict(c) for c in natural])
-    if a.save:  # shipped compact: the per-pair rows compressed, the figures in g_natural.json
+    with tempfile.TemporaryDirectory() as tmp:  # the per-pair rows, compressed; the figures: g_natural.json
         import gzip
 
-        (out / "cells.csv.gz").write_bytes(gzip.compress((out / "cells.csv").read_bytes(), 9, mtime=0))
-        for name in ("cells.csv", "summary.json"):
-            (out / name).unlink()
+        write_summary(Path(tmp), [dict(c) for c in natural])
+        (out / "cells.csv.gz").write_bytes(gzip.compress((Path(tmp) / "cells.csv").read_bytes(), 9, mtime=0))
     both: dict = {"scenes": sorted(names), "seed": NATURAL_SEED, "variants": {}, "ablations": {}}
     s_g, s_n = summarize(on_g), summarize(natural)
     for v in sorted(set(s_g) & set(s_n)):
@@ -129,7 +127,20 @@ def main() -> None:
         r = compare(natural, v, "offline")
         if r:
             both["variants"].setdefault(v, {})["G_natural_against_offline"] = r
-    both["ablations"] = {"G": effects(on_g), "G_natural": effects(natural)}
+    # each change's leave-one-out on either G, the figures the docs table shows (the full paired
+    # comparisons on G are studies/ablations.py's)
+    keep = ("f1_all_present_pairs", "precision")
+
+    def slim(eff: dict) -> dict:
+        out: dict = {}
+        for det, changes in eff.items():
+            for ch, r in changes.items():
+                lo = r.get("leave_one_out") or {}
+                row = {k: lo[k] for k in lo if k == "scenes" or k.startswith(keep)}
+                out.setdefault(det, {})[ch] = {"leave_one_out": row}
+        return out
+
+    both["ablations"] = {"G": slim(effects(on_g)), "G_natural": slim(effects(natural))}
     (out / "g_natural.json").write_text(json.dumps(both, indent=1, sort_keys=True))
     print(f"{'variant':32s} {'F1 all on G':>12s} {'on G-natural':>13s} {'P on G':>8s} {'on G-natural':>13s}")
     for v, r in both["variants"].items():

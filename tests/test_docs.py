@@ -52,6 +52,9 @@ ROOT = SRC.parents[1]
 GENERATED = (
     "docs/results/paper/",
     "docs/results/validation/",
+    "docs/results/development/",
+    "docs/results/final/summary",
+    "docs/results/final/cells",
     "docs/results/runs.json",
     "benchmarks/results/",
     "docs/images/",

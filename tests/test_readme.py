@@ -192,7 +192,7 @@ def test_the_results_tables_are_generated_from_the_shipped_summaries():
 
 
 def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
-    """docs/results/paper/ holds the final protocol run's summary.json and cells.csv: its summary.json
+    """docs/results/paper/ holds the final protocol run's summary.json and cells.csv.gz: its summary.json
     has, per variant, the figures the README reports, over the 20 test scenes and 3 seeds (one
     baseline a scene), and its cells.csv scores every one of those cells."""
     from palop.experiments.summary import cell_scores, load_cells, summarize
@@ -205,7 +205,7 @@ def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
         assert fields <= set(v), f"{variant}: {sorted(fields - set(v))} missing"
         assert (v["scenes"], v["seeds"], v["cells"]) == (20, seeds, 20 * seeds), variant
         assert 0 <= v["precision"] <= 1 and 0 <= v["coverage"] <= 1
-    cells = load_cells(final / "cells.csv")
+    cells = load_cells(final / "cells.csv.gz")
     # the summary is what its cells.csv gives (stored once: the per-cell scores are the csv's)
     assert summarize([{**c, "scores": cell_scores(c["evaluation"])} for c in cells]) == summary["variants"]
     assert "per_cell" not in summary

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import gzip
+import io
 import json
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ __all__ = [
     "render_compare",
     "render_gap",
     "render_ablations",
+    "render_design_check",
     "METRICS",
 ]
 
@@ -229,31 +231,36 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
         },
         "pooled_by_property": pooled_by_property(cells),
     }
-    from ..safeio import atomic_file, atomic_write
+    from ..safeio import atomic_write
 
     atomic_write(root / "summary.json", json.dumps(summary, indent=1))
-    with atomic_file(root / "cells.csv", binary=False) as fh:
-        w = csv.writer(fh)
-        w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL + CELLS_CSV_CELL)
-        for c in cells:
-            for pair, r in sorted(c["evaluation"]["pairs"].items()):
-                w.writerow(
-                    [
-                        c["scene"],
-                        c["seed"],
-                        c["variant"],
-                        pair,
-                        r.get("G"),
-                        r.get("G_pos"),
-                        r.get("T"),
-                        r.get("T_trained"),
-                        r.get("precision"),
-                        r.get("recall"),
-                        r.get("f1"),
-                        *(r.get(k) for k in CELLS_CSV_OPTIONAL),
-                        *(c.get(k) for k in CELLS_CSV_CELL),
-                    ]
-                )
+    rows = io.StringIO(newline="")
+    w = csv.writer(rows)
+    w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL + CELLS_CSV_CELL)
+    for c in cells:
+        for pair, r in sorted(c["evaluation"]["pairs"].items()):
+            w.writerow(
+                [
+                    c["scene"],
+                    c["seed"],
+                    c["variant"],
+                    pair,
+                    r.get("G"),
+                    r.get("G_pos"),
+                    r.get("T"),
+                    r.get("T_trained"),
+                    r.get("precision"),
+                    r.get("recall"),
+                    r.get("f1"),
+                    *(r.get(k) for k in CELLS_CSV_OPTIONAL),
+                    *(c.get(k) for k in CELLS_CSV_CELL),
+                ]
+            )
+    data = rows.getvalue().encode()
+    if (root / "cells.csv.gz").is_file() and not (root / "cells.csv").exists():  # shipped compressed: kept so
+        atomic_write(root / "cells.csv.gz", gzip.compress(data, 9, mtime=0))
+    else:
+        atomic_write(root / "cells.csv", data)
     return summary
 
 
@@ -516,6 +523,36 @@ def render_ablations(ablations: dict) -> str:
                 f"| {det} | `{ch}` | {cell(lo, 'f1_all_present_pairs')} | {cell(lo, 'precision')} "
                 f"| {cell(ad, 'f1_all_present_pairs')} | {cell(ad, 'precision')} |"
             )
+    return "\n".join(lines) + "\n"
+
+
+def render_design_check(check: dict) -> str:
+    """``studies/g_natural.py``'s JSON as Markdown: the main variants on G and on G-natural (F1 over
+    all present pairs, precision), then each change's leave-one-out effect on F1 on either G."""
+    vs = check.get("variants", {})
+    lines = [
+        f"{len(check.get('scenes', []))} scenes.",
+        "",
+        "| variant | F1, all present pairs: G | G-natural | precision: G | G-natural |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    main = [v for v in ("palop-gtd", "paper-gtd", "offline") if v in vs]
+    for v in main:
+        g, n = vs[v].get("G", {}), vs[v].get("G_natural", {})
+        lines.append(
+            f"| {v} | {_fig(g, 'f1_all_present_pairs')} | {_fig(n, 'f1_all_present_pairs')} "
+            f"| {_fig(g, 'precision')} | {_fig(n, 'precision')} |"
+        )
+    lines += ["", "| change | leave-one-out on G: F1, all present pairs | on G-natural |", "|---|---:|---:|"]
+    on_g = check.get("ablations", {}).get("G", {}).get("gtd", {})
+    on_n = check.get("ablations", {}).get("G_natural", {}).get("gtd", {})
+    for ch in sorted(set(on_g) | set(on_n)):
+        row = []
+        for src in (on_g, on_n):
+            r = src.get(ch, {}).get("leave_one_out") or {}
+            x, ci = r.get("f1_all_present_pairs"), r.get("f1_all_present_pairs_ci95")
+            row.append("-" if x is None else f"{x:+.3f}" + (f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""))
+        lines.append(f"| `{ch}` | {row[0]} | {row[1]} |")
     return "\n".join(lines) + "\n"
 
 
