@@ -310,6 +310,8 @@ def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
     (packed / "cells.csv.gz").write_bytes(gzip.compress((root / "cells.csv").read_bytes(), mtime=0))
     for where in (packed / "cells.csv.gz", packed):  # compressed, as a file or in its folder
         assert summarize([{**c, "scores": cell_scores(c["evaluation"])} for c in load_cells(where)]) == s["variants"]
+    assert write_summary(packed, load_cells(packed))["variants"] == s["variants"]  # rescored where it is shipped:
+    assert not (packed / "cells.csv").exists() and len(load_cells(packed / "cells.csv.gz")) == 6  # kept compressed
     (tmp_path / "cut.csv.gz").write_bytes((packed / "cells.csv.gz").read_bytes()[:40])
     with pytest.raises(ConfigError, match=r"cut\.csv\.gz: not a readable cells\.csv\.gz"):
         load_cells(tmp_path / "cut.csv.gz")
