@@ -25,7 +25,10 @@ Two runs' JSON side by side, and the paper's protocol from the per-cell figures:
 The estimate is the protocol of ``experiments/final.toml`` for one method (20 scenes, GTD and ND
 3 seeds each, the baseline: 140 cells) on two workers: per scene G and G-train once, 3 GTD and
 3 ND cells (agent, final training, evaluation) and the baseline's training, from the medians,
-summed and halved. Two workers on two cores run each cell slower than one alone (memory, the
+summed and halved. An experiment's worker keeps G's crop features from one cell to the next, so
+each cell is charged the evaluation with G's features kept (``evaluate_warm``: the same evaluation
+run again) and each scene G's features twice (once a worker); a JSON without ``evaluate_warm``
+(older runs) charges every cell the whole evaluation. Two workers on two cores run each cell slower than one alone (memory, the
 renderer's threads), so it is a lower bound; the same formula over a "before" and an "after" run
 gives their ratio.
 """
@@ -125,6 +128,13 @@ def run_cell(scene: str, args, work: Path) -> dict:
         "evaluate": float(s["evaluate"]),
     }
     seconds["cell"] = g_s + total
+    # what a later cell of the scene pays to be scored in the same process (an experiment's worker
+    # keeps G's crop features): the same evaluation again, with G's features kept
+    from palop.evaluate.evaluation import evaluate_run
+
+    t = time.perf_counter()
+    evaluate_run(Path(r["run"]), gt, out=out / "evaluation-again.json")
+    seconds["evaluate_warm"] = time.perf_counter() - t
     ev, summary = r["evaluation"], r["summary"]
     row = {
         "scene": scene,
@@ -214,14 +224,20 @@ def estimate(gtd: Path, nd: Path) -> float:
     if "g_train" not in g:
         raise SystemExit(f"{gtd}: no baseline figures (run it with --baseline)")
 
-    def cell(m: dict) -> float:
-        return m["agent"] + m["train"] + m["evaluate"]
+    warm = "evaluate_warm" in g and "evaluate_warm" in n
 
-    scene = g["g"] + g["g_train"] + g["baseline_train"] + 3 * cell(g) + 3 * cell(n)
+    def cell(m: dict) -> float:
+        return m["agent"] + m["train"] + (m["evaluate_warm"] if warm else m["evaluate"])
+
+    # with G's features kept by each worker, each of the two workers scores its first cell of a scene
+    # cold (G's crops through the backbone) and the others warm; without the warm figure, every cell cold
+    cold = 2 * (g["evaluate"] - g["evaluate_warm"]) if warm else 0.0
+    scene = g["g"] + g["g_train"] + g["baseline_train"] + 3 * cell(g) + 3 * cell(n) + cold
     hours = 20 * scene / 2 / 3600
     print(
         f"a scene: G {g['g']:.1f} + G-train {g['g_train']:.1f} + baseline {g['baseline_train']:.1f} "
-        f"+ 3 x GTD {cell(g):.1f} + 3 x ND {cell(n):.1f} = {scene:.0f} s; 20 scenes on two workers: {hours:.2f} h"
+        f"+ 3 x GTD {cell(g):.1f} + 3 x ND {cell(n):.1f} + G's features twice {cold:.1f} = {scene:.0f} s; "
+        f"20 scenes on two workers: {hours:.2f} h"
     )
     print(result_line(protocol_h=round(hours, 3), scene_s=round(scene, 1)))
     return hours

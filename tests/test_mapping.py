@@ -207,4 +207,47 @@ def test_a_frontier_found_unreachable_stays_skipped_on_the_lattice_an_escape_lay
     nav.lattice = Lattice((0.1, 0.07), 0.0)  # an escape moved the agent and laid a new lattice
     later = nav.frontier_goals()
     blocked = [Lattice((0.0, 0.0), 0.0).world(n) for n in first]
-    assert later and all(min(math.hypot(x - bx, y - by) for bx, by in blocked) > 0.2 for x, y in map(nav.lattice.world, later))
+    assert later and all(
+        min(math.hypot(x - bx, y - by) for bx, by in blocked) > 0.2 for x, y in map(nav.lattice.world, later)
+    )
+
+
+def test_a_frame_changes_the_map_as_on_the_whole_grid():
+    """update works on the window of the grid the frame's points fall in: the same grid and evidence
+    counts as the rule applied to the whole grid."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(5)
+    m = OccupancyMap((0.0, 0.0), size=8.0, stride=1)
+    grid, hits = m.grid.copy(), m.hits.copy()
+    K = np.array([[40.0, 0, 16], [0, 40.0, 16], [0, 0, 1]])
+    for k in range(30):
+        # a camera 1 m up, looking down at the floor and at boxes, moved about
+        a = rng.uniform(0, 2 * math.pi)
+        T = np.eye(4)
+        T[:3, :3] = np.array([[math.cos(a), 0, math.sin(a)], [math.sin(a), 0, -math.cos(a)], [0, -1, 0]])
+        T[:3, :3] = T[:3, :3] @ np.array(
+            [[1, 0, 0], [0, math.cos(0.6), math.sin(0.6)], [0, -math.sin(0.6), math.cos(0.6)]]
+        )
+        T[:3, 3] = (*rng.uniform(-2, 2, 2), 1.0)
+        depth = rng.uniform(0.3, 6.0, (32, 32)).astype(np.float32)
+        obs = SimpleNamespace(depth=depth, K=K, cam_to_world=T)
+        m.update(obs)
+        # the rule on the whole grid
+        from palop.perception.geometry import backproject
+
+        pts = backproject(depth, K, T, None, stride=1)
+        ij = ((pts[:, :2] - (m.x0, m.y0)) / m.res).astype(np.int64)
+        ok = (ij >= 0).all(axis=1) & (ij < m.n).all(axis=1)
+        ij, z = ij[ok], pts[ok, 2]
+        free_now = np.zeros_like(grid, bool)
+        free_now[tuple(ij[z < m.floor].T)] = True
+        occ_now = np.zeros_like(grid, bool)
+        occ_now[tuple(ij[(z >= m.floor) & (z <= m.top)].T)] = True
+        hits[occ_now] = np.minimum(hits[occ_now] + 1, 50)
+        clear = free_now & ~occ_now
+        hits[clear] = np.maximum(hits[clear] - 1, 0)
+        grid[clear & (hits == 0)] = FREE
+        grid[occ_now] = OCCUPIED
+        assert np.array_equal(m.grid, grid) and np.array_equal(m.hits, hits), k
+    assert (m.grid == OCCUPIED).any() and (m.grid == FREE).any()

@@ -19,6 +19,48 @@ def test_backproject_plane():
     assert abs(pts[:, 0].mean() - 1.0) < 0.05 and abs(pts[:, 1].mean() - 2.0) < 0.05
 
 
+def test_order_stats_are_numpys_median_and_percentiles_bit_for_bit():
+    from palop.perception.geometry import order_stats
+
+    rng = np.random.default_rng(3)
+    for n in [1, 2, 3, 4, 5, 7, 20, 21, 399, 400, 801]:
+        for x in (rng.normal(size=(n, 3)) * 3, np.round(rng.normal(size=(n, 3)), 1)):
+            med, (lo, hi) = order_stats(x, (5, 95))
+            assert np.array_equal(med, np.median(x, axis=0))
+            q = np.percentile(x, (5, 95), axis=0)
+            assert np.array_equal(lo, q[0]) and np.array_equal(hi, q[1])
+            y = np.linalg.norm(x[:, :2] - med[:2], axis=1)
+            _, (p90,) = order_stats(y, (90,))
+            assert float(p90) == float(np.percentile(y, 90))
+    with pytest.raises(ValueError):
+        order_stats(np.zeros((0, 3)), (5,))
+
+
+def test_box_of_mask_and_backprojection_inside_a_box_are_the_whole_masks():
+    from palop.perception import box_of_mask
+
+    rng = np.random.default_rng(4)
+    K = np.array([[50.0, 0, 32], [0, 50.0, 32], [0, 0, 1]])
+    depth = rng.uniform(0.5, 5.0, (64, 64)).astype(np.float32)
+    for _ in range(50):
+        m = np.zeros((64, 64), bool)
+        y0, x0 = rng.integers(0, 50, 2)
+        m[y0 : y0 + rng.integers(1, 14), x0 : x0 + rng.integers(1, 14)] = True
+        m &= rng.random(m.shape) > 0.3
+        if not m.any():
+            continue
+        ys, xs = np.nonzero(m)
+        box = box_of_mask(m)
+        assert box == (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+        for stride in (1, 3):
+            assert np.array_equal(
+                backproject(depth, K, np.eye(4), m, stride=stride),
+                backproject(depth, K, np.eye(4), m, stride=stride, box=box),
+            )
+    with pytest.raises(ValueError, match="empty"):
+        box_of_mask(np.zeros((8, 8), bool))
+
+
 def _env(scene="kitchen_25"):
     from palop.envs import make
 
@@ -64,7 +106,9 @@ def test_anchoring_one_object_from_many_views_and_two_of_a_type():
             p = view_pose(sim, i, distances=dists)
             if p is None:
                 continue
-            obs = env.step({"action": "Teleport", "position": {"x": p[0], "y": p[1]}, "rotation": p[2], "horizon": p[3]})
+            obs = env.step(
+                {"action": "Teleport", "position": {"x": p[0], "y": p[1]}, "rotation": p[2], "horizon": p[3]}
+            )
             step += 1
             an.update([d for d in det.detect(obs) if d.type == "mug"], obs, step)
     mug_anchors = [a for a in an.anchors if a.type == "mug"]

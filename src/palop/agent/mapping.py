@@ -59,21 +59,27 @@ class OccupancyMap:
         ij = ((pts[:, :2] - (self.x0, self.y0)) / self.res).astype(np.int64)
         ok = (ij >= 0).all(axis=1) & (ij < self.n).all(axis=1)
         ij, z = ij[ok], pts[ok, 2]
+        self._blocked = None
+        if not len(ij):
+            return
+        # only the window of the grid the frame's points fall in can change
+        (i0, j0), (i1, j1) = ij.min(axis=0), ij.max(axis=0) + 1
+        ij = ij - (i0, j0)
+        grid, hits = self.grid[i0:i1, j0:j1], self.hits[i0:i1, j0:j1]  # views: written through
         fl = z < self.floor
         obst = (z >= self.floor) & (z <= self.top)
         fi = ij[fl]
-        free_now = np.zeros_like(self.grid, bool)
+        free_now = np.zeros_like(grid, bool)
         free_now[fi[:, 0], fi[:, 1]] = True
         oi = ij[obst]
-        occ_now = np.zeros_like(self.grid, bool)
+        occ_now = np.zeros_like(grid, bool)
         occ_now[oi[:, 0], oi[:, 1]] = True
         # evidence: an obstacle seen twice stays; floor seen where an obstacle was seen once clears it
-        self.hits[occ_now] = np.minimum(self.hits[occ_now] + 1, 50)
+        hits[occ_now] = np.minimum(hits[occ_now] + 1, 50)
         clear = free_now & ~occ_now
-        self.hits[clear] = np.maximum(self.hits[clear] - 1, 0)
-        self.grid[clear & (self.hits == 0)] = FREE
-        self.grid[occ_now] = OCCUPIED
-        self._blocked = None
+        hits[clear] = np.maximum(hits[clear] - 1, 0)
+        grid[clear & (hits == 0)] = FREE
+        grid[occ_now] = OCCUPIED
 
     def mark_free(self, x: float, y: float, r: float) -> None:
         """Mark a disc free (where the agent stands)."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .detector import Detection
-from .geometry import backproject
+from .geometry import backproject, order_stats
 
 __all__ = ["Anchor", "Anchorer", "Sighting"]
 
@@ -90,13 +90,17 @@ class Anchorer:
         cam = obs.cam_to_world[:3, 3]
         located = []
         for d in detections:
-            pts = backproject(obs.depth, obs.K, obs.cam_to_world, d.mask, stride=max(1, int(d.mask.sum()) // 400))
+            pixels = int(np.count_nonzero(d.mask))
+            # the pixels are searched for inside the detection's box when the box holds them all
+            x0, y0, x1, y1 = (int(v) for v in d.box)
+            inside = min(x0, y0) >= 0 and np.count_nonzero(d.mask[y0:y1, x0:x1]) == pixels
+            window = (x0, y0, x1, y1) if inside else None
+            pts = backproject(obs.depth, obs.K, obs.cam_to_world, d.mask, stride=max(1, pixels // 400), box=window)
             if len(pts) < 3:
                 continue
-            c = np.median(pts, axis=0)
-            ext = float(np.percentile(np.linalg.norm(pts[:, :2] - c[:2], axis=1), 90)) + 0.02
-            lo, hi = np.percentile(pts, (5, 95), axis=0)  # one sort for both
-            located.append((d, c, ext, np.concatenate([lo, hi])))
+            c, (lo, hi) = order_stats(pts, (5, 95))  # np.median and np.percentile, one sort
+            _, (ext,) = order_stats(np.linalg.norm(pts[:, :2] - c[:2], axis=1), (90,))
+            located.append((d, c, float(ext) + 0.02, np.concatenate([lo, hi])))
         pairs = []
         for k, (d, c, ext, box) in enumerate(located):
             for j, a in enumerate(self.anchors):
