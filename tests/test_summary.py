@@ -373,3 +373,24 @@ def test_the_nested_bootstrap_redraws_seeds_within_scenes_and_pairs_with_the_bas
     d_lo, d_hi = nested_bootstrap_ci(noisy, against=[[x - 0.1 for x in g] for g in same])
     assert d_lo < 0.1 < d_hi
     assert nested_bootstrap_ci([[0.5, 0.6]]) is None
+
+
+def test_the_split_and_the_scores_over_the_pairs_every_variant_learned():
+    from palop.experiments.summary import common_pairs, split_of
+
+    assert split_of(["kitchen_20", "bedroom_29"]) == "development"
+    assert split_of(["kitchen_30", "bathroom_34"]) == "heldout" and split_of(["kitchen_03"]) == "train"
+    assert split_of(["kitchen_03", "kitchen_31"]) == "heldout+train" and split_of(["grid_1"]) is None
+    cells = _cells([0.8, 0.6], [0.9, 0.5])
+    # gtd learned cup:dirty only; offline both: the pairs every variant learned are cup:dirty's
+    assert common_pairs(cells) == {"kitchen_20": {"cup:dirty"}, "bathroom_20": {"cup:dirty"}}
+    for c in cells:
+        c["scores"] = cell_scores(c["evaluation"])
+    s = summarize(cells)
+    assert s["gtd"]["split"] == "development"
+    off = s["offline"]["common_pairs"]
+    assert off["pairs"] == 2 and off["precision"] == pytest.approx(0.7)  # cup:dirty's (0.9 + 0.5) / 2
+    assert "recall_all_present_pairs" not in off and off["precision_scenes"] == 2
+    assert s["offline"]["precision"] == pytest.approx(0.7)  # over its own learned pairs: the same here
+    bare = [{k: v for k, v in c.items() if k != "evaluation"} for c in cells]  # scores only (a cells.csv)
+    assert "common_pairs" not in summarize(bare)["gtd"]

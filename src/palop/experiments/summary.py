@@ -32,6 +32,8 @@ from ..evaluate.metrics import bootstrap_ci, nested_bootstrap_ci
 __all__ = [
     "cell_scores",
     "summarize",
+    "split_of",
+    "common_pairs",
     "write_summary",
     "write_tables",
     "compare",
@@ -121,17 +123,66 @@ def _seed_means(cs: list[dict]) -> dict:
     return out
 
 
+def split_of(scenes) -> str | None:
+    """The split a set of household scenes is drawn from, as the protocol names them: ``train``
+    (0-19), ``development`` (20-29), ``heldout`` (30 up); ``A+B`` for a mix; None for other
+    environments' scenes."""
+    from ..errors import PalopError
+    from ..sim.scene import scene_split
+
+    names = {"val": "development", "test": "development"}
+    try:
+        splits = {names.get(x, x) for x in (scene_split(sc) for sc in scenes)}
+    except PalopError:
+        return None
+    return "+".join(sorted(splits)) if splits else None
+
+
+def common_pairs(cells: list[dict]) -> dict[str, set[str]]:
+    """Per scene, the pairs of its G that every cell of every variant of the scene learned: where
+    precision and recall compare the variants on the same pairs."""
+    out: dict[str, set[str]] = {}
+    for c in cells:
+        learned = {
+            k for k, r in c["evaluation"]["pairs"].items() if r.get("G", 0) > 0 and r.get("precision") is not None
+        }
+        out[c["scene"]] = out[c["scene"]] & learned if c["scene"] in out else learned
+    return out
+
+
 def summarize(cells: list[dict]) -> dict:
-    """Per variant: each metric's mean over scenes and its bootstrap interval; scenes, seeds, cells;
-    ``by_property``: the same per property (over the scenes where the property has a present pair).
+    """Per variant: each metric's mean over scenes and its bootstrap interval; scenes, seeds, cells,
+    and the ``split`` the scenes are of; ``by_property``: the same per property (over the scenes
+    where the property has a present pair); ``common_pairs``: precision, recall and F1 over the pairs
+    every variant learned (:func:`common_pairs`; when the cells have their evaluation).
 
     ``cells``: dicts with ``scene``, ``seed``, ``variant`` and ``scores`` (:func:`cell_scores`)."""
     out: dict[str, dict] = {}
+    common = common_pairs(cells) if cells and all("evaluation" in c for c in cells) else None
     for v in sorted({c["variant"] for c in cells}):
         cs = [c for c in cells if c["variant"] == v]
         scenes = sorted({c["scene"] for c in cs})
-        row: dict = {"scenes": len(scenes), "seeds": len({c["seed"] for c in cs}), "cells": len(cs)}
+        row: dict = {
+            "split": split_of(scenes),
+            "scenes": len(scenes),
+            "seeds": len({c["seed"] for c in cs}),
+            "cells": len(cs),
+        }
         row.update(_metric_row(cs, scenes, lambda c: c["scores"]))
+        if common is not None:
+            shared = {
+                id(c): _scores([r for k, r in c["evaluation"]["pairs"].items() if k in common[c["scene"]]]) for c in cs
+            }
+            mine = _metric_row(cs, scenes, lambda c, shared=shared: shared[id(c)])
+            row["common_pairs"] = {
+                "pairs": sum(len(common[sc]) for sc in scenes),
+                **{
+                    m + x: mine[m + x]
+                    for m in ("precision", "recall", "f1_learned_pairs")
+                    for x in ("", "_ci95", "_scenes", "_ci95_seeds")
+                    if m + x in mine
+                },
+            }
         props = sorted({q for c in cs for q in c["scores"].get("by_property", {})})
         row["by_property"] = {
             q: _metric_row(cs, scenes, lambda c, q=q: c["scores"].get("by_property", {}).get(q)) for q in props
@@ -225,6 +276,7 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
         "how": "per cell, then the mean over seeds a scene, then over scenes; 95% intervals by bootstrap over "
         "scenes (_ci95) and, with several seeds, over scenes and the seeds within each (_ci95_seeds); "
         "the per-cell scores are cells.csv's",
+        "split": split_of({c["scene"] for c in cells}),
         "variants": summarize(cells),
         "against_offline": {
             v: r for v in variants if v != "offline" and (r := compare(cells, v, "offline")) is not None
