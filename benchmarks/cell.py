@@ -231,7 +231,7 @@ def estimate(gtd: Path, nd: Path) -> float:
 
     # with G's features kept by each worker, each of the two workers scores its first cell of a scene
     # cold (G's crops through the backbone) and the others warm; without the warm figure, every cell cold
-    cold = 2 * (g["evaluate"] - g["evaluate_warm"]) if warm else 0.0
+    cold = 2 * max(0.0, g["evaluate"] - g["evaluate_warm"]) if warm else 0.0
     scene = g["g"] + g["g_train"] + g["baseline_train"] + 3 * cell(g) + 3 * cell(n) + cold
     hours = 20 * scene / 2 / 3600
     print(

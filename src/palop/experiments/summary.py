@@ -11,8 +11,9 @@ counts recall 0 and F1 0. Per cell (scene x seed x variant):
 - ``f1_all_present_pairs`` (and ``recall_all_present_pairs``): over every present pair, weighted by |G|.
 
 A scene's value is the mean over its seeds; a variant's value the mean over scenes, with a 95%
-interval from a bootstrap over scenes (scenes drawn with replacement, 2000 times; percentile
-interval). ``cells.csv`` beside ``summary.json`` holds every (scene, seed, variant, pair): |G|, |T|,
+percentile interval from a bootstrap (10,000 resamples, ``RESAMPLES``): over scenes, and with
+several seeds (or the baseline's G-train draws) over scenes and, within each drawn scene, over its
+seeds (``_ci95``; the interval over scenes alone is then ``_ci95_scenes``). ``cells.csv`` beside ``summary.json`` holds every (scene, seed, variant, pair): |G|, |T|,
 the |T| the scored model was trained on, P, R, F1.
 """
 
@@ -50,6 +51,9 @@ __all__ = [
     "render_design_check",
     "METRICS",
 ]
+
+#: bootstrap resamples of every interval (the protocol's 10,000, docs/results/final/protocol.md)
+RESAMPLES = 10_000
 
 METRICS = ("coverage", "f1_learned_pairs", "f1_all_present_pairs", "recall_all_present_pairs", "precision", "recall")
 
@@ -104,11 +108,12 @@ def _metric_row(cs: list[dict], scenes: list[str], get) -> dict:
     for m in METRICS:
         per_scene = _scene_means(cs, scenes, lambda c, m=m: (get(c) or {}).get(m))
         row[m] = float(np.mean(per_scene)) if per_scene else None
-        row[m + "_ci95"] = bootstrap_ci(per_scene)
+        row[m + "_ci95"] = bootstrap_ci(per_scene, n=RESAMPLES)
         row[m + "_scenes"] = len(per_scene)
         if len({c["seed"] for c in cs}) > 1:  # scenes and, within each, its seeds (or G-train draws)
-            row[m + "_ci95_seeds"] = nested_bootstrap_ci(
-                _scene_values(cs, scenes, lambda c, m=m: (get(c) or {}).get(m))
+            row[m + "_ci95_scenes"] = row[m + "_ci95"]
+            row[m + "_ci95"] = nested_bootstrap_ci(
+                _scene_values(cs, scenes, lambda c, m=m: (get(c) or {}).get(m)), n=RESAMPLES
             )
     return row
 
@@ -179,7 +184,7 @@ def summarize(cells: list[dict]) -> dict:
                 **{
                     m + x: mine[m + x]
                     for m in ("precision", "recall", "f1_learned_pairs")
-                    for x in ("", "_ci95", "_scenes", "_ci95_seeds")
+                    for x in ("", "_ci95", "_scenes", "_ci95_scenes")
                     if m + x in mine
                 },
             }
@@ -214,14 +219,16 @@ def compare(cells: list[dict], variant: str, against: str = "offline") -> dict |
             if a and b:
                 diffs.append(a[0] - b[0])
         out[m] = float(np.mean(diffs)) if diffs else None
-        out[m + "_ci95"] = bootstrap_ci(diffs)
+        out[m + "_ci95"] = bootstrap_ci(diffs, n=RESAMPLES)
         out[m + "_at_least_as_good"] = sum(d >= 0 for d in diffs)
         mine = [c for c in cells if c["variant"] == variant]
         theirs = [c for c in cells if c["variant"] == against]
         if len({c["seed"] for c in mine}) > 1 or len({c["seed"] for c in theirs}) > 1:
-            out[m + "_ci95_seeds"] = nested_bootstrap_ci(
+            out[m + "_ci95_scenes"] = out[m + "_ci95"]
+            out[m + "_ci95"] = nested_bootstrap_ci(
                 _scene_values(mine, scenes, lambda c, m=m: c["scores"][m]),
                 against=_scene_values(theirs, scenes, lambda c, m=m: c["scores"][m]),
+                n=RESAMPLES,
             )
     return out
 
@@ -273,9 +280,9 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
         c.setdefault("scores", cell_scores(c["evaluation"]))
     variants = sorted({c["variant"] for c in cells})
     summary = {
-        "how": "per cell, then the mean over seeds a scene, then over scenes; 95% intervals by bootstrap over "
-        "scenes (_ci95) and, with several seeds, over scenes and the seeds within each (_ci95_seeds); "
-        "the per-cell scores are cells.csv's",
+        "how": "per cell, then the mean over seeds a scene, then over scenes; 95% intervals by bootstrap "
+        f"({RESAMPLES} resamples) over scenes and, with several seeds or G-train draws, over the seeds "
+        "within each drawn scene (_ci95; over scenes alone: _ci95_scenes); the per-cell scores are cells.csv's",
         "split": split_of({c["scene"] for c in cells}),
         "variants": summarize(cells),
         "against_offline": {
