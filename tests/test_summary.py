@@ -394,3 +394,28 @@ def test_the_split_and_the_scores_over_the_pairs_every_variant_learned():
     assert s["offline"]["precision"] == pytest.approx(0.7)  # over its own learned pairs: the same here
     bare = [{k: v for k, v in c.items() if k != "evaluation"} for c in cells]  # scores only (a cells.csv)
     assert "common_pairs" not in summarize(bare)["gtd"]
+
+
+def test_method_detector_variants_are_titled_ordered_and_set_beside_the_papers_nd():
+    from palop.experiments.summary import variant_title
+
+    assert variant_title("palop-nd") == "palop, ND (learned detector)" and variant_title("gtd").startswith("GTD")
+    assert variant_title("palop-minus-nearest-gtd") == "palop-minus-nearest, GTD (ground-truth detector)"
+    assert variant_title("noisy") == "noisy"
+    cells = []
+    for v, f in (("paper-gtd", 0.6), ("palop-gtd", 0.8), ("palop-nd", 0.7), ("paper-nd", 0.5), ("offline", 0.9)):
+        for sc in ("kitchen_30", "bedroom_31"):
+            cells.append({"scene": sc, "seed": 0, "variant": v, "evaluation": _ev({"cup:dirty": (50, 10, f, f, f)})})
+    out = render_results(write_summary_in_memory(cells))
+    rows = [line.split(" | ")[0].lstrip("| ") for line in out.splitlines()[2:7]]
+    assert rows == ["palop, GTD (ground-truth detector)", "paper, GTD (ground-truth detector)",
+                    "palop, ND (learned detector)", "paper, ND (learned detector)", "offline baseline"]
+    first = out.splitlines()[4]
+    assert first.startswith("| palop, ND") and first.endswith("| 0.81 / 0.71 |")  # the paper's ND overall
+    assert "Over the pairs every variant learned" in out and "| paper, ND (learned detector) | 2 | 0.50" in out
+
+
+def write_summary_in_memory(cells):
+    for c in cells:
+        c["scores"] = cell_scores(c["evaluation"])
+    return {"variants": summarize(cells)}

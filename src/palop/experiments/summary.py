@@ -39,6 +39,7 @@ __all__ = [
     "write_tables",
     "compare",
     "render_results",
+    "variant_title",
     "load_cells",
     "read_cells_csv",
     "merge_cells",
@@ -329,6 +330,23 @@ PAPER_OVERALL = {"nd": (0.81, 0.71), "offline": (0.81, 0.84)}
 VARIANT_TITLE = {"gtd": "GTD (ground-truth detector)", "nd": "ND (learned detector)", "offline": "offline baseline"}
 
 
+def variant_title(v: str) -> str:
+    """A variant's name in the tables: ``gtd`` -> GTD (ground-truth detector), ``palop-nd`` -> palop,
+    ND (learned detector); a name of neither form as it is."""
+    if v in VARIANT_TITLE:
+        return VARIANT_TITLE[v]
+    method, _, det = v.rpartition("-")
+    return f"{method}, {VARIANT_TITLE[det]}" if method and det in ("gtd", "nd") else v
+
+
+def _order(vs) -> list[str]:
+    """gtd, nd, then METHOD-gtd, METHOD-nd (by method), offline, then any other variant."""
+    first = [v for v in ("gtd", "nd") if v in vs]
+    by_det = [v for det in ("gtd", "nd") for v in sorted(vs) if v.endswith("-" + det)]
+    rest = sorted(set(vs) - set(first) - set(by_det) - {"offline"})
+    return first + by_det + (["offline"] if "offline" in vs else []) + rest
+
+
 def _ci(row: dict, m: str) -> str:
     x, ci = row.get(m), row.get(m + "_ci95")
     if x is None:
@@ -341,7 +359,7 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
     95% intervals over scenes), the paired differences from the offline baseline, and precision /
     recall per property beside the paper's (``paper``: :func:`palop.evaluate.table.paper_table`)."""
     vs = summary["variants"]
-    order = [v for v in ("gtd", "nd", "offline") if v in vs] + sorted(set(vs) - {"gtd", "nd", "offline"})
+    order = _order(vs)
     cols = ("coverage", "f1_all_present_pairs", "f1_learned_pairs", "precision", "recall")
     lines = [
         "| variant | scenes x seeds | coverage | F1, all present pairs | F1, learned pairs | precision | recall | paper P / R |",
@@ -349,9 +367,9 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
     ]
     for v in order:
         r = vs[v]
-        pp = PAPER_OVERALL.get(v)
+        pp = PAPER_OVERALL.get(v) or PAPER_OVERALL.get(v.rpartition("-")[2])
         lines.append(
-            f"| {VARIANT_TITLE.get(v, v)} | {r['scenes']} x {r['seeds']} | "
+            f"| {variant_title(v)} | {r['scenes']} x {r['seeds']} | "
             + " | ".join(_ci(r, m) for m in cols)
             + f" | {f'{pp[0]:.2f} / {pp[1]:.2f}' if pp else '-'} |"
         )
@@ -374,7 +392,24 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
                     ci = c.get(m + "_ci95")
                     txt = "-" if x is None else f"{x:+.2f}" + (f" [{ci[0]:+.2f}, {ci[1]:+.2f}]" if ci else "")
                     cells.append(f"{txt} ({c.get(m + '_at_least_as_good', 0)}/{c['scenes']})")
-                lines.append(f"| {VARIANT_TITLE.get(v, v)} | " + " | ".join(cells) + " |")
+                lines.append(f"| {variant_title(v)} | " + " | ".join(cells) + " |")
+    common = [v for v in order if vs[v].get("common_pairs", {}).get("precision") is not None]
+    if len(common) > 1:
+        lines += [
+            "",
+            "Over the pairs every variant learned in each scene (the same pairs for all; mean over scenes, "
+            "95% interval):",
+            "",
+            "| variant | pairs | precision | recall | F1 |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for v in common:
+            c = vs[v]["common_pairs"]
+            lines.append(
+                f"| {variant_title(v)} | {c['pairs']} | "
+                + " | ".join(_ci(c, m) for m in ("precision", "recall", "f1_learned_pairs"))
+                + " |"
+            )
     props = sorted({q for v in order for q in vs[v].get("by_property", {})})
     if props:
         pw = (paper or {}).get("weighted", {})
