@@ -26,7 +26,8 @@ from palop.experiments.summary import cell_scores, compare, load_cells, merge_ce
 def effects(cells: list[dict], method: str = "palop", against: str = "paper") -> dict:
     """Per detector and change: the two ablations' paired differences (see the module's doc)."""
     for c in cells:
-        c.setdefault("scores", cell_scores(c["evaluation"]))
+        if "scores" not in c:  # cells read from a per-cell file have their scores only
+            c["scores"] = cell_scores(c["evaluation"])
     variants = {c["variant"] for c in cells}
     out: dict = {}
     for v in sorted(variants):

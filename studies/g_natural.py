@@ -13,13 +13,17 @@ positives, F1 0 for every method, or nothing to tell apart); on G, every present
 experiment scored them.
 
 Writes into ``--out`` (default: a scratch folder; ``--save``: ``docs/results/development/g-natural/``)
-``cells.csv.gz``, the per-pair scores of the cells on G-natural (the variants as the experiment
-named them; ``palop experiment summary`` and ``compare`` read it), and ``g_natural.json``: per variant,
-F1 over all present pairs, precision, recall and coverage on G and on G-natural, and per change its
-leave-one-out effect on F1 and precision on either G. G-natural folders are kept in each scene's folder of the
-experiment (``SCENE/G-natural``), beside G, and reused by a later run.
+``cells.csv.gz``, each cell's scores on G-natural (a row a cell: scene, seed, variant and the
+summary's per-cell metrics; each run's ``evaluation-natural.json`` keeps its per-pair rows), and
+``g_natural.json``, made from that file and the experiment's scores on G: per variant, F1 over all
+present pairs, precision, recall and coverage on G and on G-natural, and per change its leave-one-out
+effect on F1 and precision on either G. ``--rescore G_CELLS`` makes ``g_natural.json`` again from the
+shipped files alone (G_CELLS: the experiment's ``cells.csv.gz``), to the digit. G-natural folders are
+kept in each scene's folder of the experiment (``SCENE/G-natural``), beside G, and reused by a later
+run.
 
     python studies/g_natural.py runs/experiments/development [--scenes a,b] [--out DIR] [--save]
+    python studies/g_natural.py docs/results/development/g-natural --rescore docs/results/development/cells.csv.gz
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ from ablations import effects  # noqa: E402
 from palop.config.tree import G_SEED  # noqa: E402
 from palop.evaluate.evaluation import evaluate_run  # noqa: E402
 from palop.evaluate.groundtruth import COMPLETE, collect_gt  # noqa: E402
-from palop.experiments.summary import cell_scores, compare, load_cells, summarize, write_summary  # noqa: E402
+from palop.experiments.summary import METRICS, cell_scores, compare, load_cells, summarize  # noqa: E402
 
 NATURAL_SEED = G_SEED + 2000  # G's is G_SEED, G-train's G_SEED + 1000
 SAVE = HERE.parent / "docs" / "results" / "development" / "g-natural"
@@ -90,34 +94,43 @@ def score_scene(scene_dir: Path, poses: int) -> list[dict]:
     return cells
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("folder", type=Path, help="an experiment folder (its cells' run folders are needed)")
-    ap.add_argument("--scenes", help="only these scenes (comma-separated)")
-    ap.add_argument("--poses", type=int, default=600, help="poses of each G-natural (G's: 600)")
-    ap.add_argument("--out", type=Path, help="where the summary goes (default: a scratch folder)")
-    ap.add_argument("--save", action="store_true", help=f"write into {SAVE.relative_to(HERE.parent)}")
-    a = ap.parse_args()
-    out = SAVE if a.save else a.out or Path(tempfile.mkdtemp(prefix="palop-g-natural-"))
-    want = set(a.scenes.split(",")) if a.scenes else None
-    scenes = [d for d in sorted(a.folder.iterdir()) if d.is_dir() and (d / "G").is_dir()]
-    scenes = [d for d in scenes if want is None or d.name in want]
-    natural: list[dict] = []
-    t0 = time.perf_counter()
-    for k, d in enumerate(scenes, 1):
-        got = score_scene(d, a.poses)
-        natural += got
-        print(f"[{k}/{len(scenes)}] {d.name}: {len(got)} cells scored on G-natural ({time.perf_counter() - t0:.0f} s)")
-    names = {c["scene"] for c in natural}
-    on_g = [c for c in load_cells(a.folder) if c["scene"] in names]
-    for c in on_g + natural:
-        c.setdefault("scores", cell_scores(c["evaluation"]))
-    out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:  # the per-pair rows, compressed; the figures: g_natural.json
-        import gzip
+# a row a cell of the per-cell file: who it is, then the scores the summary reads (cell_scores)
+CELL_KEYS = ("scene", "seed", "variant")
+SCORE_KEYS = ("present", "learned", *METRICS)
 
-        write_summary(Path(tmp), [dict(c) for c in natural])
-        (out / "cells.csv.gz").write_bytes(gzip.compress((Path(tmp) / "cells.csv").read_bytes(), 9, mtime=0))
+
+def write_cell_scores(path: Path, cells: list[dict]) -> None:
+    """Each cell's scores, a row a cell, gzip-compressed CSV (floats as repr: they read back the same)."""
+    import csv
+    import gzip
+    import io
+
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(CELL_KEYS + SCORE_KEYS)
+    for c in sorted(cells, key=lambda c: (c["scene"], c["variant"], c["seed"])):
+        w.writerow([c[k] for k in CELL_KEYS] + ["" if c["scores"][k] is None else repr(c["scores"][k]) for k in SCORE_KEYS])
+    path.write_bytes(gzip.compress(buf.getvalue().encode(), 9, mtime=0))
+
+
+def read_cell_scores(path: Path) -> list[dict]:
+    """The cells :func:`write_cell_scores` wrote, as dicts with ``scores`` (what summarize and compare read)."""
+    import csv
+    import gzip
+
+    with gzip.open(path, "rt", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    out = []
+    for r in rows:
+        scores = {k: None if r[k] == "" else (int(r[k]) if k in ("present", "learned") else float(r[k])) for k in SCORE_KEYS}
+        out.append({"scene": r["scene"], "seed": int(r["seed"]), "variant": r["variant"], "scores": scores})
+    return out
+
+
+def figures(on_g: list[dict], natural: list[dict]) -> dict:
+    """``g_natural.json``'s content from the cells' scores on G and on G-natural."""
+    names = {c["scene"] for c in natural}
+    on_g = [c for c in on_g if c["scene"] in names]
     both: dict = {"scenes": sorted(names), "seed": NATURAL_SEED, "variants": {}, "ablations": {}}
     s_g, s_n = summarize(on_g), summarize(natural)
     for v in sorted(set(s_g) & set(s_n)):
@@ -141,6 +154,10 @@ def main() -> None:
         return out
 
     both["ablations"] = {"G": slim(effects(on_g)), "G_natural": slim(effects(natural))}
+    return both
+
+
+def report(both: dict, out: Path) -> None:
     (out / "g_natural.json").write_text(json.dumps(both, indent=1, sort_keys=True))
     print(f"{'variant':32s} {'F1 all on G':>12s} {'on G-natural':>13s} {'P on G':>8s} {'on G-natural':>13s}")
     for v, r in both["variants"].items():
@@ -151,6 +168,49 @@ def main() -> None:
                 f"{g['precision']:8.3f} {n['precision']:13.3f}"
             )
     print(f"wrote {out}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folder", type=Path, help="an experiment folder (its cells' run folders are needed)")
+    ap.add_argument("--scenes", help="only these scenes (comma-separated)")
+    ap.add_argument("--poses", type=int, default=600, help="poses of each G-natural (G's: 600)")
+    ap.add_argument("--out", type=Path, help="where the summary goes (default: a scratch folder)")
+    ap.add_argument("--save", action="store_true", help=f"write into {SAVE.relative_to(HERE.parent)}")
+    ap.add_argument(
+        "--rescore",
+        type=Path,
+        metavar="G_CELLS",
+        help="FOLDER holds a shipped cells.csv.gz of G-natural scores: write its g_natural.json again "
+        "from it and G_CELLS (the experiment's cells.csv.gz), no runs needed",
+    )
+    a = ap.parse_args()
+    if a.rescore:
+        on_g = load_cells(a.rescore)
+        for c in on_g:
+            c["scores"] = cell_scores(c["evaluation"])
+        natural = read_cell_scores(a.folder / "cells.csv.gz")
+        report(figures(on_g, natural), a.folder)
+        print(result_line(scenes=len({c["scene"] for c in natural}), cells=len(natural)))
+        return
+    out = SAVE if a.save else a.out or Path(tempfile.mkdtemp(prefix="palop-g-natural-"))
+    want = set(a.scenes.split(",")) if a.scenes else None
+    scenes = [d for d in sorted(a.folder.iterdir()) if d.is_dir() and (d / "G").is_dir()]
+    scenes = [d for d in scenes if want is None or d.name in want]
+    natural: list[dict] = []
+    t0 = time.perf_counter()
+    for k, d in enumerate(scenes, 1):
+        got = score_scene(d, a.poses)
+        natural += got
+        print(f"[{k}/{len(scenes)}] {d.name}: {len(got)} cells scored on G-natural ({time.perf_counter() - t0:.0f} s)")
+    names = {c["scene"] for c in natural}
+    on_g = [c for c in load_cells(a.folder) if c["scene"] in names]
+    for c in on_g + natural:
+        c.setdefault("scores", cell_scores(c["evaluation"]))
+    out.mkdir(parents=True, exist_ok=True)
+    write_cell_scores(out / "cells.csv.gz", natural)
+    # the figures from the file just written, as --rescore makes them again
+    report(figures(on_g, read_cell_scores(out / "cells.csv.gz")), out)
     print(result_line(scenes=len(names), cells=len(natural)))
 
 

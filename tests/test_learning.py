@@ -641,3 +641,33 @@ def test_g_natural_scores_each_finished_cell_on_the_pairs_the_second_design_hold
     assert all(k in kept for k, r in full["pairs"].items() if 0 < r["G_pos"] < r["G"])
     again = score_scene(tmp_path / "exp" / "bathroom_25", poses=60)  # the kept evaluation, not a new one
     assert again == cells and not list(cell.glob("evaluation-natural.1.json"))
+
+
+def test_g_natural_ships_each_cells_scores_and_makes_its_figures_from_them(tmp_path):
+    """studies/g_natural.py's cells.csv.gz holds a row a cell; the figures made from it are the ones
+    the cells' evaluations give, to the digit (what --rescore relies on)."""
+    import sys
+    from pathlib import Path
+
+    sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("studies", "benchmarks")]
+    from g_natural import figures, read_cell_scores, write_cell_scores
+
+    from palop.experiments.summary import cell_scores
+
+    def ev(f):
+        rows = {"cup:dirty": (60, 30, f, f * 0.9, f * 0.95), "mug:filled": (40, 20, None, None, None)}
+        return {"pairs": {k: dict(G=g, G_pos=p, T=5, precision=a, recall=b, f1=c) for k, (g, p, a, b, c) in rows.items()}}
+
+    cells = []
+    for i, sc in enumerate(["kitchen_20", "bedroom_21", "bathroom_22"]):
+        for v, f in (("palop-gtd", 0.8), ("paper-gtd", 0.6), ("palop-minus-nearest-gtd", 0.7), ("offline", 0.9)):
+            cells.append({"scene": sc, "seed": 0, "variant": v, "evaluation": ev(f + 0.01 * i / 3)})
+    for c in cells:
+        c["scores"] = cell_scores(c["evaluation"])
+    write_cell_scores(tmp_path / "cells.csv.gz", cells)
+    back = read_cell_scores(tmp_path / "cells.csv.gz")
+    assert len(back) == len(cells) and all("evaluation" not in c for c in back)
+    assert figures(cells, back) == figures(cells, cells)
+    got = figures(cells, back)
+    assert got["variants"]["palop-gtd"]["G_natural"]["precision"] == pytest.approx(0.8 + 0.01 / 3)
+    assert got["ablations"]["G_natural"]["gtd"]["nearest"]["leave_one_out"]["scenes"] == 3
