@@ -5,7 +5,10 @@ that ran ``[ablations] palop = ["leave-one-out", "add-one"]`` (``experiments/dev
 prints, per change and detector, the leave-one-out effect (palop minus palop-without-it) and the
 add-one effect (paper-plus-it minus paper) on F1 over all present pairs and on precision: the mean
 over the scenes both variants finished, its 95% bootstrap interval over scenes, and in how many
-scenes the change helped. Writes the figures as JSON (``--out``; default a scratch file).
+scenes the change helped. Writes the figures as JSON (``--out``; default a scratch file), with the
+protocol's rule applied (``decisions``, docs/results/final/protocol.md): a change stays in the method
+only if leaving it out lowers GTD F1 over all present pairs, as the mean over the development scenes
+of the paired difference; final once all 40 development scenes are in, provisional before.
 
     python studies/ablations.py runs/experiments/development [--with CSV ...] [--out FILE] [--save]
 """
@@ -44,6 +47,23 @@ def effects(cells: list[dict], method: str = "palop", against: str = "paper") ->
     return out
 
 
+#: the protocol's rule: the metric, the detector, and the scenes it is applied at
+RULE = {"metric": "f1_all_present_pairs", "detector": "gtd", "scenes": 40}
+
+
+def decisions(eff: dict, scenes: int, rule: dict = RULE) -> dict:
+    """Per change: ``keep`` (leaving it out lowers the rule's metric: the mean paired difference
+    above 0) or ``drop``, with that mean and whether the rule is final (all its scenes in)."""
+    out = {}
+    for ch, r in sorted(eff.get(rule["detector"], {}).items()):
+        lo = r.get("leave_one_out") or {}
+        x = lo.get(rule["metric"])
+        if x is None:
+            continue
+        out[ch] = {"decision": "keep" if x > 0 else "drop", rule["metric"]: x, "scenes": lo.get("scenes")}
+    return {"rule": rule, "final": scenes >= rule["scenes"], "changes": out}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path, help="an experiment folder, or a cells.csv")
@@ -56,9 +76,10 @@ def main() -> None:
     for extra in a.extra:
         cells, _n = merge_cells(cells, load_cells(extra))
     res = effects(cells)
-    print(render_ablations({"effects": res}), end="")
     scenes = sorted({c["scene"] for c in cells})
-    write_json(a.out, {"scenes": scenes, "cells": len(cells), "effects": res})
+    out = {"scenes": scenes, "cells": len(cells), "effects": res, "decisions": decisions(res, len(scenes))}
+    print(render_ablations(out), end="")
+    write_json(a.out, out)
     print(result_line(scenes=len(scenes), cells=len(cells)))
 
 

@@ -419,3 +419,26 @@ def write_summary_in_memory(cells):
     for c in cells:
         c["scores"] = cell_scores(c["evaluation"])
     return {"variants": summarize(cells)}
+
+
+def test_the_protocols_rule_keeps_a_change_only_if_leaving_it_out_lowers_gtd_f1():
+    import sys
+
+    from palop.experiments.summary import render_ablations
+
+    sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("studies", "benchmarks")]
+    from ablations import decisions, effects
+
+    cells = []
+    for i, sc in enumerate(["kitchen_20", "bedroom_21", "bathroom_22"]):
+        for v, f in (("palop-gtd", 0.80), ("palop-minus-nearest-gtd", 0.70), ("palop-minus-rebalance-gtd", 0.82),
+                     ("paper-gtd", 0.6), ("paper-plus-nearest-gtd", 0.65)):
+            cells.append({"scene": sc, "seed": 0, "variant": v, "evaluation": _ev({"cup:dirty": (50, 10, f, f, f + i / 100)})})
+    eff = effects(cells)
+    d = decisions(eff, scenes=3)
+    assert not d["final"] and d["rule"]["metric"] == "f1_all_present_pairs"
+    assert d["changes"]["nearest"]["decision"] == "keep" and d["changes"]["rebalance"]["decision"] == "drop"
+    table = render_ablations({"effects": eff, "decisions": d})
+    assert "| keep (so far) |" in table and "| drop (so far) |" in table
+    assert "| keep |" in render_ablations({"effects": eff, "decisions": decisions(eff, scenes=40)})
+    assert " rule |" not in render_ablations({"effects": eff})  # older JSON: no rule column

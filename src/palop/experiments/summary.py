@@ -605,17 +605,23 @@ def render_ablations(ablations: dict) -> str:
         iv = f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci else ""
         return f"{r[m]:+.3f}{iv} ({r.get(m + '_at_least_as_good', '-')} / {r.get('scenes', '-')})"
 
+    dec = ablations.get("decisions") or {}
+    rule = dec.get("changes", {})
     lines = [
         "| detector | change | leave-one-out: F1, all present pairs | leave-one-out: precision "
-        "| add-one: F1, all present pairs | add-one: precision |",
-        "|---|---|---:|---:|---:|---:|",
+        "| add-one: F1, all present pairs | add-one: precision |" + (" rule |" if rule else ""),
+        "|---|---|---:|---:|---:|---:|" + ("---|" if rule else ""),
     ]
     for det, changes in sorted(ablations.get("effects", {}).items()):
         for ch, r in sorted(changes.items()):
             lo, ad = r.get("leave_one_out"), r.get("add_one")
+            mark = ""
+            if rule:
+                d = rule.get(ch, {}).get("decision") if det == dec.get("rule", {}).get("detector") else None
+                mark = f" {d + ('' if dec.get('final') else ' (so far)') if d else '-'} |"
             lines.append(
                 f"| {det} | `{ch}` | {cell(lo, 'f1_all_present_pairs')} | {cell(lo, 'precision')} "
-                f"| {cell(ad, 'f1_all_present_pairs')} | {cell(ad, 'precision')} |"
+                f"| {cell(ad, 'f1_all_present_pairs')} | {cell(ad, 'precision')} |" + mark
             )
     return "\n".join(lines) + "\n"
 
