@@ -442,3 +442,18 @@ def test_the_protocols_rule_keeps_a_change_only_if_leaving_it_out_lowers_gtd_f1(
     assert "| keep (so far) |" in table and "| drop (so far) |" in table
     assert "| keep |" in render_ablations({"effects": eff, "decisions": decisions(eff, scenes=40)})
     assert " rule |" not in render_ablations({"effects": eff})  # older JSON: no rule column
+
+
+def test_the_candidate_options_table_reads_the_compare_json_and_the_rule():
+    from palop.experiments.summary import render_options
+
+    def comp(n, a, b):
+        m = {"a": a, "b": b, "mean_diff": a - b, "median_diff": a - b, "higher": 3, "lower": 1, "equal": 0}
+        return {"variant": "palop-x-gtd against palop-gtd", "pairs": n, "metrics": {"f1_all_present_pairs": m}}
+
+    out = render_options({
+        "x": {"compare": comp(9, 0.87, 0.86), "metric": "f1_all_present_pairs", "scenes_required": 40},
+        "y": {"compare": comp(40, 0.80, 0.86), "metric": "f1_all_present_pairs", "scenes_required": 40},
+    })
+    assert "| `x` (palop-x-gtd) | palop-gtd | 9 | 0.870 | 0.860 | +0.010 | 3 / 1 | joins (so far) |" in out
+    assert out.rstrip().endswith("| stays out |")

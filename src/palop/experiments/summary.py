@@ -50,6 +50,7 @@ __all__ = [
     "render_gap",
     "render_ablations",
     "render_design_check",
+    "render_options",
     "METRICS",
 ]
 
@@ -623,6 +624,31 @@ def render_ablations(ablations: dict) -> str:
                 f"| {det} | `{ch}` | {cell(lo, 'f1_all_present_pairs')} | {cell(lo, 'precision')} "
                 f"| {cell(ad, 'f1_all_present_pairs')} | {cell(ad, 'precision')} |" + mark
             )
+    return "\n".join(lines) + "\n"
+
+
+def render_options(options: dict) -> str:
+    """The candidate options against ``palop`` as Markdown, from a JSON of ``palop experiment compare
+    --json`` results by option name, each with the ``metric`` and ``scenes_required`` its rule reads
+    (``{"NAME": {"compare": {...}, "metric": "f1_all_present_pairs", "scenes_required": 40}}``): the
+    scenes counted, the metric for the option and for palop, their mean paired difference, in how
+    many scenes the option was higher / lower, and the rule's reading (it joins palop only if the mean
+    difference is above 0; "so far" until all its scenes are in)."""
+    lines = [
+        "| option | against | scenes | F1, all present pairs: option | palop | mean difference | higher / lower | rule |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
+    ]
+    for name, o in sorted(options.items()):
+        c = o["compare"]
+        m = c["metrics"][o.get("metric", "f1_all_present_pairs")]
+        n = int(c.get("pairs", 0))
+        joins = "joins" if m["mean_diff"] > 0 else "stays out"
+        final = n >= int(o.get("scenes_required", 40))
+        a, _, b = c["variant"].partition(" against ")
+        lines.append(
+            f"| `{name}` ({a}) | {b} | {n} | {m['a']:.3f} | {m['b']:.3f} | {m['mean_diff']:+.3f} "
+            f"| {m['higher']} / {m['lower']} | {joins}{'' if final else ' (so far)'} |"
+        )
     return "\n".join(lines) + "\n"
 
 
