@@ -317,6 +317,49 @@ def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
         load_cells(tmp_path / "cut.csv.gz")
 
 
+def test_cells_csv_keeps_each_pairs_counts_and_reads_back_the_same_scores_bit_for_bit(tmp_path):
+    """An evaluation's rows carry their counts on G (pair_metrics): cells.csv keeps tp and fp, and
+    reading computes P, R and F1 with the evaluation's formula, the same floats to the last bit; cells
+    whose evaluations have no counts are written with the scores themselves; counts that cannot be
+    name the file and line."""
+    import random
+
+    from palop.evaluate.metrics import pair_metrics
+
+    rng = random.Random(3)
+    cells = []
+    for sc in ("kitchen_20", "bathroom_21"):
+        pairs = {}
+        for k in ("bowl:dirty", "cup:dirty", "mug:filled", "pan:dirty"):  # sorted, as an evaluation lists them
+            truth = [rng.random() < 0.4 for _ in range(rng.randrange(1, 90))]
+            prob = [rng.random() if rng.random() < 0.5 else float(t) for t in truth]
+            pairs[k] = {"G": len(truth), "G_pos": sum(truth), "T": 40, "T_trained": 40, **pair_metrics(truth, prob)}
+        pairs["sofa:dirty"] = {"G": 12, "G_pos": 5, "T": 0, "precision": None, "recall": None, "f1": None}
+        cells.append({"scene": sc, "seed": 0, "variant": "gtd", "evaluation": {"pairs": pairs}})
+    s = write_summary(tmp_path, cells)
+    header = (tmp_path / "cells.csv").read_text().splitlines()[0].split(",")
+    assert "tp" in header and "fp" in header and "precision" not in header and "f1" not in header
+    back = {c["scene"]: c["evaluation"]["pairs"] for c in load_cells(tmp_path / "cells.csv")}
+    for c in cells:
+        for k, r in c["evaluation"]["pairs"].items():
+            for m in ("precision", "recall", "f1"):
+                assert repr(back[c["scene"]][k][m]) == repr(r[m]), (c["scene"], k, m)
+    (tmp_path / "again").mkdir()
+    (tmp_path / "mixed").mkdir()
+    assert write_summary(tmp_path / "again", load_cells(tmp_path / "cells.csv"))["variants"] == s["variants"]
+    old = [{**c, "evaluation": _ev({"cup:dirty": (50, 10, 0.5, 0.5, 0.5)})} for c in cells[:1]]
+    write_summary(tmp_path / "mixed", cells + [{**old[0], "scene": "bedroom_20"}])  # one without counts: scores
+    assert "precision" in (tmp_path / "mixed" / "cells.csv").read_text().splitlines()[0]
+    assert len(load_cells(tmp_path / "mixed" / "cells.csv")) == 3
+    lines = (tmp_path / "cells.csv").read_text().splitlines()
+    g, pos, tp = (int(lines[1].split(",")[i]) for i in (4, 5, 8))
+    bad = lines[1].split(",")
+    bad[8] = str(pos + 1)  # more true positives than positives
+    (tmp_path / "bad.csv").write_text("\n".join([lines[0], lines[1], ",".join(bad)]) + "\n")
+    with pytest.raises(ConfigError, match=r"bad\.csv:3: tp .* do not fit G"):
+        load_cells(tmp_path / "bad.csv")
+
+
 def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     """`summary FOLDER --with CSV`: GTD and the baseline shipped as a cells.csv, ND run later in the
     folder; one summary over both, the folder's own cells winning over the copy's."""

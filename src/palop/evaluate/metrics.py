@@ -6,7 +6,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["pair_metrics", "weighted_average", "aggregate_scenes", "bootstrap_ci"]
+__all__ = ["pair_metrics", "scores_from_counts", "weighted_average", "aggregate_scenes", "bootstrap_ci"]
 
 
 def pair_metrics(y_true: Iterable[bool], y_prob: Iterable[float], threshold: float = 0.5) -> dict:
@@ -15,9 +15,7 @@ def pair_metrics(y_true: Iterable[bool], y_prob: Iterable[float], threshold: flo
     p = np.asarray(list(y_prob), float) > threshold
     tp, fp = int((t & p).sum()), int((~t & p).sum())
     fn, tn = int((t & ~p).sum()), int((~t & ~p).sum())
-    prec = tp / (tp + fp) if tp + fp else 0.0
-    rec = tp / (tp + fn) if tp + fn else 0.0
-    f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    prec, rec, f1 = scores_from_counts(tp, fp, fn)
     return {
         "tp": tp,
         "fp": fp,
@@ -29,6 +27,15 @@ def pair_metrics(y_true: Iterable[bool], y_prob: Iterable[float], threshold: flo
         "support": int(t.size),
         "accuracy": (tp + tn) / t.size if t.size else 0.0,
     }
+
+
+def scores_from_counts(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
+    """Precision, recall and F1 from a classifier's counts on G, 0 where undefined: the one formula,
+    so that scores kept as counts (``cells.csv``) give the same floats, bit for bit."""
+    prec = tp / (tp + fp) if tp + fp else 0.0
+    rec = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    return prec, rec, f1
 
 
 def weighted_average(rows: dict[str, dict], keys=("precision", "recall", "f1")) -> dict:

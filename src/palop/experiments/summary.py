@@ -14,7 +14,7 @@ A scene's value is the mean over its seeds; a variant's value the mean over scen
 percentile interval from a bootstrap (10,000 resamples, ``RESAMPLES``): over scenes, and with
 several seeds (or the baseline's G-train draws) over scenes and, within each drawn scene, over its
 seeds (``_ci95``; the interval over scenes alone is then ``_ci95_scenes``). ``cells.csv`` beside ``summary.json`` holds every (scene, seed, variant, pair): |G|, |T|,
-the |T| the scored model was trained on, P, R, F1.
+the |T| the scored model was trained on, and the counts on G that P, R and F1 are computed from.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ __all__ = [
     "variant_title",
     "load_cells",
     "read_cells_csv",
+    "cells_csv",
     "merge_cells",
     "pair_gap",
     "pooled_by_property",
@@ -295,34 +296,41 @@ def write_summary(root: Path, cells: list[dict]) -> dict:
     from ..safeio import atomic_write
 
     atomic_write(root / "summary.json", json.dumps(summary, indent=1))
-    rows = io.StringIO(newline="")
-    w = csv.writer(rows)
-    w.writerow(CELLS_CSV_COLUMNS + CELLS_CSV_OPTIONAL + CELLS_CSV_CELL)
-    for c in cells:
-        for pair, r in sorted(c["evaluation"]["pairs"].items()):
-            w.writerow(
-                [
-                    c["scene"],
-                    c["seed"],
-                    c["variant"],
-                    pair,
-                    r.get("G"),
-                    r.get("G_pos"),
-                    r.get("T"),
-                    r.get("T_trained"),
-                    r.get("precision"),
-                    r.get("recall"),
-                    r.get("f1"),
-                    *(r.get(k) for k in CELLS_CSV_OPTIONAL),
-                    *(c.get(k) for k in CELLS_CSV_CELL),
-                ]
-            )
-    data = rows.getvalue().encode()
+    data = cells_csv(cells)
     if (root / "cells.csv.gz").is_file() and not (root / "cells.csv").exists():  # shipped compressed: kept so
         atomic_write(root / "cells.csv.gz", gzip.compress(data, 9, mtime=0))
     else:
         atomic_write(root / "cells.csv", data)
     return summary
+
+
+def cells_csv(cells: list[dict]) -> bytes:
+    """The text of ``cells.csv``: a row a (scene, seed, variant, pair). A pair's scores are kept as
+    its counts on G, ``tp`` and ``fp`` (with ``G_pos``, everything precision, recall and F1 are made
+    of: :func:`read_cells_csv` computes them with the evaluation's own formula, bit for bit); cells
+    whose evaluations predate the counts are written with ``precision``, ``recall`` and ``f1``
+    instead (the format of earlier palops, which reads the same)."""
+    rows = [(c, pair, r) for c in cells for pair, r in sorted(c["evaluation"]["pairs"].items())]
+    counts = all(r.get("tp") is not None and r.get("fp") is not None for _, _, r in rows if r.get("precision") is not None)
+    scores = CELLS_CSV_COUNTS if counts else CELLS_CSV_SCORES
+    out = io.StringIO(newline="")
+    w = csv.writer(out)
+    w.writerow(CELLS_CSV_COLUMNS + scores + CELLS_CSV_OPTIONAL + CELLS_CSV_CELL)
+    for c, pair, r in rows:
+        scored = r.get("precision") is not None
+        w.writerow(
+            [
+                c["scene"],
+                c["seed"],
+                c["variant"],
+                pair,
+                *(r.get(k) for k in ("G", "G_pos", "T", "T_trained")),
+                *(r.get(k) if scored else None for k in scores),
+                *(r.get(k) for k in CELLS_CSV_OPTIONAL),
+                *(c.get(k) for k in CELLS_CSV_CELL),
+            ]
+        )
+    return out.getvalue().encode()
 
 
 # the paper's overall weighted precision / recall (AAAI-23, section "Results"): ND and the offline
@@ -436,7 +444,11 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-CELLS_CSV_COLUMNS = ("scene", "seed", "variant", "pair", "G", "G_pos", "T", "T_trained", "precision", "recall", "f1")
+CELLS_CSV_COLUMNS = ("scene", "seed", "variant", "pair", "G", "G_pos", "T", "T_trained")
+# a pair's scores: its counts on G (from which P, R and F1 are computed on reading), or, in files of
+# earlier palops and of evaluations without the counts, the scores themselves
+CELLS_CSV_COUNTS = ("tp", "fp")
+CELLS_CSV_SCORES = ("precision", "recall", "f1")
 # later columns (evaluations from before them leave them empty; a file without them still reads)
 CELLS_CSV_OPTIONAL = ("G_objects", "T_objects")
 # a cell's own figures, the same on each of its rows: its wall seconds (done.json's total)
@@ -464,22 +476,26 @@ def read_cells_csv(path: Path) -> list[dict]:
 def _read_cells(path: Path, fh) -> list[dict]:
     from ..errors import ConfigError
 
-    floats = ("precision", "recall", "f1")
     cells: dict[tuple, dict] = {}
     with fh:
         reader = csv.DictReader(fh)
-        missing = [c for c in CELLS_CSV_COLUMNS if c not in (reader.fieldnames or [])]
+        names = reader.fieldnames or []
+        counts = all(c in names for c in CELLS_CSV_COUNTS)
+        missing = [c for c in CELLS_CSV_COLUMNS + (CELLS_CSV_COUNTS if counts else CELLS_CSV_SCORES) if c not in names]
         if missing:
             raise ConfigError(f"{path}:1: not a palop cells.csv (no column {', '.join(missing)})")
-        ints = ("G", "G_pos", "T", "T_trained") + tuple(c for c in CELLS_CSV_OPTIONAL if c in (reader.fieldnames or []))
+        ints = CELLS_CSV_COLUMNS[4:] + (CELLS_CSV_COUNTS if counts else ()) + tuple(c for c in CELLS_CSV_OPTIONAL if c in names)
         for row in reader:
             line = reader.line_num
             try:
                 seed = int(row["seed"])
                 r: dict = {k: int(row[k]) if row[k] not in ("", None) else None for k in ints}
-                r.update({k: float(row[k]) if row[k] not in ("", None) else None for k in floats})
+                if not counts:
+                    r.update({k: float(row[k]) if row[k] not in ("", None) else None for k in CELLS_CSV_SCORES})
             except ValueError as e:
                 raise ConfigError(f"{path}:{line}: {e}") from e
+            if counts:
+                r.update(_scores_of(r, path, line))
             if not row["scene"] or not row["variant"] or ":" not in row["pair"]:
                 raise ConfigError(f"{path}:{line}: a row needs a scene, a variant and a pair TYPE:PROPERTY")
             key = (row["scene"], seed, row["variant"])
@@ -495,6 +511,19 @@ def _read_cells(path: Path, fh) -> list[dict]:
     if not cells:
         raise ConfigError(f"{path}: no cell in it")
     return list(cells.values())
+
+
+def _scores_of(r: dict, path: Path, line: int) -> dict:
+    """A row's precision, recall and F1 from its counts (None for a pair without a model)."""
+    from ..errors import ConfigError
+    from ..evaluate.metrics import scores_from_counts
+
+    tp, fp, pos = r.get("tp"), r.get("fp"), r.get("G_pos")
+    if tp is None and fp is None:
+        return dict.fromkeys(CELLS_CSV_SCORES)
+    if tp is None or fp is None or pos is None or not 0 <= tp <= pos or fp < 0 or fp > (r.get("G") or 0) - pos:
+        raise ConfigError(f"{path}:{line}: tp {tp} and fp {fp} do not fit G {r.get('G')} with G_pos {pos}")
+    return dict(zip(CELLS_CSV_SCORES, scores_from_counts(tp, fp, pos - tp)))
 
 
 def merge_cells(cells: list[dict], extra: list[dict]) -> tuple[list[dict], int]:
