@@ -311,7 +311,9 @@ def cells_csv(cells: list[dict]) -> bytes:
     whose evaluations predate the counts are written with ``precision``, ``recall`` and ``f1``
     instead (the format of earlier palops, which reads the same)."""
     rows = [(c, pair, r) for c in cells for pair, r in sorted(c["evaluation"]["pairs"].items())]
-    counts = all(r.get("tp") is not None and r.get("fp") is not None for _, _, r in rows if r.get("precision") is not None)
+    counts = all(
+        r.get("tp") is not None and r.get("fp") is not None for _, _, r in rows if r.get("precision") is not None
+    )
     scores = CELLS_CSV_COUNTS if counts else CELLS_CSV_SCORES
     out = io.StringIO(newline="")
     w = csv.writer(out)
@@ -484,7 +486,11 @@ def _read_cells(path: Path, fh) -> list[dict]:
         missing = [c for c in CELLS_CSV_COLUMNS + (CELLS_CSV_COUNTS if counts else CELLS_CSV_SCORES) if c not in names]
         if missing:
             raise ConfigError(f"{path}:1: not a palop cells.csv (no column {', '.join(missing)})")
-        ints = CELLS_CSV_COLUMNS[4:] + (CELLS_CSV_COUNTS if counts else ()) + tuple(c for c in CELLS_CSV_OPTIONAL if c in names)
+        ints = (
+            CELLS_CSV_COLUMNS[4:]
+            + (CELLS_CSV_COUNTS if counts else ())
+            + tuple(c for c in CELLS_CSV_OPTIONAL if c in names)
+        )
         for row in reader:
             line = reader.line_num
             try:
