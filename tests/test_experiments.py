@@ -237,3 +237,44 @@ def test_a_frozen_run_takes_the_code_and_the_config_of_its_commit(tmp_path):
     finally:
         subprocess.run(["git", "worktree", "remove", "--force", str(tmp_path / "frozen" / head)], cwd=root,
                        capture_output=True)
+
+
+def test_the_pre_registered_test_run_is_the_one_its_protocol_states():
+    """experiments/heldout.toml is docs/results/final/protocol.md's test run: the 20 held-out layouts,
+    both methods, both detectors, start seeds 0-2, 2000 iterations, the baseline with three G-train
+    draws (240 agent cells and 60 baseline cells); no other experiment file names a held-out scene;
+    and a shipped final summary comes after the protocol in git history."""
+    import collections
+    import re
+    import subprocess
+
+    from palop.experiments.summary import split_of
+    from palop.sim import heldout_names
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "experiments/heldout.toml")
+    assert cfg.scenes == heldout_names(5) and split_of(cfg.scenes) == "heldout"
+    assert (cfg.methods, cfg.seeds) == (["paper", "palop"], [0, 1, 2])
+    assert {k: d.kind for k, d in cfg.detectors.items()} == {"gtd": "gt", "nd": "learned"}
+    assert cfg.baseline and cfg.baseline_method == "palop" and cfg.baseline_seeds == [0, 1, 2]
+    assert all(rc.agent.budget.iterations == 2000 for rc in cfg.method_configs.values())
+    cells = plan_cells(cfg)
+    count = collections.Counter(c.variant for c in cells)
+    assert count == {v: 60 for v in ("paper-gtd", "paper-nd", "palop-gtd", "palop-nd", "offline")}
+    assert sum(c.kind == "agent" for c in cells) == 240
+    for other in sorted((root / "experiments").rglob("*.toml")):
+        if other.name != "heldout.toml":
+            text = other.read_text()
+            assert '"heldout"' not in text and not re.search(r"_3\d\b", text), f"{other.name} names a held-out scene"
+
+    def first_commit(path: str) -> int | None:
+        out = subprocess.run(
+            ["git", "log", "--diff-filter=A", "--format=%ct", "--", path], cwd=root, capture_output=True, text=True
+        ).stdout.split()
+        return int(out[-1]) if out else None
+
+    protocol = first_commit("docs/results/final/protocol.md")
+    if protocol is None:
+        pytest.skip("not a git checkout with history")
+    final = first_commit("docs/results/final/summary.json")
+    assert final is None or final > protocol, "the final summary was committed before its protocol"
