@@ -15,6 +15,7 @@ from palop.errors import ConfigError
 from palop.experiments.summary import (
     cell_scores,
     compare,
+    compare_experiments,
     load_cells,
     pair_gap,
     render_results,
@@ -500,3 +501,31 @@ def test_the_candidate_options_table_reads_the_compare_json_and_the_rule():
     })
     assert "| `x` (palop-x-gtd) | palop-gtd | 9 | 0.870 | 0.860 | +0.010 | 3 / 1 | joins (so far) |" in out
     assert out.rstrip().endswith("| stays out |")
+
+
+def test_the_options_study_pairs_each_option_with_its_reference_by_scene(tmp_path):
+    """studies/options.py: each candidate option against the method it would join, paired by scene and
+    seed, the comparison `palop experiment compare --json` gives; a bad source says how to write it."""
+    spec = importlib.util.spec_from_file_location("options", Path(__file__).parents[1] / "studies/options.py")
+    options = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(options)
+    for name, variant, f1s in (("opt", "palop-unsure-gtd", (0.7, 0.9, 0.6)), ("ref", "palop-gtd", (0.8, 0.8, 0.8))):
+        (tmp_path / name).mkdir()
+        cells = [
+            {"scene": sc, "seed": 0, "variant": variant, "evaluation": _ev({"cup:dirty": (50, 10, f, f, f)})}
+            for sc, f in zip(("kitchen_20", "bathroom_20", "bedroom_21"), f1s)
+        ]
+        write_summary(tmp_path / name, cells)
+    out = tmp_path / "options.json"
+    args = ["--option", "observe-unsure", f"{tmp_path / 'opt'}:palop-unsure-gtd", f"{tmp_path / 'ref' / 'cells.csv'}:palop-gtd"]
+    assert options.main(args + ["--out", str(out)]) == 0
+    got = json.loads(out.read_text())["observe-unsure"]
+    assert got["metric"] == "f1_all_present_pairs" and got["scenes_required"] == 40
+    assert got["compare"] == compare_experiments(
+        load_cells(tmp_path / "opt"), load_cells(tmp_path / "ref"), "palop-unsure-gtd", "palop-gtd"
+    )
+    m = got["compare"]["metrics"]["f1_all_present_pairs"]
+    assert got["compare"]["pairs"] == 3 and (m["higher"], m["lower"]) == (1, 2)
+    assert m["mean_diff"] == pytest.approx((0.7 + 0.9 + 0.6) / 3 - 0.8)
+    assert options.main(["--option", "x", str(tmp_path / "opt"), f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
+    assert options.main(["--option", "x", f"{tmp_path / 'opt'}:nope", f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
