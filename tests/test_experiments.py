@@ -278,3 +278,42 @@ def test_the_pre_registered_test_run_is_the_one_its_protocol_states():
         pytest.skip("not a git checkout with history")
     final = first_commit("docs/results/final/summary.json")
     assert final is None or final > protocol, "the final summary was committed before its protocol"
+
+
+def test_every_experiment_file_loads_and_every_cell_config_validates():
+    """Each shipped experiment file loads, and every cell's tree passes the checks a run makes: a bad
+    detector option (nd-threshold's `score` once was) fails when the file loads, not in each cell."""
+    from palop.experiments.protocol import cell_config
+
+    root = Path(__file__).resolve().parents[1]
+    files = sorted((root / "experiments").glob("*.toml"))
+    assert len(files) >= 6
+    for f in files:
+        cfg = load_config(f)
+        for cell in plan_cells(cfg):
+            cell_config(cfg, cell).validate()
+
+
+def test_the_learned_detectors_threshold_is_an_option(tmp_path):
+    """`learned` takes `score` (its threshold, within (0, 1)) beside `weights`; anything else, or a
+    score out of range, is refused when the experiment file loads, naming the file and the key."""
+    pytest.importorskip("torch")
+    from palop.config import DetectorConfig, RunConfig
+    from palop.perception.detector import make_detector
+
+    rc = RunConfig(detector=DetectorConfig("learned", {"score": 0.3}))
+    rc.validate()
+    assert make_detector(rc.detector).score == 0.3
+    default = make_detector(DetectorConfig("learned"))
+    assert 0 < default.score < 1 and default.score != 0.3  # the threshold its weights record
+    for options, message in (({"score": 1.5}, "within \\(0, 1\\)"), ({"score": True}, "within"), ({"nms": 0.5}, "takes weights")):
+        p = tmp_path / "bad.toml"
+        p.write_text(
+            '[experiment]\nname = "bad"\nscenes = ["kitchen_20"]\nmethods = ["paper"]\nbaseline = false\n'
+            f"[experiment.detectors]\nnd = {{ kind = \"learned\", options = {{ {', '.join(f'{k} = {str(v).lower()}' for k, v in options.items())} }} }}\n"
+        )
+        with pytest.raises(ConfigError, match=rf"bad\.toml.*experiment\.detectors\.nd\.options\.\w+.*{message}"):
+            load_config(p)
+    p.write_text('[experiment]\nname = "bad"\nscenes = ["kitchen_20"]\nmethods = ["paper"]\n[experiment.detectors]\nnd = 3\n')
+    with pytest.raises(ConfigError, match="a spec or a table"):
+        load_config(p)

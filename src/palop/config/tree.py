@@ -292,8 +292,9 @@ class DetectorConfig:
     """What finds objects: a registered kind and its keyword options.
 
     ``gt`` (the simulator's segmentation, the paper's GTD), ``noisy`` (options ``miss``, ``fp``,
-    ``confuse``, ``jitter``), ``learned`` (option ``weights``: a file; unset: palop's own, the paper's
-    ND), or a registered kind (its options are its keyword arguments).
+    ``confuse``, ``jitter``), ``learned`` (option ``weights``: a file, unset: palop's own, the paper's
+    ND; ``score``: its score threshold, unset: the F1-best one its weights were evaluated at), or a
+    registered kind (its options are its keyword arguments).
     """
 
     kind: str = _f("gt", "a registered detector (palop detectors)", registry="detectors")
@@ -570,7 +571,11 @@ def _check_detector(d: DetectorConfig, path: str) -> None:
                 raise ConfigKeyError(f"{path}.options.{k}", f"expected a rate within [0, 1], got {v!r}")
     elif d.kind == "learned":
         for k, v in o.items():
-            if k != "weights":
-                raise ConfigKeyError(f"{path}.options.{k}", "the learned detector takes one option, weights (a file)")
-            if not isinstance(v, str) or not v:
+            if k not in ("weights", "score"):
+                raise ConfigKeyError(
+                    f"{path}.options.{k}", "the learned detector takes weights (a file) and score (its threshold)"
+                )
+            if k == "weights" and (not isinstance(v, str) or not v):
                 raise ConfigKeyError(f"{path}.options.weights", f"expected a file name, got {v!r}")
+            if k == "score" and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1):
+                raise ConfigKeyError(f"{path}.options.score", f"expected a score threshold within (0, 1), got {v!r}")

@@ -51,6 +51,7 @@ from ..config import (
     parse_set,
     read_toml,
 )
+from ..config.tree import validate_tree
 from ..errors import ConfigError, MissingDependencyError
 from ..rundir import RunDir, code_version, die_with_parent, write_json
 
@@ -266,14 +267,27 @@ def _detectors(spec: Any, where: str) -> dict[str, DetectorConfig]:
             d = DetectorConfig.from_spec(s)
             pairs.append((d.label if d.label in ("gtd", "nd") and not d.options else s.replace(":", "_"), d))
     elif isinstance(spec, dict):
-        pairs = [
-            (k, DetectorConfig.from_spec(v) if isinstance(v, str) else DetectorConfig(**v)) for k, v in spec.items()
-        ]
+        pairs = []
+        for k, v in spec.items():
+            if isinstance(v, str):
+                pairs.append((k, DetectorConfig.from_spec(v)))
+            elif isinstance(v, dict) and set(v) <= {"kind", "options"} and isinstance(v.get("options", {}), dict):
+                pairs.append((k, DetectorConfig(**v)))
+            else:
+                raise ConfigError(
+                    f"{where}: [experiment] detectors {k}: a spec or a table {{ kind = ..., options = {{ ... }} }}, "
+                    f"got {v!r}"
+                )
     else:
         raise ConfigError(f"{where}: [experiment] detectors must be a list of specs or a table label = spec")
     out = dict(pairs)
     if len(out) < len(pairs) or not out:
         raise ConfigError(f"{where}: [experiment] detectors must name distinct detectors")
+    for k, d in out.items():  # a bad option fails here, naming the file, not in each of its cells
+        try:
+            validate_tree(d, f"experiment.detectors.{k}")
+        except ConfigKeyError as e:
+            raise ConfigError(f"{where}: {e}") from None
     return out
 
 
