@@ -317,3 +317,64 @@ def test_the_learned_detectors_threshold_is_an_option(tmp_path):
     p.write_text('[experiment]\nname = "bad"\nscenes = ["kitchen_20"]\nmethods = ["paper"]\n[experiment.detectors]\nnd = 3\n')
     with pytest.raises(ConfigError, match="a spec or a table"):
         load_config(p)
+
+
+def test_ready_for_test_reads_each_step_of_the_protocols_freeze(tmp_path):
+    """scripts/ready_for_test.py: development complete and final, the rule applied to palop's changes,
+    each option read on its scenes and taken only if it wins, the freezing commit named and holding
+    the same methods, no test run begun; each check fails on its own when its condition does not hold."""
+    import importlib.util
+    import shutil
+    import subprocess
+
+    from palop.experiments.protocol import expand_scenes
+
+    root = Path(__file__).resolve().parents[1]
+    if subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True).returncode:
+        pytest.skip("not a git checkout")
+    spec = importlib.util.spec_from_file_location("ready", root / "scripts/ready_for_test.py")
+    ready = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ready)
+    shutil.copytree(root / "experiments", tmp_path / "experiments")
+    dev = tmp_path / "docs/results/development"
+    dev.mkdir(parents=True)
+    (tmp_path / "docs/results/final").mkdir()
+    changes = {"explored_for", "sufficient", "nearest", "refine", "mix_others", "rebalance", "retrain", "recipe", "stages"}
+
+    def write(decisions=None, mean_diff=-0.01, pairs=40):
+        decisions = decisions or {c: "keep" for c in changes}
+        abl = {
+            "scenes": expand_scenes(["development"]),
+            "decisions": {
+                "final": True,
+                "rule": {},
+                "changes": {c: {"decision": d, "f1_all_present_pairs": 0.01 if d == "keep" else -0.01} for c, d in decisions.items()},
+            },
+        }
+        (dev / "ablations.json").write_text(json.dumps(abl))
+        one = {"compare": {"pairs": pairs, "metrics": {"f1_all_present_pairs": {"mean_diff": mean_diff}}},
+               "metric": "f1_all_present_pairs", "scenes_required": 40}
+        (dev / "options.json").write_text(json.dumps({"observe-unsure": one, "nd-threshold": one}))
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True).stdout.strip()
+        (tmp_path / ready.PROTOCOL).write_text(f"# Protocol\n\nFrozen at commit `{head}`.\n")
+
+    def failing():
+        return [what for ok, what in ready.checks(tmp_path) if not ok]
+
+    write()
+    base = failing()  # every check passes, but where the working tree's methods differ from HEAD's
+    assert all("the same at" in f or "not those of" in f for f in base)
+    write(decisions={**{c: "keep" for c in changes}, "explored_for": "drop"})
+    assert [f for f in failing() if f not in base] == ["explored_for: the rule says drop (-0.0100); palop has it"]
+    write(mean_diff=0.02)  # both options win and neither is taken
+    assert [f for f in failing() if f not in base] == ["observe-unsure: wins; not taken", "nd-threshold: wins; not taken"]
+    write(pairs=30)
+    assert [f for f in failing() if f not in base] == [
+        "observe-unsure: read on 30 of 40 scenes",
+        "nd-threshold: read on 30 of 40 scenes",
+    ]
+    (tmp_path / ready.PROTOCOL).write_text("# Protocol\n")
+    assert any("names no freezing commit" in f for f in failing())
+    (tmp_path / "runs/experiments/heldout").mkdir(parents=True)
+    write()
+    assert [f for f in failing() if f not in base] == ["runs/experiments/heldout exists: the test run has begun"]
