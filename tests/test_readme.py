@@ -127,6 +127,8 @@ def _check_command(cmd: str, where: str, make_targets: set[str]) -> None:
         assert set(tokens[1:]) <= make_targets, where
     elif tokens[0] == "python":
         assert (ROOT / tokens[1]).is_file(), where
+    elif tokens[0].startswith("scripts/"):  # one of the repository's own scripts, runnable as it is
+        assert (ROOT / tokens[0]).is_file() and os.access(ROOT / tokens[0], os.X_OK), where
     else:
         assert tokens[0] == "palop", where
         c, rest = _palop_command(tokens)
