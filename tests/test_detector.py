@@ -23,7 +23,20 @@ def test_detection_data_loader_and_one_training_step(tmp_path):
     meta = train_detector(tmp_path / "d", tmp_path / "det.pt", epochs=1, batch_size=2, max_images=2, size=96)
     assert meta["epochs_run"] == 1 and np.isfinite(meta["history"][0]["loss"])
     ev = evaluate_detector(tmp_path / "det.pt", tmp_path / "d", max_images=2)
-    assert 0.0 <= ev["map50"] <= 1.0 and ev["fps"] > 0
+    assert 0.0 <= ev["map50"] <= 1.0 and ev["fps"] > 0 and "at" not in ev
+    import json
+
+    from typer.testing import CliRunner
+
+    from palop.cli import app
+
+    args = ["detector", "eval", "--weights", str(tmp_path / "det.pt"), "--data", str(tmp_path / "d")]
+    r = CliRunner().invoke(app, [*args, "--threads", "1", "--at", "0.3", "--at", "0.05", "--out", str(tmp_path / "e.json")])
+    assert r.exit_code == 0, r.output
+    assert "at score 0.30: precision" in r.output and "at score 0.05:" in r.output
+    assert "the agent uses" in r.output  # --out: the weights' own record is the agent's threshold
+    kept = json.loads((tmp_path / "e.json").read_text())
+    assert [a["score"] for a in kept["at"]] == [0.3, 0.05] and set(kept["at"][0]["recall_by_size"]) == {"<16", "16-32", "32-64", ">=64"}
     from palop.envs import make
 
     env = make("household", scene="kitchen_00", width=96, height=96)
@@ -171,3 +184,22 @@ def test_recall_by_size_counts_each_box_by_its_side_at_the_threshold():
     assert r[">=64"] == {"instances": 1, "recall": 0.0}  # found only below the threshold
     assert r["32-64"] == {"instances": 1, "recall": 0.0} and r["16-32"] == {"instances": 0, "recall": None}
     assert recall_by_size(dets, gts, score=0.1)[">=64"]["recall"] == 1.0
+
+
+def test_precision_and_recall_at_a_threshold_count_every_type_together():
+    """`palop detector eval --at SCORE`: the detections kept at a score, matched as for AP: at 0.5 one
+    of two kept boxes is right (precision 0.5) and one of three true boxes found (recall 1/3); at 0.1
+    the box found below the threshold joins (2 of 3 kept right, 2 of 3 found); each type's recall."""
+    from palop.learn.detection import at_threshold
+
+    gts = {1: {0: [[0, 0, 10, 10], [50, 50, 150, 150]]}, 2: {0: [[20, 20, 60, 60]]}}
+    dets = {1: [(0, 0.9, np.array([0, 0, 10, 10])), (0, 0.2, np.array([50, 50, 150, 150]))],
+            2: [(0, 0.8, np.array([100, 100, 120, 120]))]}
+    names = {1: "cup", 2: "mug"}
+    a = at_threshold(dets, gts, 0.5, names)
+    assert (a["precision"], a["recall"], a["detections"]) == (0.5, 1 / 3, 2)
+    assert a["f1"] == pytest.approx(0.4) and a["recall_by_type"] == {"cup": 0.5, "mug": 0.0}
+    assert a["recall_by_size"][">=64"]["recall"] == 0.0
+    b = at_threshold(dets, gts, 0.1, names)
+    assert (b["precision"], b["recall"]) == (2 / 3, 2 / 3) and b["recall_by_type"]["cup"] == 1.0
+    assert at_threshold({}, gts, 0.5, names)["precision"] == 0.0

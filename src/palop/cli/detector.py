@@ -90,22 +90,42 @@ def detector_eval(
         "--out",
         help="where to keep the metrics (default: beside your weights; detector-eval.json for palop's own)",
     ),
+    at: list[float] = typer.Option(
+        [], "--at", min=0.0, max=1.0, help="also precision, recall and recall by box size at this score (repeatable)"
+    ),
 ) -> None:
     """COCO mAP@0.5 and per-type recall on a COCO folder (the validation scenes), and frames a second."""
     from ..learn.detection import ensure_val_data, evaluate_detector, record_eval
-    from ..perception.learned import default_weights, is_packaged
+    from ..perception.learned import default_weights, is_packaged, read_meta
 
     weights = weights or default_weights()
     typer.echo(f"weights: {weights}" + (" (palop's own)" if is_packaged(weights) else ""))
     ensure_val_data(data, say=typer.echo)
-    r = evaluate_detector(weights, data, 100 if quick else None, threads)
+    r = evaluate_detector(weights, data, 100 if quick else None, threads, at=at)
     for t, v in sorted(r["per_type"].items()):
         typer.echo(f"  {t:14s} AP50 {v['ap50']:.3f}  recall {v['recall']:.3f}  ({v['instances']} boxes)")
     th = r["best_f1_threshold"]
+    # the agent's threshold is the F1-best of the evaluation kept beside the weights: this one when it
+    # is written there (your own weights, no --out), else the one recorded before (palop's own: never written)
+    recorded = read_meta(weights).get("eval", {}).get("best_f1_threshold", {}).get("score")
+    if not quick and out is None and not is_packaged(weights):
+        says = "recorded with the weights: the agent's threshold"
+    elif recorded is not None:
+        says = f"the agent uses the one recorded with the weights, {recorded:.2f}"
+    else:
+        says = "the agent uses 0.4 (no evaluation is recorded with the weights)"
     typer.echo(
         f"  best F1 {th['f1']:.3f} at score {th['score']:.2f} (precision {th['precision']:.3f}, "
-        f"recall {th['recall']:.3f}): the agent's default threshold for these weights"
+        f"recall {th['recall']:.3f}); {says}"
     )
+    for a in r.get("at", []):
+        sizes = ", ".join(
+            f"{k} px {v['recall']:.2f}" for k, v in a["recall_by_size"].items() if v["recall"] is not None
+        )
+        typer.echo(
+            f"  at score {a['score']:.2f}: precision {a['precision']:.3f}, recall {a['recall']:.3f}, "
+            f"F1 {a['f1']:.3f}; recall by box side: {sizes}"
+        )
     if not quick:
         where = record_eval(weights, r, data, out)
         typer.echo(f"  kept in {where}" if where else f"  (could not write beside {weights})")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -430,14 +430,43 @@ def best_threshold(scores: np.ndarray, tp: np.ndarray, npos: int) -> dict:
     return {"score": float(s[k]), "precision": float(prec[k]), "recall": float(rec[k]), "f1": float(f1[k])}
 
 
+def at_threshold(dets: dict[int, list], gts: dict[int, dict[int, list]], score: float, names: dict[int, str]) -> dict:
+    """Precision, recall and F1 of every type's detections at one score threshold (greedy matching at
+    IoU 0.5, as for AP), the recall by box size, and each type's recall (``names``: class -> type)."""
+    tp = n_det = npos = 0
+    for c in set(gts) | set(dets):
+        g = {k: np.array(v) for k, v in gts.get(c, {}).items()}
+        _, t, n = _match([d for d in dets.get(c, []) if d[1] >= score], g, 0.5)
+        tp, n_det, npos = tp + int(t.sum()), n_det + len(t), npos + n
+    prec = tp / n_det if n_det else 0.0
+    rec = tp / npos if npos else 0.0
+    per_type = {}
+    for c in gts:
+        r = recall_by_size({c: dets.get(c, [])}, {c: gts[c]}, score)
+        n_c = sum(v["instances"] for v in r.values())
+        per_type[names[c]] = sum((v["recall"] or 0.0) * v["instances"] for v in r.values()) / n_c if n_c else None
+    return {
+        "score": score,
+        "precision": prec,
+        "recall": rec,
+        "f1": 2 * prec * rec / (prec + rec) if prec + rec else 0.0,
+        "detections": n_det,
+        "recall_by_size": recall_by_size(dets, gts, score),
+        "recall_by_type": per_type,
+    }
+
+
 def evaluate_detector(
     weights: Path,
     data: Path,
     max_images: int | None = None,
     threads: int = 2,
     progress: Callable[[int, int], None] | None = None,
+    at: Sequence[float] = (),
 ) -> dict:
-    """mAP@0.5 over the types present, per-type AP and recall, and inference speed (frames a second)."""
+    """mAP@0.5 over the types present, per-type AP and recall, and inference speed (frames a second);
+    with ``at``, precision, recall and recall by size at each of those score thresholds too
+    (:func:`at_threshold`; e.g. a lower threshold than the F1-best one the agent uses)."""
     from ..perception.backbone import torch_module as _torch
 
     torch = _torch()
@@ -491,4 +520,5 @@ def evaluate_detector(
         "per_type": per_type,
         "best_f1_threshold": thr,
         "recall_by_size": by_size,
+        **({"at": [at_threshold(dets, gts, float(x), ds.categories) for x in at]} if at else {}),
     }
