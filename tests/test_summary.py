@@ -529,3 +529,79 @@ def test_the_options_study_pairs_each_option_with_its_reference_by_scene(tmp_pat
     assert m["mean_diff"] == pytest.approx((0.7 + 0.9 + 0.6) / 3 - 0.8)
     assert options.main(["--option", "x", str(tmp_path / "opt"), f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
     assert options.main(["--option", "x", f"{tmp_path / 'opt'}:nope", f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
+
+
+FINAL_VARIANTS = ("paper-gtd", "paper-nd", "palop-gtd", "palop-nd", "offline")
+
+
+def _final_problems(summary: dict, cells: list[dict]) -> list[str]:
+    """What docs/results/final/summary.json (with its cells.csv) lacks of the protocol's item 6."""
+    gaps = []
+    if summary.get("split") != "heldout":
+        gaps.append(f"split {summary.get('split')!r}")
+    for v in FINAL_VARIANTS:
+        r = summary["variants"].get(v)
+        if r is None:
+            gaps.append(f"{v}: missing")
+            continue
+        if r.get("split") != "heldout" or (r.get("scenes"), r.get("seeds"), r.get("cells")) != (20, 3, 60):
+            gaps.append(f"{v}: {r.get('split')} {r.get('scenes')} scenes x {r.get('seeds')} seeds, {r.get('cells')} cells")
+        for m in ("coverage", "f1_all_present_pairs", "precision", "recall"):
+            if r.get(m) is None or len(r.get(f"{m}_ci95") or ()) != 2:
+                gaps.append(f"{v}: {m} or its interval")
+        if sorted(r.get("per_seed", {})) != ["0", "1", "2"]:
+            gaps.append(f"{v}: per-seed values")
+        if not r.get("by_property") or not summary["pooled_by_property"].get(v):
+            gaps.append(f"{v}: per-property figures (scene means and pooled)")
+        common = r.get("common_pairs") or {}
+        if not common.get("pairs") or common.get("precision") is None or common.get("recall") is None:
+            gaps.append(f"{v}: P / R over the pairs every variant learned")
+        if v != "offline" and v not in summary["against_offline"]:
+            gaps.append(f"{v}: its difference from the baseline")
+    timed = [c for c in cells if c.get("seconds") is not None]
+    if len(cells) != 300 or len(timed) != len(cells):
+        gaps.append(f"{len(cells)} cells, {len(timed)} with their seconds")
+    return gaps
+
+
+def test_a_test_run_shaped_experiment_gives_everything_the_protocol_reports(tmp_path):
+    """The final summary's contract (protocol item 6), on an experiment shaped as the test run: 20
+    held-out layouts, paper and palop with GTD and ND, seeds 0-2, the baseline with three G-train
+    draws, each pair kept as counts, each cell's seconds: summary.json and cells.csv hold every
+    figure the protocol reports (and cells.csv gives the cells back with their seconds)."""
+    import random
+
+    from palop.evaluate.metrics import pair_metrics
+    from palop.sim import heldout_names
+
+    rng = random.Random(0)
+    cells = []
+    for sc in heldout_names(5):
+        for v in FINAL_VARIANTS:
+            for seed in (0, 1, 2):
+                pairs = {}
+                for k in ("bowl:dirty", "cup:dirty", "cup:filled", "laptop:is_open"):
+                    if v.endswith("nd") and rng.random() < 0.2:  # a pair ND did not learn
+                        pairs[k] = {"G": 40, "G_pos": 20, "T": 0, "precision": None, "recall": None, "f1": None}
+                        continue
+                    truth = [rng.random() < 0.5 for _ in range(40)]
+                    prob = [float(t) if rng.random() < 0.8 else rng.random() for t in truth]
+                    pairs[k] = {"G": 40, "G_pos": sum(truth), "T": 50, "T_trained": 50, **pair_metrics(truth, prob)}
+                cells.append({"scene": sc, "seed": seed, "variant": v, "evaluation": {"pairs": pairs}, "seconds": 90.0 + seed})
+    summary = write_summary(tmp_path, cells)
+    assert _final_problems(summary, cells) == []
+    back = load_cells(tmp_path / "cells.csv")
+    assert _final_problems(json.loads((tmp_path / "summary.json").read_text()), back) == []
+    # the baseline's interval redraws its G-train draws within each scene, not the scenes alone
+    off = summary["variants"]["offline"]
+    assert off["f1_all_present_pairs_ci95"] != off["f1_all_present_pairs_ci95_scenes"]
+    assert _final_problems({**summary, "split": "development"}, back[:-1]) == ["split 'development'", "299 cells, 299 with their seconds"]
+
+
+def test_the_shipped_final_run_gives_everything_the_protocol_reports():
+    """docs/results/final/summary.json, once the test run has shipped it: the same contract."""
+    final = Path(__file__).parents[1] / "docs/results/final"
+    if not (final / "summary.json").exists():
+        pytest.skip("the test run has not been shipped yet (docs/results/final/protocol.md)")
+    summary = json.loads((final / "summary.json").read_text())
+    assert _final_problems(summary, load_cells(final)) == []
