@@ -35,6 +35,11 @@ def test_detection_data_loader_and_one_training_step(tmp_path):
     assert r.exit_code == 0, r.output
     assert "at score 0.30: precision" in r.output and "at score 0.05:" in r.output
     assert "the agent uses" in r.output  # --out: the weights' own record is the agent's threshold
+    before = (tmp_path / "det.json").read_text() if (tmp_path / "det.json").exists() else None
+    r = CliRunner().invoke(app, [*args, "--threads", "1", "--size", "128"])
+    assert r.exit_code == 0 and "not kept: at --size 128 (the model's is 96) only with --out" in r.output, r.output
+    after = (tmp_path / "det.json").read_text() if (tmp_path / "det.json").exists() else None
+    assert before == after  # the agent's threshold comes from an evaluation at the model's own size
     kept = json.loads((tmp_path / "e.json").read_text())
     assert [a["score"] for a in kept["at"]] == [0.3, 0.05] and set(kept["at"][0]["recall_by_size"]) == {"<16", "16-32", "32-64", ">=64"}
     from palop.envs import make

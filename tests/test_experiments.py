@@ -378,3 +378,44 @@ def test_ready_for_test_reads_each_step_of_the_protocols_freeze(tmp_path):
     (tmp_path / "runs/experiments/heldout").mkdir(parents=True)
     write()
     assert [f for f in failing() if f not in base] == ["runs/experiments/heldout exists: the test run has begun"]
+
+
+def test_merge_cells_keeps_the_shipped_scenes_and_takes_the_complete_ones_from_the_runs(tmp_path):
+    """scripts/merge_cells.py: a scene complete in the runs replaces its shipped rows, a scene still
+    running is not shipped, every other shipped scene stays byte for byte; columns must agree."""
+    import csv
+    import gzip
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("merge_cells", root / "scripts/merge_cells.py")
+    mc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mc)
+    head = ["scene", "seed", "variant", "tp"]
+    shipped = tmp_path / "ship" / "cells.csv.gz"
+    assert mc.merge(tmp_path / "missing", 2, shipped) == [] and not shipped.exists()
+    shipped.parent.mkdir()
+    old = [head, ["a_20", "0", "v", "1"], ["b_20", "0", "v", "2"], ["b_20", "0", "w", "3"]]
+    buf = "".join(",".join(r) + "\r\n" for r in old)
+    shipped.write_bytes(gzip.compress(buf.encode(), 9, mtime=0))
+    runs = tmp_path / "runs"
+    for scene, n in (("b_20", 2), ("c_20", 2), ("d_20", 1)):
+        for k in range(n):
+            (runs / scene / f"v{k}-0").mkdir(parents=True)
+            (runs / scene / f"v{k}-0" / "done.json").write_text("{}")
+    with open(runs / "cells.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerows([head, ["b_20", "0", "v", "9"], ["c_20", "0", "v", "4"], ["d_20", "0", "v", "5"]])
+    assert mc.merge(runs, 2, shipped) == ["b_20", "c_20"]
+    with gzip.open(shipped, "rt", newline="") as fh:
+        got = list(csv.reader(fh))
+    # a_20 as shipped, b_20 from the runs (its two shipped rows gone), c_20 added, d_20 (1 of 2) not
+    assert got == [head, ["a_20", "0", "v", "1"], ["b_20", "0", "v", "9"], ["c_20", "0", "v", "4"]]
+    before = shipped.read_bytes()
+    assert mc.merge(tmp_path / "missing", 2, shipped) == [] and shipped.read_bytes() == before
+    with open(runs / "cells.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows([["scene", "seed", "variant", "P"], ["b_20", "0", "v", "0.5"]])
+    with pytest.raises(ValueError, match="columns"):
+        mc.merge(runs, 2, shipped)
+    assert shipped.read_bytes() == before
+    assert mc.main([str(runs), "2", str(shipped)]) == 2

@@ -90,6 +90,9 @@ def detector_eval(
         "--out",
         help="where to keep the metrics (default: beside your weights; detector-eval.json for palop's own)",
     ),
+    size: int | None = typer.Option(
+        None, "--size", min=32, max=1024, help="the side frames are resized to inside the model (default: its own)"
+    ),
     at: list[float] = typer.Option(
         [], "--at", min=0.0, max=1.0, help="also precision, recall and recall by box size at this score (repeatable)"
     ),
@@ -101,14 +104,17 @@ def detector_eval(
     weights = weights or default_weights()
     typer.echo(f"weights: {weights}" + (" (palop's own)" if is_packaged(weights) else ""))
     ensure_val_data(data, say=typer.echo)
-    r = evaluate_detector(weights, data, 100 if quick else None, threads, at=at)
+    r = evaluate_detector(weights, data, 100 if quick else None, threads, at=at, size=size)
     for t, v in sorted(r["per_type"].items()):
         typer.echo(f"  {t:14s} AP50 {v['ap50']:.3f}  recall {v['recall']:.3f}  ({v['instances']} boxes)")
     th = r["best_f1_threshold"]
     # the agent's threshold is the F1-best of the evaluation kept beside the weights: this one when it
     # is written there (your own weights, no --out), else the one recorded before (palop's own: never written)
     recorded = read_meta(weights).get("eval", {}).get("best_f1_threshold", {}).get("score")
-    if not quick and out is None and not is_packaged(weights):
+    # an evaluation at another size than the model's is no threshold for the agent: kept only with --out
+    resized = size is not None and size != r["size_trained"]
+    keep = not quick and (out is not None or not resized)
+    if keep and out is None and not is_packaged(weights):
         says = "recorded with the weights: the agent's threshold"
     elif recorded is not None:
         says = f"the agent uses the one recorded with the weights, {recorded:.2f}"
@@ -126,7 +132,9 @@ def detector_eval(
             f"  at score {a['score']:.2f}: precision {a['precision']:.3f}, recall {a['recall']:.3f}, "
             f"F1 {a['f1']:.3f}; recall by box side: {sizes}"
         )
-    if not quick:
+    if keep:
         where = record_eval(weights, r, data, out)
         typer.echo(f"  kept in {where}" if where else f"  (could not write beside {weights})")
+    elif resized and not quick:
+        typer.echo(f"  not kept: at --size {size} (the model's is {r['size_trained']}) only with --out")
     typer.echo(f"RESULT map50={r['map50']:.3f} detector_fps={r['fps']:.1f}")

@@ -463,15 +463,19 @@ def evaluate_detector(
     threads: int = 2,
     progress: Callable[[int, int], None] | None = None,
     at: Sequence[float] = (),
+    size: int | None = None,
 ) -> dict:
     """mAP@0.5 over the types present, per-type AP and recall, and inference speed (frames a second);
     with ``at``, precision, recall and recall by size at each of those score thresholds too
-    (:func:`at_threshold`; e.g. a lower threshold than the F1-best one the agent uses)."""
+    (:func:`at_threshold`; e.g. a lower threshold than the F1-best one the agent uses). ``size``
+    resizes the frames inside the model to that side instead of the one it was trained at."""
     from ..perception.backbone import torch_module as _torch
 
     torch = _torch()
     torch.set_num_threads(threads)
-    model, cats, size = load_detector(weights)
+    model, cats, trained = load_detector(weights)
+    if size is not None and size != trained:
+        model.transform.min_size, model.transform.max_size = (int(size),), int(size)
     ds = CocoDataset(data)
     n = len(ds) if max_images is None else min(len(ds), max_images)
     model.score_thresh = 0.05
@@ -517,6 +521,8 @@ def evaluate_detector(
         "images": n,
         "fps": n / max(t_inf, 1e-9),
         "threads": threads,
+        "size": int(size or trained),
+        "size_trained": int(trained),
         "per_type": per_type,
         "best_f1_threshold": thr,
         "recall_by_size": by_size,
