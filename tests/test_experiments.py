@@ -419,3 +419,31 @@ def test_merge_cells_keeps_the_shipped_scenes_and_takes_the_complete_ones_from_t
         mc.merge(runs, 2, shipped)
     assert shipped.read_bytes() == before
     assert mc.main([str(runs), "2", str(shipped)]) == 2
+
+
+def test_the_test_run_goes_on_from_the_scenes_shipped_and_checks_the_frozen_commit(tmp_path):
+    """scripts/test_run.sh: the protocol's frozen commit or nothing runs; a held-out scene already in
+    docs/results/final/cells.csv.gz is never run again, every other one is (--dry-run says which)."""
+    import gzip
+    import os
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True)
+    if head.returncode or not (root / ".venv/bin/python").exists():
+        pytest.skip("needs a git checkout and the venv make setup makes")
+    script = root / "scripts/test_run.sh"
+    env = {**os.environ, "PALOP_FINAL": str(tmp_path)}
+    (tmp_path / "protocol.md").write_text("# Protocol\n\nno freezing line yet\n")
+    r = subprocess.run([script, "HEAD", "--dry-run"], cwd=root, env=env, capture_output=True, text=True)
+    assert r.returncode == 2 and "names no frozen commit" in r.stderr, r.stderr
+    (tmp_path / "protocol.md").write_text(f"# Protocol\n\nFrozen at commit `{head.stdout.strip()[:9]}`.\n")
+    rows = "scene,seed,variant,pair\nkitchen_30,0,palop-gtd,mug:filled\nbathroom_34,0,offline,mug:filled\n"
+    (tmp_path / "cells.csv.gz").write_bytes(gzip.compress(rows.encode()))
+    r = subprocess.run([script, "HEAD", "--dry-run"], cwd=root, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    said = dict(line.split(": ", 1) for line in r.stdout.splitlines())
+    assert len(said) == 20 and said["kitchen_30"] == "shipped" and said["bathroom_34"] == "shipped"
+    assert [s for s, v in said.items() if v == "would run"] == [s for s in said if s not in ("kitchen_30", "bathroom_34")]
+    r = subprocess.run([script, "HEAD~1", "--dry-run"], cwd=root, env=env, capture_output=True, text=True)
+    assert r.returncode == 2  # not the frozen commit (or not one here)
