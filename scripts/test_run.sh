@@ -67,7 +67,9 @@ for s in $scenes; do
     case " $done_ " in *" $s "*) echo "$s: shipped" ;; *) echo "$s: $verb"; todo="$todo $s" ;; esac
 done
 [ "$dry" = --dry-run ] && exit 0
-[ -z "$todo" ] || printf '%s\n' $todo | xargs -P "${PALOP_TEST_PARALLEL:-2}" -n 1 "$root/scripts/test_run.sh" "$1" --scene || true
+# the frozen worktree made once, before the scenes start (two at once would both make it)
+[ -z "$todo" ] || scripts/frozen_run.sh "$commit" "$config" --help > /dev/null
+[ -z "$todo" ] || printf '%s\n' $todo | xargs -P "${PALOP_TEST_PARALLEL:-2}" -n 1 "$root/scripts/test_run.sh" "$commit" --scene || true
 done_=$(shipped)
 for s in $scenes; do
     case " $done_ " in *" $s "*) ;; *) echo "$0: $s is not shipped; run this again to go on" >&2; exit 1 ;; esac
