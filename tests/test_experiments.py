@@ -447,3 +447,26 @@ def test_the_test_run_goes_on_from_the_scenes_shipped_and_checks_the_frozen_comm
     assert [s for s, v in said.items() if v == "would run"] == [s for s in said if s not in ("kitchen_30", "bathroom_34")]
     r = subprocess.run([script, "HEAD~1", "--dry-run"], cwd=root, env=env, capture_output=True, text=True)
     assert r.returncode == 2  # not the frozen commit (or not one here)
+
+
+def test_development_goes_on_from_the_shipped_scenes_of_each_part(tmp_path):
+    """scripts/development_run.sh --dry-run: a job for each (part, scene) not yet shipped, the
+    development scenes' 21-cell jobs and each option's, none for what the shipped files hold."""
+    import gzip
+    import os
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    if not (root / ".venv/bin/python").exists() or subprocess.run(["git", "rev-parse"], cwd=root).returncode:
+        pytest.skip("needs a git checkout and the venv make setup makes")
+    (tmp_path / "options").mkdir()
+    (tmp_path / "cells.csv.gz").write_bytes(gzip.compress(b"scene,seed,variant\nkitchen_20,0,palop-gtd\nbedroom_29,0,offline\n"))
+    (tmp_path / "options/nd-threshold.csv.gz").write_bytes(gzip.compress(b"scene,seed,variant\nkitchen_20,0,palop-nd\n"))
+    env = {**os.environ, "PALOP_DEVELOPMENT": str(tmp_path)}
+    r = subprocess.run([root / "scripts/development_run.sh", "--dry-run"], cwd=root, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    jobs = r.stdout.split()
+    kinds = {k: {j.split(":")[1] for j in jobs if j.startswith(k + ":")} for k in ("dev", "unsure", "nd")}
+    assert len(kinds["dev"]) == 38 and {"kitchen_20", "bedroom_29"}.isdisjoint(kinds["dev"])
+    assert len(kinds["unsure"]) == 40 and len(kinds["nd"]) == 39 and "kitchen_20" not in kinds["nd"]
+    assert len(jobs) == 38 + 40 + 39 and jobs[:2] == ["unsure:kitchen_20", "dev:kitchen_21"]
