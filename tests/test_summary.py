@@ -564,11 +564,9 @@ def _final_problems(summary: dict, cells: list[dict]) -> list[str]:
     return gaps
 
 
-def test_a_test_run_shaped_experiment_gives_everything_the_protocol_reports(tmp_path):
-    """The final summary's contract (protocol item 6), on an experiment shaped as the test run: 20
-    held-out layouts, paper and palop with GTD and ND, seeds 0-2, the baseline with three G-train
-    draws, each pair kept as counts, each cell's seconds: summary.json and cells.csv hold every
-    figure the protocol reports (and cells.csv gives the cells back with their seconds)."""
+def _test_run_cells() -> list[dict]:
+    """Cells shaped as the test run's: 20 held-out layouts, paper and palop with GTD and ND, seeds
+    0-2, the baseline with three G-train draws, each pair scored, each cell's seconds."""
     import random
 
     from palop.evaluate.metrics import pair_metrics
@@ -588,6 +586,15 @@ def test_a_test_run_shaped_experiment_gives_everything_the_protocol_reports(tmp_
                     prob = [float(t) if rng.random() < 0.8 else rng.random() for t in truth]
                     pairs[k] = {"G": 40, "G_pos": sum(truth), "T": 50, "T_trained": 50, **pair_metrics(truth, prob)}
                 cells.append({"scene": sc, "seed": seed, "variant": v, "evaluation": {"pairs": pairs}, "seconds": 90.0 + seed})
+    return cells
+
+
+def test_a_test_run_shaped_experiment_gives_everything_the_protocol_reports(tmp_path):
+    """The final summary's contract (protocol item 6), on an experiment shaped as the test run: 20
+    held-out layouts, paper and palop with GTD and ND, seeds 0-2, the baseline with three G-train
+    draws, each pair kept as counts, each cell's seconds: summary.json and cells.csv hold every
+    figure the protocol reports (and cells.csv gives the cells back with their seconds)."""
+    cells = _test_run_cells()
     summary = write_summary(tmp_path, cells)
     assert _final_problems(summary, cells) == []
     back = load_cells(tmp_path / "cells.csv")
@@ -605,3 +612,73 @@ def test_the_shipped_final_run_gives_everything_the_protocol_reports():
         pytest.skip("the test run has not been shipped yet (docs/results/final/protocol.md)")
     summary = json.loads((final / "summary.json").read_text())
     assert _final_problems(summary, load_cells(final)) == []
+
+
+def _targets_study():
+    spec = importlib.util.spec_from_file_location("targets", Path(__file__).parents[1] / "studies/targets.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_targets_study_reads_each_registered_target_from_the_test_run(tmp_path):
+    """studies/targets.py on a test-run-shaped experiment: each target's value is summary.json's
+    figure (the relative one, the ratio of palop's GTD F1 to the baseline's, read as the paired
+    margin palop - 0.95 x offline), met exactly where it reaches its figure, within noise exactly
+    where its interval straddles the figure; the JSON and the RESULT line say the same."""
+    import numpy as np
+
+    targets = _targets_study()
+    cells = _test_run_cells()
+    summary = write_summary(tmp_path, cells)
+    r = targets.read_targets(summary, load_cells(tmp_path))
+    assert [(t["variant"], t["metric"]) for t in r["targets"]] == [(v, m) for v, m, _, _ in targets.TARGETS]
+    for t in r["targets"]:
+        if t["reads"] == "value":
+            assert t["value"] == summary["variants"][t["variant"]][t["metric"]]
+            assert t["met"] == (t["value"] >= t["figure"])
+            point = t["figure"]
+        else:  # by hand: scene means, then palop - 0.95 x offline
+            def means(v):
+                return np.array([
+                    np.mean([cell_scores(c["evaluation"])["f1_all_present_pairs"] for c in cells if c["variant"] == v and c["scene"] == sc])
+                    for sc in sorted({c["scene"] for c in cells})
+                ])
+            a, b = means("palop-gtd"), means("offline")
+            assert t["margin"] == pytest.approx(a.mean() - 0.95 * b.mean())
+            assert t["value"] == pytest.approx(a.mean() / b.mean())
+            assert t["met"] == (t["margin"] >= 0) == (t["value"] >= 0.95)
+            assert t["ci95"][0] < t["margin"] < t["ci95"][1]
+            point = 0.0
+        assert t["within_noise"] == (t["ci95"][0] < point < t["ci95"][1])
+    assert r["met"] == sum(t["met"] for t in r["targets"]) and r["of"] == 6
+    assert r["aim"]["difference"] == summary["against_offline"]["palop-gtd"]["f1_all_present_pairs"]
+    assert targets._verdict(0.9, 0.9, [0.85, 0.95]) == {"met": True, "within_noise": True}
+    assert targets._verdict(0.89, 0.9, [0.91, 0.95]) == {"met": False, "within_noise": False}
+    # the CLI: the table, the JSON and the RESULT line; a folder without summary.json is refused
+    out = tmp_path / "t.json"
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert targets.main([str(tmp_path), "--out", str(out)]) == 0
+    assert json.loads(out.read_text()) == json.loads(json.dumps(r))
+    assert buf.getvalue().splitlines()[-1] == f"RESULT met={r['met']} of=6 within_noise={r['within_noise']}"
+    assert buf.getvalue().count("\n| ") == 7  # a row a target and the aim
+    (tmp_path / "empty").mkdir()
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert targets.main([str(tmp_path / "empty")]) == 2
+    assert "summary.json: not there" in err.getvalue()
+
+
+def test_the_targets_study_holds_the_protocols_figures():
+    """studies/targets.py's figures are the ones docs/results/final/protocol.md registered, row for
+    row of its "What counts as met" table."""
+    import re
+
+    text = (Path(__file__).parents[1] / "docs/results/final/protocol.md").read_text()
+    table = text.split("## What counts as met", 1)[1].split("\n\n", 2)[1]
+    registered = [float(x) for row in table.splitlines()[2:] for x in re.findall(r"0\.\d\d", row.split("|")[2])]
+    assert registered == [f for _, _, f, _ in _targets_study().TARGETS]
