@@ -196,7 +196,9 @@ def test_the_results_tables_are_generated_from_the_shipped_summaries():
 def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
     """docs/results/paper/ holds the final protocol run's summary.json and cells.csv.gz: its summary.json
     has, per variant, the figures the README reports, over the 20 test scenes and 3 seeds (one
-    baseline a scene), and its cells.csv scores every one of those cells."""
+    baseline a scene), and its cells.csv scores every one of those cells. The README's headline and
+    the results page's table are made from it until the pre-registered test run ships
+    docs/results/final/summary.json, and from that one after."""
     from palop.experiments.summary import cell_scores, load_cells, summarize
 
     final = ROOT / "docs/results/paper"
@@ -213,10 +215,12 @@ def test_the_final_runs_summary_holds_every_variant_on_the_test_scenes():
     assert "per_cell" not in summary
     assert {c["scene"].rsplit("_", 1)[1] for c in cells} == {"25", "26", "27", "28", "29"}  # the test split
     assert len(cells) == 20 * 3 * 2 + 20
+    # the headline is the paper run's until the pre-registered test run ships, then the test run's
+    source = "final" if (ROOT / "docs/results/final/summary.json").exists() else "paper"
     marker = next(s for s in README.read_text().splitlines() if s.startswith("<!-- headline-table:"))
-    assert "from docs/results/paper/summary.json" in marker
+    assert f"from docs/results/{source}/summary.json" in marker
     results = (ROOT / "docs/results.md").read_text().splitlines()
-    assert "from docs/results/paper/summary.json" in next(s for s in results if s.startswith("<!-- results-table:"))
+    assert f"from docs/results/{source}/summary.json" in next(s for s in results if s.startswith("<!-- results-table:"))
 @pytest.mark.slow
 def test_the_readme_runs_top_to_bottom(tmp_path):
     work = tmp_path / "clone"
