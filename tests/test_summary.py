@@ -95,6 +95,10 @@ def test_the_results_tables_and_the_readme_block(tmp_path):
     assert "| GTD (ground-truth detector) | 2 x 2 | 0.50 [0.50, 0.50] | 0.35 [0.30, 0.40] |" in md
     assert "| offline baseline | 2 x 1 |" in md and "0.81 / 0.84" in md  # the paper's baseline beside it
     assert "| dirty | 0.70 / 0.70 |" in md and "0.89 / 0.74" in md and "-0.35 [-0.50, -0.20] (0/2)" in md
+    # pooled as the paper's Table 2: gtd's 4 learned (scene, seed) entries of cup:dirty, beside the paper's
+    pooled = md.split("pooled as the paper's Table 2")[1]
+    assert "| dirty | 0.70 / 0.70 (4) | 0.70 / 0.70 (2) | 0.89 / 0.74 | 0.84 / 0.68 |" in pooled
+    assert "| filled | - | 0.70 / 0.70 (2) | - | - |" in pooled
     text = f"# title\n{README_BEGIN} x -->\nold table\n{README_END}\nafter\n"
     new = readme_tables.replace_block(text, md, README_BEGIN, README_END)
     assert new.startswith(f"# title\n{README_BEGIN} x -->\n| variant") and new.endswith(f"{README_END}\nafter\n")

@@ -443,6 +443,31 @@ def render_results(summary: dict, paper: dict | None = None) -> str:
                 row.append(f"{w['precision_gtd']:.2f} / {w['recall_gtd']:.2f}" if w else "-")
                 row.append(f"{w['precision_nd']:.2f} / {w['recall_nd']:.2f}" if w else "-")
             lines.append("| " + " | ".join(row) + " |")
+    pooled = summary.get("pooled_by_property", {})
+    pooled_props = sorted({q for v in order for q in pooled.get(v, {})})
+    if pooled_props:
+        pw = (paper or {}).get("weighted", {})
+        pvs = [v for v in order if v in pooled]
+        head = ["property"] + [f"{v}: P / R (entries)" for v in pvs]
+        if pw:
+            head += ["paper GTD P / R", "paper ND P / R"]
+        lines += [
+            "",
+            "Per property, pooled as the paper's Table 2 (precision and recall over every learned (scene, "
+            "seed, pair) entry of the property, weighted by |G|; how many entries):",
+            "",
+        ]
+        lines += ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 1)]
+        for q in pooled_props:
+            row = [q]
+            for v in pvs:
+                b = pooled[v].get(q)
+                row.append(f"{b['precision']:.2f} / {b['recall']:.2f} ({b['entries']})" if b else "-")
+            if pw:
+                w = pw.get(q, {})
+                row.append(f"{w['precision_gtd']:.2f} / {w['recall_gtd']:.2f}" if w else "-")
+                row.append(f"{w['precision_nd']:.2f} / {w['recall_nd']:.2f}" if w else "-")
+            lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 
 
