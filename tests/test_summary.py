@@ -670,6 +670,16 @@ def test_the_targets_study_reads_each_registered_target_from_the_test_run(tmp_pa
     assert json.loads(out.read_text()) == json.loads(json.dumps(r))
     assert buf.getvalue().splitlines()[-1] == f"RESULT met={r['met']} of=6 within_noise={r['within_noise']}"
     assert buf.getvalue().count("\n| ") == 7  # a row a target and the aim
+    # the results page's targets block is drawn from that JSON by scripts/tables.py
+    (tmp_path / "docs/results/final").mkdir(parents=True)
+    (tmp_path / "docs/results/final/targets.json").write_text(out.read_text())
+    page = f"# r\n{readme_tables.TARGETS[0]} from docs/results/final/targets.json -->\nold\n{readme_tables.TARGETS[1]}\n"
+    import unittest.mock
+
+    with unittest.mock.patch.object(readme_tables, "ROOT", tmp_path):
+        drawn = readme_tables.render_targets(page)
+    assert drawn.split("\n", 2)[2] == targets.render(r) + readme_tables.TARGETS[1] + "\n"
+    assert readme_tables.render_targets("# no block\n") == "# no block\n"
     (tmp_path / "empty").mkdir()
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
