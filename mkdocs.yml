@@ -71,10 +71,10 @@ nav:
           - palop.experiments: reference/api/experiments.md
           - palop.config and the registries: reference/api/config.md
   - Results:
-      - The protocol and its tables: results.md
+      - "The test run: held-out layouts, both methods": results.md
       - "The pre-registered protocol (held-out layouts)": results/final/protocol.md
       - "Development: the ablations (40 scenes)": results/ablations.md
-      - History of the runs: results/history.md
+      - "History: the runs on scenes 25-29": results/history.md
       - Development on the validation scenes: results/development.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md

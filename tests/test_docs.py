@@ -55,6 +55,7 @@ GENERATED = (
     "docs/results/development/",
     "docs/results/final/summary",
     "docs/results/final/cells",
+    "docs/results/final/targets",
     "docs/results/runs.json",
     "benchmarks/results/",
     "docs/images/",
