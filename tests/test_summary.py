@@ -615,7 +615,11 @@ def test_the_shipped_final_run_gives_everything_the_protocol_reports():
     if not (final / "summary.json").exists():
         pytest.skip("the test run has not been shipped yet (docs/results/final/protocol.md)")
     summary = json.loads((final / "summary.json").read_text())
-    assert _final_problems(summary, load_cells(final)) == []
+    cells = load_cells(final)
+    assert _final_problems(summary, cells) == []
+    # the registered targets the results page shows are what studies/targets.py reads from them
+    shipped = json.loads((final / "targets.json").read_text())
+    assert shipped == json.loads(json.dumps(_targets_study().read_targets(summary, cells)))
 
 
 def _targets_study():
