@@ -184,7 +184,9 @@ def test_distinct_leaves_out_a_view_seen_again_and_trains_as_without_the_repeats
 
 def test_the_heads_written_out_gradient_takes_torch_adams_steps():
     """The linear head's full-batch Adam, the gradient written out, ends where torch.optim.Adam on
-    autograd's gradient of the weighted logistic loss ends (same seed, same weight decay)."""
+    autograd's gradient of the weighted logistic loss ends (same seed, same weight decay), with rows
+    that repeat another's features (merged into one row by the fit: with the same label and with the
+    other), and reports the loss and accuracy over all the rows."""
     import torch
 
     from palop.learn.classifiers import ClassifierConfig, PropertyClassifier
@@ -192,6 +194,10 @@ def test_the_heads_written_out_gradient_takes_torch_adams_steps():
     rng = np.random.default_rng(2)
     f = rng.normal(0, 1, (60, 50)).astype(np.float32)
     y = (f[:, 0] + rng.normal(0, 0.5, 60) > 0).astype(np.float32)
+    f[40:55] = f[0:15]  # the same view again, with the same value
+    y[40:55] = y[0:15]
+    f[55:60] = f[15:20]  # the same features with the other value
+    y[55:60] = 1 - y[15:20]
     w = rng.uniform(0.5, 2.0, 60).astype(np.float32)
     cfg = ClassifierConfig(augment=0, linear_epochs=120, linear_weight_decay=0.1)
     clf = PropertyClassifier(cfg, "t:p")
@@ -202,15 +208,17 @@ def test_the_heads_written_out_gradient_takes_torch_adams_steps():
     lin = torch.nn.Linear(50, 1)
     opt = torch.optim.Adam(lin.parameters(), lr=cfg.linear_lr, weight_decay=cfg.linear_weight_decay)
     for _ in range(cfg.linear_epochs):
-        loss = (
-            torch.nn.BCEWithLogitsLoss(reduction="none")(lin(z).squeeze(1), torch.from_numpy(y)) * torch.from_numpy(w)
-        ).mean()
+        out = lin(z).squeeze(1)
+        loss = (torch.nn.BCEWithLogitsLoss(reduction="none")(out, torch.from_numpy(y)) * torch.from_numpy(w)).mean()
+        accuracy = float(((out > 0) == torch.from_numpy(y > 0.5)).float().mean())  # both before the step, as the fit's
         opt.zero_grad()
         loss.backward()
         opt.step()
     assert np.allclose(clf.head["weight"].numpy(), lin.weight.detach().numpy(), atol=1e-5)
     assert np.allclose(clf.head["bias"].numpy(), lin.bias.detach().numpy(), atol=1e-5)
     assert len(clf.history) == cfg.epochs and clf.history[-1]["loss"] > 0
+    assert abs(clf.history[-1]["loss"] - loss.item()) < 1e-6
+    assert clf.history[-1]["train_accuracy"] == accuracy
 
 
 def test_fit_features_trains_the_same_head_as_fit_on_the_same_features():
@@ -249,6 +257,35 @@ def test_the_folded_backbone_gives_the_networks_pooled_features():
         assert got.shape == (3, 1280)
         assert np.abs(got - want).max() < 1e-4 * max(1.0, float(np.abs(want).max()))
         assert np.abs(got - want).max() < 0.01 * float(np.abs(want).mean())
+
+
+def test_the_frozen_blocks_are_the_folded_blocks_optimised_and_fall_back_to_them(monkeypatch):
+    """frozen_blocks (the detector's backbone and the classifiers' features): the tapped outputs of
+    run_blocks to float rounding, from a TorchScript module frozen for inference; where TorchScript
+    fails, the eager module gives the same outputs."""
+    from palop.perception import backbone as B
+
+    torch = B.torch_module()
+    stem, blocks = B.fold_blocks(torch, B.effnet_lite0(torch).eval(), 10)
+    x = torch.from_numpy(np.random.default_rng(4).normal(0, 1, (2, 3, 64, 64)).astype(np.float32))
+    x = x.contiguous(memory_format=torch.channels_last)
+    with torch.inference_mode():
+        _, want = B.run_blocks(torch.nn.functional, x, stem, blocks, taps={4, 10})
+    run = B.frozen_blocks(torch, stem, blocks, taps=(10, 4))
+    got = run(x)
+    assert len(got) == 2
+    for g, i in zip(got, (4, 10)):
+        assert g.shape == want[i].shape
+        assert (g - want[i]).abs().max() < 1e-4 * max(1.0, float(want[i].abs().max()))
+    assert isinstance(B._optimised(torch, run.eager, x), torch.jit.ScriptModule)
+    odd = B.frozen_blocks(torch, stem, blocks, taps=(4,))
+
+    def refuse(*a, **k):
+        raise RuntimeError("no TorchScript here")
+
+    monkeypatch.setattr(torch.jit, "trace", refuse)
+    got = odd(x)
+    assert (got[0] - want[4]).abs().max() < 1e-4 * max(1.0, float(want[4].abs().max()))
 
 
 def test_stage_features_are_the_heads_then_each_stages_pooled_output():

@@ -60,6 +60,8 @@ def encode(obj: Any, arrays: dict[str, np.ndarray], seen: dict[int, int]) -> Any
         arrays[key] = obj
         return {"__array__": key}
     if isinstance(obj, tuple):
+        if all(type(x) is int or (type(x) is float and math.isfinite(x)) for x in obj):  # a pose, a cell
+            return {"__tuple__": list(obj)}
         return {"__tuple__": [encode(x, arrays, seen) for x in obj]}
     if isinstance(obj, (set, frozenset)):
         return {"__set__": [encode(x, arrays, seen) for x in obj]}

@@ -254,6 +254,20 @@ class FeatureCache:
         return np.stack([self.feats[k] for k in keys]) if keys else np.zeros((0, LAYER_DIMS[self.layers]), np.float32)
 
 
+def _distinct_rows(feats: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The first row of each distinct (features, label), in their order, and each row's index among them."""
+    key = np.ascontiguousarray(np.concatenate([feats, labels.reshape(-1, 1)], 1, dtype=np.float32))
+    if not len(key):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    _, first, inverse = np.unique(
+        key.view(np.dtype((np.void, key.shape[1] * 4))).ravel(), return_index=True, return_inverse=True
+    )
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return first[order], rank[inverse.ravel()]
+
+
 def feature_folders() -> list[str]:
     """The dataset folders whose crops' features this process holds, the oldest first."""
     return list(dict.fromkeys(k[0] for k in _SHARED))
@@ -425,16 +439,20 @@ class PropertyClassifier:
         torch = _torch()
         f = torch.from_numpy(feats)
         mu, sd = f.mean(0), f.std(0) + 1e-6
-        z = (f - mu) / sd
-        y = torch.from_numpy(labels)
-        w = torch.from_numpy(weights)
+        n = f.shape[0]
+        # a row with the features and label of an earlier one (the same view of an object, seen again)
+        # is one row weighing their sum: the same loss and steps, to float rounding, from fewer rows
+        rows, inverse = _distinct_rows(feats, labels)
+        count = torch.from_numpy(np.bincount(inverse, minlength=len(rows)).astype(np.float32))
+        w = torch.from_numpy(np.bincount(inverse, weights=weights, minlength=len(rows)).astype(np.float32))
+        z = (f[torch.from_numpy(rows)] - mu) / sd
+        y = torch.from_numpy(labels[rows])
         torch.manual_seed(self.cfg.seed)
         lin = torch.nn.Linear(z.shape[1], 1)  # its initial weights (the seed's)
         # full-batch Adam on the weighted logistic loss, the gradient written out: the same steps as
         # torch.optim.Adam on autograd's gradient (to float rounding) in about a third of the time
         # (two products a step and no graph); the bias is the weight of a column of ones
-        n = z.shape[0]
-        z1 = torch.cat([z, torch.ones(n, 1)], 1)
+        z1 = torch.cat([z, torch.ones(z.shape[0], 1)], 1)
         theta = torch.cat([lin.weight.detach()[0], lin.bias.detach()])
         m, v = torch.zeros_like(theta), torch.zeros_like(theta)
         lr, wd, (b1, b2), eps = self.cfg.linear_lr, self.cfg.linear_weight_decay, (0.9, 0.999), 1e-8
@@ -452,11 +470,11 @@ class PropertyClassifier:
             denom = (v.sqrt() / math.sqrt(1 - b2**t)).add_(eps)
             theta.addcdiv_(m, denom, value=-lr / (1 - b1**t))
             if t % every == 0:
-                loss = (torch.nn.functional.binary_cross_entropy_with_logits(out, y, reduction="none") * w).mean()
+                loss = (torch.nn.functional.binary_cross_entropy_with_logits(out, y, reduction="none") * w).sum() / n
                 rec = {
                     "epoch": t // every,
                     "loss": loss.item(),
-                    "train_accuracy": float(((out > 0) == (y > 0.5)).float().mean()),
+                    "train_accuracy": float((((out > 0) == (y > 0.5)).float() * count).sum() / n),
                     "seconds": time.perf_counter() - t0,
                 }
                 self.history.append(rec)

@@ -88,7 +88,7 @@ def build_detector(
 ):
     """FCOS on EfficientNet-Lite0 (ImageNet weights from PyPI) with an FPN over the tapped blocks."""
     from .backbone import effnet_lite0 as _effnet_lite0
-    from .backbone import run_blocks
+    from .backbone import frozen_blocks
     from .backbone import torch_module as _torch
 
     torch = _torch()
@@ -129,11 +129,14 @@ def build_detector(
             self.fpn = FeaturePyramidNetwork([_TAP_CHANNELS[t] for t in taps], ch)
             self.out_channels = ch
             self.folded: tuple | None = None  # set by load_detector for inference: fold_blocks' output
+            self.frozen = None  # the folded blocks as one optimised function (frozen_blocks), made at first use
 
         def forward(self, x):
             if self.folded is not None and not torch.is_grad_enabled():  # inference: the folded blocks
-                _, tapped = run_blocks(torch.nn.functional, x, *self.folded, taps=self.taps)
-                return self.fpn(OrderedDict((self.taps[i], tapped[i]) for i in sorted(tapped)))
+                if self.frozen is None:
+                    self.frozen = frozen_blocks(torch, *self.folded, taps=self.taps)
+                tapped = self.frozen(x)
+                return self.fpn(OrderedDict((self.taps[i], t) for i, t in zip(sorted(self.taps), tapped)))
             h = self.act(self.stem(x))
             feats = OrderedDict()
             for i, b in enumerate(self.blocks):
