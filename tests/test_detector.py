@@ -208,3 +208,17 @@ def test_precision_and_recall_at_a_threshold_count_every_type_together():
     b = at_threshold(dets, gts, 0.1, names)
     assert (b["precision"], b["recall"]) == (2 / 3, 2 / 3) and b["recall_by_type"]["cup"] == 1.0
     assert at_threshold({}, gts, 0.5, names)["precision"] == 0.0
+
+
+def test_detectors_from_one_weights_file_share_the_optimised_blocks():
+    """A process's cells each make a detector: the blocks are traced and optimised once a weights file."""
+    from palop.learn.classifiers import FeatureCache
+    from palop.perception.learned import PACKAGED_WEIGHTS, LearnedDetector
+
+    frame = np.random.default_rng(0).integers(0, 256, (224, 224, 3), dtype=np.uint8)
+    a, b = LearnedDetector(PACKAGED_WEIGHTS), LearnedDetector(PACKAGED_WEIGHTS)
+    first = a._raw(frame)
+    second = b._raw(frame)
+    assert b.model.backbone.frozen is a.model.backbone.frozen is not None
+    assert all(np.array_equal(x, y) for x, y in zip(first, second))
+    assert FeatureCache().net() is FeatureCache(input_size=64).net()  # the classifiers' features: one network too

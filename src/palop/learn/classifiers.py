@@ -62,6 +62,9 @@ DEFAULT_LAYERS = ClassifierConfig().layers
 BATCH = 16
 # the process's feature caches, one a (dataset folder, input size, features): FeatureCache.shared
 _SHARED: dict[tuple[str, int, str], FeatureCache] = {}
+# the process's frozen networks, one a kind of features: every cache uses the same (built and
+# optimised once: about 1.5 s, paid by the first batch)
+_NETS: dict[str, Any] = {}
 
 
 def sample_weights(labels: Sequence[bool] | np.ndarray, groups: Sequence[str] | None, balance: str) -> np.ndarray:
@@ -203,8 +206,11 @@ class FeatureCache:
 
     def net(self):
         """The frozen EfficientNet-Lite0 (batch norms folded: ``pooled_features``), loaded once."""
-        if self._net is None:
-            self._net = _pooled_features(_torch(), stages=self.layers == "stages")
+        if self._net is None:  # one network a process and kind of features, whichever cache asks
+            net = _NETS.get(self.layers)
+            if net is None:
+                net = _NETS[self.layers] = _pooled_features(_torch(), stages=self.layers == "stages")
+            self._net = net
         return self._net
 
     def has(self, key: str) -> bool:

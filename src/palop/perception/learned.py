@@ -130,11 +130,16 @@ def build_detector(
             self.out_channels = ch
             self.folded: tuple | None = None  # set by load_detector for inference: fold_blocks' output
             self.frozen = None  # the folded blocks as one optimised function (frozen_blocks), made at first use
+            self.frozen_key: tuple | None = None  # the weights file it comes from: load_detector's
 
         def forward(self, x):
             if self.folded is not None and not torch.is_grad_enabled():  # inference: the folded blocks
                 if self.frozen is None:
-                    self.frozen = frozen_blocks(torch, *self.folded, taps=self.taps)
+                    self.frozen = _OPTIMISED.get(self.frozen_key) if self.frozen_key else None
+                    if self.frozen is None:
+                        self.frozen = frozen_blocks(torch, *self.folded, taps=self.taps)
+                        if self.frozen_key:
+                            _OPTIMISED[self.frozen_key] = self.frozen
                 tapped = self.frozen(x)
                 return self.fpn(OrderedDict((self.taps[i], t) for i, t in zip(sorted(self.taps), tapped)))
             h = self.act(self.stem(x))
@@ -266,6 +271,8 @@ def load_detector(weights: Path, fuse: bool = True):
 
         bb = model.backbone
         bb.folded = fold_blocks(torch, _Blocks(bb), max(bb.taps))
+        st = weights.stat()  # the detectors of a process loaded from one file share the optimised blocks
+        bb.frozen_key = (str(weights.resolve()), st.st_mtime_ns, st.st_size, tuple(sorted(bb.taps)))
         fuse_backbone(model)
         for m in model.modules():  # the heads' activations in place too: each one's input is used once
             if isinstance(m, torch.nn.ReLU):
@@ -273,6 +280,10 @@ def load_detector(weights: Path, fuse: bool = True):
         model.to(memory_format=torch.channels_last)
     return model, data["categories"], data["size"]
 
+
+# the frozen blocks of the detectors loaded in this process, by weights file (Backbone.frozen_key):
+# tracing and optimising them costs about half a second, once a process instead of once a cell
+_OPTIMISED: dict[tuple, object] = {}
 
 #: frames whose detections a LearnedDetector keeps (a few KB each: boxes, scores, labels)
 MEMO_FRAMES = 512
