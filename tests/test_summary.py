@@ -700,3 +700,35 @@ def test_the_targets_study_holds_the_protocols_figures():
     table = text.split("## What counts as met", 1)[1].split("\n\n", 2)[1]
     registered = [float(x) for row in table.splitlines()[2:] for x in re.findall(r"0\.\d\d", row.split("|")[2])]
     assert registered == [f for _, _, f, _ in _targets_study().TARGETS]
+
+
+def test_the_levers_study_pairs_each_variant_with_palop_by_scene_and_seed(tmp_path):
+    """studies/levers.py: the median ratio of cell seconds to palop's and the paired score
+    differences; a cell held by two folders is counted once (the first folder's)."""
+    import sys
+
+    sys.path[:0] = [str(Path(__file__).resolve().parents[1] / d) for d in ("studies", "benchmarks")]
+    from levers import levers, pooled
+
+    def scores(f1, p):
+        return {"coverage": 1.0, "f1_learned_pairs": f1, "f1_all_present_pairs": f1,
+                "recall_all_present_pairs": f1, "precision": p, "recall": f1}
+
+    cells = []
+    for sc, (f1, drop) in {"kitchen_20": (0.8, 0.02), "bathroom_20": (0.9, 0.0)}.items():
+        for seed, secs in ((0, 100.0), (1, 80.0)):
+            cells.append({"scene": sc, "seed": seed, "variant": "palop-gtd", "seconds": secs, "scores": scores(f1, 0.9)})
+            cells.append({"scene": sc, "seed": seed, "variant": "palop-x-gtd", "seconds": secs * 0.75,
+                          "scores": scores(f1 - drop, 0.88)})
+    cells.append({"scene": "bedroom_20", "seed": 0, "variant": "palop-x-gtd", "seconds": 1.0, "scores": scores(0, 0)})
+    r = levers(cells)["palop-x-gtd"]
+    assert r["cells"] == 4 and r["scenes"] == 2 and r["seeds"] == [0, 1]  # bedroom has no palop cell: left out
+    assert r["time_ratio_median"] == pytest.approx(0.75)
+    assert r["f1_all_present_pairs"]["diff"] == pytest.approx(-0.01) and r["f1_all_present_pairs"]["at_least_as_good"] == 1
+    assert r["precision"]["diff"] == pytest.approx(-0.02)
+    a, b = tmp_path / "a", tmp_path / "b"
+    _write_folder(a, _cells([0.8, 0.6], [0.9, 0.5]))
+    _write_folder(b, _cells([0.1, 0.1], [0.9, 0.5]))
+    got = pooled([a, b])
+    assert len(got) == 4 and all(c["variant"] == "gtd" for c in got)  # offline left out, b's repeats too
+    assert {round(c["scores"]["f1_all_present_pairs"], 2) for c in got} == {0.4, 0.3}  # a's cells
