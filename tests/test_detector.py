@@ -129,7 +129,31 @@ def test_folding_the_backbone_batch_norms_keeps_the_outputs(tmp_path):
     x = torch.rand(1, 3, 96, 96)
     with torch.no_grad():
         a, b = plain.backbone(x), fused.backbone(x)
-    assert all(torch.allclose(a[k], b[k], atol=1e-4) for k in a)
+    # to float rounding: the FPN's Winograd convolutions (winograd_convs) round differently
+    assert all(torch.allclose(a[k], b[k], atol=2e-5 * float(a[k].abs().max())) for k in a)
+
+
+def test_winograd_convolutions_give_the_detectors_outputs_to_float_rounding():
+    """The fused detector's FPN and heads run their 3x3 convolutions through NNPACK (where this torch
+    has it): the same boxes, labels and scores as the plain model's, to float rounding."""
+    from palop.envs import make
+    from palop.perception.learned import PACKAGED_WEIGHTS, load_detector, winograd_convs
+
+    plain, _, _ = load_detector(PACKAGED_WEIGHTS, fuse=False)
+    fused, _, _ = load_detector(PACKAGED_WEIGHTS)
+    swapped = [type(m).__name__ for m in [*fused.backbone.fpn.modules(), *fused.head.modules()]].count("Winograd")
+    assert swapped == (11 if torch._nnpack_available() else 0)  # 4 FPN outputs, 4 tower convs, 3 predictors
+    assert winograd_convs(torch.nn.Sequential(torch.nn.Conv2d(3, 4, 3, stride=2, padding=1))) == 0  # stride 2 stays
+    env = make("household", scene="bedroom_20")
+    obs = env.reset(seed=0)
+    for _ in range(3):
+        x = torch.from_numpy(obs.rgb).permute(2, 0, 1).float() / 255.0
+        with torch.inference_mode():
+            a, b = plain([x])[0], fused([x])[0]
+        assert len(a["boxes"]) > 0 and torch.equal(a["labels"], b["labels"])
+        assert torch.allclose(a["boxes"], b["boxes"], atol=1e-2) and torch.allclose(a["scores"], b["scores"], atol=1e-4)
+        obs = env.step("RotateLeft")
+    env.close()
 
 
 def test_the_shipped_weights_find_objects_in_a_validation_scene():

@@ -275,7 +275,9 @@ from palop.config import AgentConfig, EnvConfig, RunConfig
 out = Path(sys.argv[1])
 def progress(p):
     print(p["iteration"], flush=True)
-cfg = RunConfig(env=EnvConfig("grid", "grid_3"), agent=AgentConfig.short(iterations=400), classifier="none")
+from dataclasses import replace
+agent = replace(AgentConfig.short(iterations=400), checkpoint_s=0)  # a checkpoint after every action
+cfg = RunConfig(env=EnvConfig("grid", "grid_3"), agent=agent, classifier="none")
 run_agent(cfg, out, progress=progress, resume=(out / "config.json").exists())
 """
 
@@ -406,3 +408,28 @@ def test_pair_order_nearest_plans_for_one_pair_at_a_time(tmp_path):
             assert current[0] in x["action"], (current, x["action"])
     with pytest.raises(ConfigError, match="agent.planning.pair_order: expected one of 'plan', 'nearest'"):
         run_agent(run_config("grid_0", 10, "all", env="grid", pair_order="alphabetical"), tmp_path / "bad")
+
+
+def test_checkpoints_come_every_checkpoint_s_seconds_and_leave_the_run_as_it_is(tmp_path, monkeypatch):
+    """checkpoint_s = 0: a checkpoint after every high-level action; a long interval: after the first
+    action and at the end only. The episode is the same either way."""
+    from dataclasses import replace
+
+    import palop.agent.checkpoint as ck
+
+    saved: list[int] = []
+    real = ck.save_checkpoint
+    monkeypatch.setattr(ck, "save_checkpoint", lambda path, state: saved.append(state["iteration"]) or real(path, state))
+    runs = {}
+    for every in (0, 1e9):
+        saved.clear()
+        cfg = run_config("grid_3", 200, env="grid")
+        cfg = replace(cfg, agent=replace(cfg.agent, checkpoint_s=every))
+        s = run_agent(cfg, tmp_path / f"run-{every}")
+        runs[every] = (list(saved), s["iterations"], s["samples"], sorted(s["learned"]))
+    every_action, rare = runs[0][0], runs[1e9][0]
+    assert len(every_action) > 10 and len(rare) == 2
+    assert rare == [every_action[0], every_action[-1]]  # the first action's and the end's
+    assert runs[0][1:] == runs[1e9][1:]
+    with pytest.raises(ConfigError, match="checkpoint_s"):
+        replace(run_config(), agent=replace(run_config().agent, checkpoint_s=-1)).validate()

@@ -102,6 +102,8 @@ out = "{tmp_path / 'out'}"
 classifier = "none"
 [run.domain]
 pairs = "faucet:toggled,toilet:is_open,television:toggled"
+[run.agent]
+checkpoint_s = 0
 [run.agent.budget]
 iterations = 500
 [run.groundtruth]

@@ -197,11 +197,20 @@ class Agent:
         t0 = time.perf_counter()
         self.checkpoint_path = RunDir(self.run_dir).checkpoint
 
-        def checkpoint() -> None:
+        last = [-math.inf]
+
+        def checkpoint(force: bool = True) -> None:
+            # a checkpoint costs tens of milliseconds (the state, a sync of the crops): after a high-level
+            # action only every checkpoint_s seconds; a resume from an older one redoes the actions after
+            # it and comes to the same state (benchmarks/resume.py)
+            now = time.perf_counter()
+            if not force and now - last[0] < self.cfg.checkpoint_s:
+                return
             if self.frames is not None:  # the frames up to the checkpoint are kept with it
                 self.frames.flush()
             self.ds.sync()  # the samples up to the checkpoint reach the disk before it does
             save_checkpoint(self.checkpoint_path, agent_state(self))
+            last[0] = time.perf_counter()
 
         self.save_checkpoint = checkpoint
         stop = "budget"
@@ -371,8 +380,8 @@ class Agent:
                 "pose": [round(float(v), 3) for v in self.obs.pose],
             }
         )
-        if hasattr(self.env, "get_state"):  # saved before progress is reported: what was reported is kept
-            self.save_checkpoint()
+        if hasattr(self.env, "get_state"):  # every checkpoint_s seconds, before progress is reported
+            self.save_checkpoint(force=False)
         if self.progress:
             self.progress(
                 {

@@ -294,7 +294,7 @@ class Refiner:
             }
         )
         if hasattr(a.env, "get_state"):
-            a.save_checkpoint()
+            a.save_checkpoint(force=False)
         if a.progress:
             a.progress(
                 {

@@ -242,6 +242,12 @@ class AgentConfig:
     """How the agent behaves (Algorithm 1 and its executor); nothing here names a domain."""
 
     seed: int = _f(0, "the episode's seed (the start pose)", lo=0, hi=2**31 - 1)
+    checkpoint_s: float = _f(
+        10.0,
+        "seconds of the episode between checkpoints, each after a high-level action (0: after every one); "
+        "a resume redoes what came after the last, to the same result",
+        lo=0,
+    )
     planning: PlanningConfig = _sub(PlanningConfig)
     observe: ObserveConfig = _sub(ObserveConfig)
     navigate: NavigateConfig = _sub(NavigateConfig)

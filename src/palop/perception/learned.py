@@ -224,6 +224,45 @@ def fuse_backbone(model) -> None:
                     setattr(blk, n, torch.nn.Identity())
 
 
+def winograd_convs(module) -> int:
+    """Run ``module``'s 3x3 stride-1 convolutions through NNPACK's Winograd kernels (inference only);
+    returns how many. Where this torch has no NNPACK, nothing changes (0).
+
+    The detector's FPN and heads are 3x3 convolutions over the stride-4 level (3,136 of a 224 px
+    frame's 4,165 positions): compute-bound, and PyTorch picks NNPACK only for batches of 16 or more.
+    Winograd's F(6x6, 3x3) does fewer multiplications a pixel: the detector takes about 0.87x the
+    time a frame, with its scores to about 1e-6 and the same boxes and labels (docs/benchmarks.md)."""
+    torch = _torch_mod()
+    if not torch._nnpack_available():
+        return 0
+
+    class Winograd(torch.nn.Module):  # type: ignore[name-defined]
+        def __init__(self, conv) -> None:
+            super().__init__()
+            self.weight = torch.nn.Parameter(conv.weight.detach().contiguous(), requires_grad=False)
+            bias = conv.bias.detach() if conv.bias is not None else torch.zeros(conv.out_channels)
+            self.bias = torch.nn.Parameter(bias, requires_grad=False)
+
+        def forward(self, x):
+            return torch._nnpack_spatial_convolution(x.contiguous(), self.weight, self.bias, [1, 1])
+
+    n = 0
+    for parent in list(module.modules()):
+        for name, c in list(parent.named_children()):
+            if (
+                isinstance(c, torch.nn.Conv2d)
+                and c.kernel_size == (3, 3)
+                and c.stride == (1, 1)
+                and c.padding == (1, 1)
+                and c.dilation == (1, 1)
+                and c.groups == 1
+                and c.padding_mode == "zeros"
+            ):
+                setattr(parent, name, Winograd(c))
+                n += 1
+    return n
+
+
 class _Blocks:
     """The frozen part of the detector's backbone under the names :func:`fold_blocks` reads."""
 
@@ -278,6 +317,8 @@ def load_detector(weights: Path, fuse: bool = True):
             if isinstance(m, torch.nn.ReLU):
                 m.inplace = True
         model.to(memory_format=torch.channels_last)
+        winograd_convs(model.backbone.fpn)  # after channels-last: NNPACK reads and writes contiguous tensors
+        winograd_convs(model.head)
     return model, data["categories"], data["size"]
 
 
