@@ -231,9 +231,10 @@ def test_the_segmentation_pass_leaves_out_only_geoms_it_cannot_see():
     left_out = []
     cull = Offscreen._cull
 
-    def counting(self, geoms, pos, radius):
-        cull(self, geoms, pos, radius)
-        left_out.append(sum(g.type == int(self.mj.mjtGeom.mjGEOM_NONE) for g in geoms))
+    def counting(self, pos, radius):
+        idx = cull(self, pos, radius)
+        left_out.append(len(idx))
+        return idx
 
     try:
         for _ in range(25):
@@ -241,12 +242,57 @@ def test_the_segmentation_pass_leaves_out_only_geoms_it_cannot_see():
                 env.step(["MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"][rng.integers(5)])
             Offscreen._cull = counting  # type: ignore[method-assign]
             rgb, depth, geom = sim.renderer.render(sim.data, sim.cam, True, True)
-            Offscreen._cull = lambda *a, **k: None  # type: ignore[method-assign]
+            Offscreen._cull = lambda *a, **k: np.zeros(0, np.int64)  # type: ignore[method-assign]
             rgb2, depth2, geom2 = sim.renderer.render(sim.data, sim.cam, True, True)
             assert np.array_equal(geom, geom2) and np.array_equal(rgb, rgb2) and np.array_equal(depth, depth2)
     finally:
         Offscreen._cull = cull  # type: ignore[method-assign]
     assert sum(left_out) > 0  # the check saw geoms left out
+
+
+def test_the_geom_buffer_read_as_one_array_gives_the_frames_the_binding_gives():
+    """The renderer reads and culls the scene's geoms through a numpy view of MuJoCo's buffer (its
+    layout checked against the binding); frame for frame, the pixels are those of reading each geom
+    through the binding."""
+    from palop.sim.render import _geom_array
+
+    env = make("household")
+    env.reset(0, "bedroom_20")
+    sim = env.world
+    r = sim.renderer
+    assert r._geoms is not None and r._geoms.dtype.itemsize == 256
+    rng = np.random.default_rng(5)
+    for _ in range(12):
+        for _ in range(4):
+            env.step(["MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"][rng.integers(5)])
+        view = r._geoms
+        a = r.render(sim.data, sim.cam, True, True)
+        table, pos, radius, mirror = r._scene_geoms()
+        r._geoms = None
+        try:
+            b = r.render(sim.data, sim.cam, True, True)
+            table2, pos2, radius2, mirror2 = r._scene_geoms()
+        finally:
+            r._geoms = view
+        assert all(np.array_equal(x, y) for x, y in zip(a, b))
+        assert np.array_equal(table, table2) and np.array_equal(pos, pos2) and np.array_equal(radius, radius2)
+        assert mirror == mirror2
+    # a layout that does not match the binding's is not used
+    import palop.sim.render as render
+
+    size = render._GEOM_SIZE
+    fields = dict(render._GEOM_FIELDS)
+    try:
+        render._GEOM_SIZE = 240
+        assert _geom_array(sim.mj, sim.mj.MjvScene(sim.model, maxgeom=8)) is None
+        render._GEOM_SIZE = size
+        render._GEOM_FIELDS["objid"] = ("<i4", 16)  # the category's place
+        assert _geom_array(sim.mj, sim.mj.MjvScene(sim.model, maxgeom=8)) is None
+    finally:
+        render._GEOM_SIZE = size
+        render._GEOM_FIELDS.clear()
+        render._GEOM_FIELDS.update(fields)
+    env.close()
 
 
 def test_a_repeated_view_comes_from_the_frame_memo_with_the_pixels_a_render_gives():
