@@ -41,6 +41,7 @@ def test_add_count_unique_export(tmp_path):
     ds.close()
     again = Dataset.open(tmp_path / "run")
     assert len(again) == 3 and again.count("cup", "dirty", False) == 1
+    assert _add(again, 2) is None and len(again) == 3  # a key saved by an earlier process is known
     again.close()
 
 
@@ -216,6 +217,9 @@ def test_rollback_removes_what_a_stopped_segment_saved_after_its_checkpoint(tmp_
     assert ds.count("cup", "dirty", True) == 3 and ds.count("cup", "dirty", False) == 3
     assert all(files[s].exists() for s in range(6)) and not any(files[s].exists() for s in range(6, 10))
     assert ds.rollback(after_step=5, before_segment=1) == 0
+    assert _add(ds, 7) is not None and _add(ds, 7) is None and len(ds) == 7  # a rolled-back key is free again
+    assert _add(ds, 3) is None  # a kept one is not
+    ds.rollback(after_step=5, before_segment=1)
     ds.close()
     assert len(Dataset(tmp_path / "run")) == 6  # the index says the same after a reopen
 

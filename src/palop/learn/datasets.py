@@ -126,6 +126,9 @@ class Dataset:
         # the scene unchanged: half of an episode's crops) is a hard link of the first file
         self._by_pixels: dict[bytes, Path] = {}
         self._real: Path | None = None  # images/ resolved (file_path)
+        # the saved (run, segment, step, const, prop) keys, read at the first add: one writer a run
+        # (its lock), so a key added is known here without asking the index each time
+        self._keys: set[tuple[str, int, int, str, str]] | None = None
         for t, p, pos, n in self.db.execute("SELECT type, prop, positive, COUNT(*) FROM samples GROUP BY 1, 2, 3"):
             self._counts[(t, p, bool(pos))] = n
 
@@ -185,10 +188,13 @@ class Dataset:
         value = prop if positive else f"not_{prop}"
         rel = f"images/{type}/{run}-{segment}-{step:06d}-{const}.png"
         path = self.root / rel
-        if self.db.execute(
-            "SELECT 1 FROM samples WHERE run=? AND segment=? AND step=? AND const=? AND prop=?",
-            (run, segment, step, const, prop),
-        ).fetchone():
+        if self._keys is None:
+            self._keys = {
+                (r, int(g), int(st), c, p)
+                for r, g, st, c, p in self.db.execute("SELECT run, segment, step, const, prop FROM samples")
+            }
+        ident = (run, int(segment), int(step), const, prop)
+        if ident in self._keys:
             return None
         if not path.exists():  # one crop can carry several properties of its object
             if path.parent not in self._dirs:  # checked once a folder: resolving is a system call a part
@@ -225,6 +231,7 @@ class Dataset:
                 time.time(),
             ),
         )
+        self._keys.add(ident)
         key = (type, prop, bool(positive))
         self._counts[key] = self._counts.get(key, 0) + 1
         return int(cur.lastrowid or 0)
@@ -242,6 +249,7 @@ class Dataset:
         self.db.execute("BEGIN")  # one transaction: a kill here leaves every row or none
         self.db.executemany("DELETE FROM samples WHERE id=?", [(r[0],) for r in rows])
         self.db.execute("COMMIT")
+        self._keys = None  # read again at the next add
         for _, _, t, p, pos in rows:
             key = (t, p, bool(pos))
             self._counts[key] = self._counts.get(key, 0) - 1
