@@ -263,6 +263,19 @@ def winograd_convs(module) -> int:
     return n
 
 
+def _skip_same_size_resize(transform, size: int) -> None:
+    """A frame already at the detector's size skips the transform's resize: at a scale of 1 the
+    bilinear resize is a copy of its input (0.4 ms a 224 px frame for the same pixels)."""
+    resize = transform.resize
+
+    def same_or_resize(image, target=None):
+        if target is None and not transform.training and tuple(image.shape[-2:]) == (size, size):
+            return image, target
+        return resize(image, target)
+
+    transform.resize = same_or_resize
+
+
 class _Blocks:
     """The frozen part of the detector's backbone under the names :func:`fold_blocks` reads."""
 
@@ -319,6 +332,7 @@ def load_detector(weights: Path, fuse: bool = True):
         model.to(memory_format=torch.channels_last)
         winograd_convs(model.backbone.fpn)  # after channels-last: NNPACK reads and writes contiguous tensors
         winograd_convs(model.head)
+        _skip_same_size_resize(model.transform, int(data["size"]))
     return model, data["categories"], data["size"]
 
 
