@@ -48,17 +48,24 @@ RUNNER = textwrap.dedent("""
     from palop.config import AgentConfig, DomainConfig, EnvConfig, RunConfig
     def progress(p):
         print(p["samples"], flush=True)   # reported after the samples were committed
+    from dataclasses import replace
+    agent = replace(AgentConfig.short(iterations=600), checkpoint_s=float(sys.argv[3]))
     cfg = RunConfig(env=EnvConfig("household", "bathroom_25"), domain=DomainConfig(pairs=sys.argv[2]),
-                    agent=AgentConfig.short(iterations=600), classifier="none")
+                    agent=agent, classifier="none")
     run_agent(cfg, Path(sys.argv[1]), progress=progress)
 """)
 
 
-def test_kill_minus_nine_then_resume(tmp_path):
+@pytest.mark.parametrize("every", [0.0, 10.0])
+def test_kill_minus_nine_then_resume(tmp_path, every):
+    """Killed after 60 reported samples, then resumed: nothing stored twice, and every reported sample
+    is there at the end. With a checkpoint after every action (checkpoint_s 0) the first segment
+    keeps them all; with one every 10 s the resume rolls back what came after the last checkpoint and
+    takes the same samples again, at the same steps, as the second segment."""
     out = tmp_path / "run"
     script = tmp_path / "runner.py"
     script.write_text(RUNNER)
-    p = subprocess.Popen([sys.executable, str(script), str(out), PAIRS], stdout=subprocess.PIPE,
+    p = subprocess.Popen([sys.executable, str(script), str(out), PAIRS, str(every)], stdout=subprocess.PIPE,
                          stderr=subprocess.DEVNULL, text=True)
     reported = 0
     t0 = time.time()
@@ -79,8 +86,12 @@ def test_kill_minus_nine_then_resume(tmp_path):
     rows = ds.samples()
     keys = [(r.segment, r.step, r.const, r.prop) for r in rows]
     assert len(keys) == len(set(keys))                 # none duplicated
-    assert before <= set(keys)                          # none lost
-    assert {r.segment for r in rows} == {0, 1} and len(rows) > len(before)
+    assert {k[1:] for k in before} <= {k[1:] for k in keys}  # none lost: each step's sample is there
+    assert len({k[1:] for k in keys}) == len(keys)      # and once, in one segment or the other
+    if every == 0:
+        assert before <= set(keys)                      # the first segment kept every one
+        assert {r.segment for r in rows} == {0, 1}
+    assert 1 in {r.segment for r in rows} and len(rows) > len(before)
     assert all((out / r.file).exists() for r in rows)
     ds.close()
     assert s["iterations"] <= 600 and s["config"]["agent"]["budget"]["iterations"] == 600
