@@ -40,7 +40,7 @@ def main() -> None:
                     help="the scenes (default val: develop on validation scenes; test only for final figures)")
     ap.add_argument("--scenes", default=None, help="comma-separated scenes instead of --split's")
     ap.add_argument("--iterations", type=int, default=None)
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "agent.json")
+    ap.add_argument("--out", type=Path, default=None, help="default benchmarks/results/agent[-quick].json")
     a = ap.parse_args()
     from palop.sim import heldout_names
 
@@ -79,7 +79,7 @@ def main() -> None:
     acc = ok / max(n, 1)
     print(f"total: label accuracy {acc * 100:.2f}% of {n} samples; pairs with both values {both}/{present} present "
           f"({both / max(present, 1) * 100:.0f}%), learned {learned}; median {statistics.median(r['seconds'] for r in rows):.1f} s a scene")
-    write_json(a.out if not a.quick else a.out.with_name("agent-quick.json"), {"machine": machine(), "quick": a.quick, "iterations": iterations, "rows": rows,
+    write_json(a.out or Path(__file__).parent / "results" / ("agent-quick.json" if a.quick else "agent.json"), {"machine": machine(), "quick": a.quick, "iterations": iterations, "rows": rows,
                        "label_accuracy": acc, "pairs_present": present, "pairs_both_values": both, "learned": learned})
     print(result_line(label_accuracy=acc, pairs_both_frac=both / max(present, 1), learned=learned,
                       median_scene_s=statistics.median(r["seconds"] for r in rows)))

@@ -46,7 +46,7 @@ def _fit_one(args):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one scene, 300 poses, three pairs (a few minutes)")
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "classifiers.json")
+    ap.add_argument("--out", type=Path, default=None, help="default benchmarks/results/classifiers[-quick].json")
     a = ap.parse_args()
     from palop.sim.gl import choose_backend
 
@@ -105,7 +105,7 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
     best = max(rows, key=lambda r: r["f1"])
     fast = min(rows, key=lambda r: r["train_s"])
-    write_json(a.out if not a.quick else a.out.with_name("classifiers-quick.json"), {"machine": machine(), "quick": a.quick, "scenes": scenes, "rows": rows,
+    write_json(a.out or Path(__file__).parent / "results" / ("classifiers-quick.json" if a.quick else "classifiers.json"), {"machine": machine(), "quick": a.quick, "scenes": scenes, "rows": rows,
                        "threads": {"parallel_1_thread_s": par, "sequential_2_threads_s": seq}})
     print(result_line(best_f1_kind=best["kind"], best_f1=best["f1"], fastest_kind=fast["kind"],
                       linear_f1=rows[0]["f1"], linear_train_s=rows[0]["train_s"], parallel_vs_threads=seq / par))
