@@ -22,6 +22,16 @@ Two runs' JSON side by side, and the paper's protocol from the per-cell figures:
     python benchmarks/cell.py --compare BEFORE.json AFTER.json      # stage medians, ratios, scores by scene
     python benchmarks/cell.py --estimate GTD.json ND.json           # GTD.json made with --baseline
 
+Or both checkouts in one command, each cell in a process of its own, in the order before, after,
+after, before for each scene (``--rounds`` times): the machine's drift over minutes weighs on both
+sides alike, and each adjacent pair of cells gives a ratio of its own:
+
+    python benchmarks/cell.py --paired OTHER/src [--detector gt|learned] [--scenes a,b,c] [--rounds 1]
+
+It ends with ``RESULT cell_ratio=... pair_ratio_min=... pair_ratio_max=... f1_delta=...``: the
+ratio of the after cells' median to the before cells' (each side's median over its scenes of the
+scene's median), the range of the pairs' ratios, and the mean change of F1 over all present pairs.
+
 The estimate is the protocol of ``experiments/final.toml`` for one method (20 scenes, GTD and ND
 3 seeds each, the baseline: 140 cells) on two workers: per scene G and G-train once, 3 GTD and
 3 ND cells (agent, final training, evaluation) and the baseline's training, from the medians,
@@ -243,6 +253,159 @@ def estimate(gtd: Path, nd: Path) -> float:
     return hours
 
 
+def paired_order(scenes: list[str], rounds: int) -> list[tuple[str, str, int]]:
+    """(scene, side, round) in the order a paired run takes them: before, after, after, before for
+    each scene and round (a drift over the minutes of a scene weighs on both sides alike)."""
+    return [(sc, side, k) for sc in scenes for k in range(rounds) for side in ("before", "after", "after", "before")]
+
+
+def paired_summary(cells: list[dict]) -> dict:
+    """A paired run's figures from its cells (each with ``side``, ``scene``, ``round`` and
+    ``seconds``, in the order they ran): each side's stage medians (the median over the scenes of
+    each scene's median), their ratio, each adjacent (before, after) pair's ratio, and the scores by
+    scene and side."""
+    by: dict[tuple[str, str], list[dict]] = {}
+    for c in cells:
+        by.setdefault((c["side"], c["scene"]), []).append(c)
+    scenes = list(dict.fromkeys(c["scene"] for c in cells))
+    stages = [k for k in cells[0]["seconds"] if all(k in c["seconds"] for c in cells)]
+
+    def side_median(side: str, k: str) -> float:
+        return statistics.median(statistics.median(c["seconds"][k] for c in by[(side, sc)]) for sc in scenes)
+
+    med = {side: {k: side_median(side, k) for k in stages} for side in ("before", "after")}
+    pairs = []
+    for sc in scenes:
+        for k in sorted({c["round"] for c in cells if c["scene"] == sc}):
+            run = [c for c in cells if c["scene"] == sc and c["round"] == k]  # before, after, after, before
+            for b, a in ((run[0], run[1]), (run[3], run[2])):
+                pairs.append(
+                    {
+                        "scene": sc,
+                        "round": k,
+                        "before_s": b["seconds"]["cell"],
+                        "after_s": a["seconds"]["cell"],
+                        "ratio": a["seconds"]["cell"] / b["seconds"]["cell"],
+                    }
+                )
+    score = {
+        sc: {
+            side: {k: statistics.fmean(c[k] for c in by[(side, sc)]) for k in ("f1_all", "coverage")}
+            for side in ("before", "after")
+        }
+        for sc in scenes
+    }
+    f1 = {side: statistics.fmean(score[sc][side]["f1_all"] for sc in scenes) for side in ("before", "after")}
+    same = all(
+        len({round(c["f1_all"], 6) for c in by[(side, sc)]}) == 1 for side in ("before", "after") for sc in scenes
+    )
+    return {
+        "median_seconds": med,
+        "cell_ratio": med["after"]["cell"] / med["before"]["cell"],
+        "pairs": pairs,
+        "pair_ratios": [p["ratio"] for p in pairs],
+        "scores": score,
+        "f1_all": f1,
+        "f1_delta": f1["after"] - f1["before"],
+        "repeat_scores_equal": same,
+    }
+
+
+def paired(a) -> None:
+    """Run each scene's cell with the other checkout (``--paired SRC``) and with this one, before,
+    after, after, before, each in a process of its own; print and save the figures of both."""
+    import json
+    import os
+    import subprocess
+
+    other = Path(a.paired).resolve()
+    if not (other / "palop" / "__init__.py").is_file():
+        raise SystemExit(f"--paired {a.paired}: no palop package there (give the src folder of the other checkout)")
+    here = Path(__file__).resolve().parents[1] / "src"
+    scenes = [s for s in a.scenes.split(",") if s][: 1 if a.quick else None]
+    work = Path(tempfile.mkdtemp(prefix="palop-bench-paired-"))
+    order = paired_order(scenes, a.rounds)
+    cells = []
+    try:
+        for i, (sc, side, k) in enumerate(order):
+            out = work / f"{i:02d}-{side}-{sc}.json"
+            cmd = [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--scenes",
+                sc,
+                "--method",
+                a.method,
+                "--detector",
+                a.detector,
+                "--seed",
+                str(a.seed),
+                "--label",
+                side,
+                "--out",
+                str(out),
+            ]
+            if a.iterations:
+                cmd += ["--iterations", str(a.iterations)]
+            env = {**os.environ, "PYTHONPATH": str(other if side == "before" else here)}
+            t = time.perf_counter()
+            done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            if done.returncode:
+                raise SystemExit(f"the {side} cell of {sc} failed ({done.returncode}):\n{done.stderr[-3000:]}")
+            c = json.loads(out.read_text())["cells"][0]
+            cells.append({**c, "side": side, "round": k})
+            print(
+                f"[{i + 1}/{len(order)}] {sc:14s} {side:6s} cell {c['seconds']['cell']:6.1f} s, F1 all "
+                f"{c['f1_all']:.3f} (process {time.perf_counter() - t:.0f} s)",
+                flush=True,
+            )
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    s = paired_summary(cells)
+    med = s["median_seconds"]
+    print(f"\n{'stage':16s} {'before s':>9s} {'after s':>8s} {'ratio':>6s}")
+    for k, v in med["before"].items():
+        w = med["after"][k]
+        print(f"{k:16s} {v:9.1f} {w:8.1f} {w / v if v else float('nan'):6.2f}")
+    print(f"\n{'scene':14s} {'pairs: before / after s (ratio)':40s} {'F1 before':>9s} {'after':>6s}")
+    for sc in scenes:
+        ps = "; ".join(
+            f"{p['before_s']:.1f} / {p['after_s']:.1f} ({p['ratio']:.2f})" for p in s["pairs"] if p["scene"] == sc
+        )
+        print(f"{sc:14s} {ps:40s} {s['scores'][sc]['before']['f1_all']:9.3f} {s['scores'][sc]['after']['f1_all']:6.3f}")
+    if not s["repeat_scores_equal"]:
+        print("note: a side's repeated cells of a scene did not give the same F1 (see the JSON)")
+    out = a.out or Path(__file__).parent / "results" / f"cell-{a.detector}-paired{'-quick' if a.quick else ''}.json"
+    write_json(
+        out,
+        {
+            "label": a.label,
+            "mode": "paired",
+            "machine": machine(),
+            "method": a.method,
+            "detector": a.detector,
+            "seed": a.seed,
+            "scenes": scenes,
+            "rounds": a.rounds,
+            "before_src": str(other),
+            "after_src": str(here),
+            "cells": cells,
+            **s,
+        },
+    )
+    r = s["pair_ratios"]
+    print(
+        result_line(
+            cell_ratio=round(s["cell_ratio"], 3),
+            pair_ratio_min=round(min(r), 3),
+            pair_ratio_max=round(max(r), 3),
+            f1_delta=round(s["f1_delta"], 4),
+            before_cell_s=med["before"]["cell"],
+            after_cell_s=med["after"]["cell"],
+        )
+    )
+
+
 def main() -> None:
     if "--compare" in sys.argv[1:2] or "--estimate" in sys.argv[1:2]:
         if len(sys.argv) != 4:
@@ -260,7 +423,19 @@ def main() -> None:
     ap.add_argument("--label", default="", help="a name for this run in the JSON (before, after, ...)")
     ap.add_argument("--out", type=Path, default=None, help="default benchmarks/results/cell-DETECTOR[-quick].json")
     ap.add_argument("--keep", type=Path, default=None, help="keep the cells' folders here (default: a scratch folder)")
+    ap.add_argument(
+        "--paired",
+        default=None,
+        metavar="SRC",
+        help="also run the checkout whose src folder this is: before, after, after, before a scene",
+    )
+    ap.add_argument("--rounds", type=int, default=1, help="--paired: rounds of four cells a scene (default 1)")
     a = ap.parse_args()
+    if a.paired:
+        if a.rounds < 1:
+            raise SystemExit("--rounds must be at least 1")
+        paired(a)
+        return
     import torch
 
     import palop
