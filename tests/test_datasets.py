@@ -1,4 +1,5 @@
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,9 +16,22 @@ from palop.learn import Dataset
 
 def _add(ds, step, const="cup_0", prop="dirty", positive=True, run="r"):
     crop = np.full((12, 10, 3), step % 255, np.uint8)
-    return ds.add(run=run, scene="kitchen_25", segment=0, step=step, const=const, type="cup", prop=prop,
-                  positive=positive, crop=crop, box=(1, 2, 11, 14), pose=(0, 0, 0, 30), detector="gt",
-                  source="observe", truth=positive)
+    return ds.add(
+        run=run,
+        scene="kitchen_25",
+        segment=0,
+        step=step,
+        const=const,
+        type="cup",
+        prop=prop,
+        positive=positive,
+        crop=crop,
+        box=(1, 2, 11, 14),
+        pose=(0, 0, 0, 30),
+        detector="gt",
+        source="observe",
+        truth=positive,
+    )
 
 
 def test_add_count_unique_export(tmp_path):
@@ -122,9 +136,9 @@ def test_kill_minus_nine_loses_no_reported_sample(tmp_path):
     ds = Dataset.open(root)
     steps = [s.step for s in ds.samples()]
     assert len(steps) == len(set(steps))
-    assert set(reported) <= set(steps)            # nothing reported saved is lost
-    assert len(steps) <= len(reported) + 1       # at most the one in flight got in unreported
-    for s in ds.samples():                        # and every row's crop is a whole PNG
+    assert set(reported) <= set(steps)  # nothing reported saved is lost
+    assert len(steps) <= len(reported) + 1  # at most the one in flight got in unreported
+    for s in ds.samples():  # and every row's crop is a whole PNG
         assert Image.open(ds.root / s.file).size == (40, 40)
     assert not list(ds.images.rglob("*.tmp"))
     ds.close()
@@ -229,8 +243,20 @@ def test_a_crop_with_the_pixels_of_an_earlier_one_is_stored_once(tmp_path):
     stored once; a rollback of one leaves the other whole; other pixels get a file of their own."""
     ds = Dataset.open(tmp_path / "run")
     crop = np.random.default_rng(0).integers(0, 255, (12, 10, 3), dtype=np.uint8)
-    kw = dict(run="r", scene="kitchen_25", segment=0, const="cup_0", type="cup", prop="dirty", positive=True,
-              box=(1, 2, 11, 14), pose=(0, 0, 0, 30), detector="gt", source="observe", truth=True)
+    kw = dict(
+        run="r",
+        scene="kitchen_25",
+        segment=0,
+        const="cup_0",
+        type="cup",
+        prop="dirty",
+        positive=True,
+        box=(1, 2, 11, 14),
+        pose=(0, 0, 0, 30),
+        detector="gt",
+        source="observe",
+        truth=True,
+    )
     for step in (1, 2):
         ds.add(step=step, crop=crop.copy(), **kw)
     other = crop.copy()
@@ -243,4 +269,52 @@ def test_a_crop_with_the_pixels_of_an_earlier_one_is_stored_once(tmp_path):
     assert not list((tmp_path / "run" / "images").rglob("*.tmp"))
     assert ds.rollback(after_step=1, before_segment=1) == 2
     assert a.exists() and not b.exists() and np.array_equal(np.asarray(Image.open(a)), crop)
+    ds.close()
+
+
+def test_a_crop_read_soon_after_it_was_written_comes_from_memory_with_the_pixels_of_its_file(tmp_path, monkeypatch):
+    """Dataset.read_crop gives the pixels this process kept when it wrote the crop (a copy each time,
+    the same as the PNG); a file changed since, a rollback, a dataset made anew and the byte budget
+    each drop what was kept, and the file is read instead."""
+    from palop.learn import datasets as D
+
+    monkeypatch.setattr(D, "KEPT_BYTES", 2 * 12 * 10 * 3)  # two crops' worth
+    ds = Dataset.open(tmp_path / "run")
+    crops = [np.random.default_rng(i).integers(0, 255, (12, 10, 3), dtype=np.uint8) for i in range(3)]
+    kw = dict(
+        run="r",
+        scene="kitchen_25",
+        segment=0,
+        const="cup_0",
+        type="cup",
+        prop="dirty",
+        positive=True,
+        box=(1, 2, 11, 14),
+        pose=(0, 0, 0, 30),
+        detector="gt",
+        source="observe",
+        truth=True,
+    )
+    for step, crop in enumerate(crops[:2], 1):
+        ds.add(step=step, crop=crop, **kw)
+    one, two = (s.file for s in sorted(ds.samples(), key=lambda s: s.step))
+    assert str(ds.root / one) in D._KEPT and str(ds.root / two) in D._KEPT
+    got = ds.read_crop(one)
+    assert np.array_equal(got, crops[0]) and np.array_equal(got, np.asarray(Image.open(ds.file_path(one))))
+    got[0, 0, 0] ^= 1
+    assert np.array_equal(ds.read_crop(one), crops[0])  # a copy: what a reader does to it stays its own
+    ds.add(step=3, crop=crops[2], **kw)  # over the budget: the oldest goes, its file still reads
+    assert str(ds.root / one) not in D._KEPT and np.array_equal(ds.read_crop(one), crops[0])
+    Image.fromarray(np.full((12, 10, 3), 7, np.uint8)).save(ds.file_path(two))  # changed by another writer
+    assert (ds.read_crop(two) == 7).all() and str(ds.root / two) not in D._KEPT
+    three = next(s.file for s in ds.samples() if s.step == 3)
+    assert ds.rollback(after_step=2, before_segment=1) == 1 and str(ds.root / three) not in D._KEPT
+    with pytest.raises(OSError):
+        ds.read_crop(three)
+    ds.add(step=4, crop=crops[1], **kw)
+    ds.close()
+    shutil.rmtree(tmp_path / "run")
+    assert any(k.startswith(str(tmp_path / "run")) for k in D._KEPT)  # step 4's, kept
+    ds = Dataset.open(tmp_path / "run")  # a dataset made anew in the folder: nothing of the old one serves
+    assert not any(k.startswith(str(tmp_path / "run")) for k in D._KEPT)
     ds.close()

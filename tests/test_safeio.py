@@ -15,8 +15,12 @@ def test_atomic_write_never_follows_a_link(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
     (run / "summary.json").symlink_to(outside)
-    with pytest.raises(UnsafePathError, match="symbolic link"):
-        atomic_write(run / "summary.json", "{}")
+    for data in ("{}", b"{}"):  # text and bytes (a crop's way) alike
+        with pytest.raises(UnsafePathError, match="symbolic link"):
+            atomic_write(run / "summary.json", data)
+    assert outside.read_text() == "keep" and not [p for p in run.iterdir() if p.name.endswith(".tmp")]
+    atomic_write(run / "crop.png", b"\x89PNG", sync=False)
+    assert (run / "crop.png").read_bytes() == b"\x89PNG"
     (run / "summary.json").unlink()
     # an old-style temporary name planted as a link is never opened: the temporary is a new name
     (run / "summary.json.tmp").symlink_to(outside)

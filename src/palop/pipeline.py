@@ -69,11 +69,13 @@ def release_memory() -> None:
     import gc
 
     from .learn.classifiers import feature_folders, forget_features
+    from .learn.datasets import forget_crops
 
     # the features of the two ground-truth sets used last stay (the next cells are mostly of the same
     # scene: cells are planned scene by scene); a run's own go with it
     kept = [f for f in feature_folders() if (Path(f) / GT_COMPLETE).exists()][-2:]
     forget_features(keep=lambda folder: folder in kept)
+    forget_crops()  # the crops' pixels kept since they were written: their features are what stays
     gc.collect()
     try:
         ctypes.CDLL("libc.so.6").malloc_trim(0)

@@ -65,9 +65,14 @@ def atomic_file(path: Path | str, binary: bool = True, sync: bool = True) -> Ite
             tmp.unlink(missing_ok=True)
 
 
-def atomic_write(path: Path | str, data: bytes | str | Callable[[IO[Any]], None], sync: bool = True) -> Path:
+def atomic_write(
+    path: Path | str, data: bytes | bytearray | memoryview | str | Callable[[IO[Any]], None], sync: bool = True
+) -> Path:
     """Write ``data`` (bytes, text, or a function that writes to a binary handle) to ``path`` atomically
     (``sync``: as :func:`atomic_file`)."""
+    if isinstance(data, bytes | bytearray | memoryview):  # the same steps as atomic_file, without a file object
+        _write_bytes(os.fspath(path), data, sync)
+        return Path(path)
     path = Path(path)
     binary = not isinstance(data, str)
     with atomic_file(path, binary=binary, sync=sync) as fh:
@@ -76,6 +81,39 @@ def atomic_write(path: Path | str, data: bytes | str | Callable[[IO[Any]], None]
         else:
             fh.write(data)
     return path
+
+
+def _write_bytes(path: str, data: bytes | bytearray | memoryview, sync: bool) -> None:
+    """:func:`atomic_file`'s steps for bytes, with the os module's calls alone (a dataset writes
+    thousands of small crops: about a tenth of a millisecond less each)."""
+    if os.path.islink(path):
+        raise UnsafePathError(f"{path} is a symbolic link; palop does not write through links (remove it)")
+    head, name = os.path.split(path)
+    tmp = os.path.join(head, f".{name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
+    except FileExistsError:
+        raise UnsafePathError(f"{tmp} exists already; refusing to write {path} through it") from None
+    ok = False
+    try:
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view) :]
+            if sync:
+                os.fsync(fd)
+        finally:
+            os.close(fd)
+        if os.path.islink(path):
+            raise UnsafePathError(f"{path} is a symbolic link; palop does not write through links (remove it)")
+        os.replace(tmp, path)
+        ok = True
+    finally:
+        if not ok:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
 
 
 def open_nofollow(path: Path | str, mode: str = "a+", buffering: int = -1) -> IO[Any]:

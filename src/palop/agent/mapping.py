@@ -56,24 +56,27 @@ class OccupancyMap:
         if obs.depth is None:
             return
         pts = backproject(obs.depth, obs.K, obs.cam_to_world, None, stride=self.stride)
-        ij = ((pts[:, :2] - (self.x0, self.y0)) / self.res).astype(np.int64)
-        ok = (ij >= 0).all(axis=1) & (ij < self.n).all(axis=1)
-        ij, z = ij[ok], pts[ok, 2]
+        # the cells' two indices as two flat arrays (reductions along one axis of an (N, 2) array are
+        # several times slower; the same numbers)
+        ci = ((pts[:, 0] - self.x0) / self.res).astype(np.int64)
+        cj = ((pts[:, 1] - self.y0) / self.res).astype(np.int64)
+        ok = (ci >= 0) & (ci < self.n) & (cj >= 0) & (cj < self.n)
+        ci, cj, z = ci[ok], cj[ok], pts[ok, 2]
         self._blocked = None
-        if not len(ij):
+        if not len(ci):
             return
         # only the window of the grid the frame's points fall in can change
-        (i0, j0), (i1, j1) = ij.min(axis=0), ij.max(axis=0) + 1
-        ij = ij - (i0, j0)
-        grid, hits = self.grid[i0:i1, j0:j1], self.hits[i0:i1, j0:j1]  # views: written through
+        i0, j0 = int(ci.min()), int(cj.min())
+        ci -= i0
+        cj -= j0
+        grid = self.grid[i0 : i0 + int(ci.max()) + 1, j0 : j0 + int(cj.max()) + 1]  # views: written through
+        hits = self.hits[i0 : i0 + grid.shape[0], j0 : j0 + grid.shape[1]]
         fl = z < self.floor
         obst = (z >= self.floor) & (z <= self.top)
-        fi = ij[fl]
         free_now = np.zeros_like(grid, bool)
-        free_now[fi[:, 0], fi[:, 1]] = True
-        oi = ij[obst]
+        free_now[ci[fl], cj[fl]] = True
         occ_now = np.zeros_like(grid, bool)
-        occ_now[oi[:, 0], oi[:, 1]] = True
+        occ_now[ci[obst], cj[obst]] = True
         # evidence: an obstacle seen twice stays; floor seen where an obstacle was seen once clears it
         hits[occ_now] = np.minimum(hits[occ_now] + 1, 50)
         clear = free_now & ~occ_now
@@ -186,11 +189,21 @@ class Lattice:
             return [start]
         gl = list(goals)
         garr = np.array(gl)
+        few = len(gl) <= 32  # the heuristic in plain Python (the same integer, as a float) for few goals
 
         def h(n):
+            if few:
+                return float(min(abs(gi - n[0]) + abs(gj - n[1]) for gi, gj in gl))
             return float(np.min(np.abs(garr[:, 0] - n[0]) + np.abs(garr[:, 1] - n[1])))
 
-        grid = m.grid
+        # passable() and the cell under a node, as world() and cell() compute them (the same floats),
+        # with the map's blocked cells read once: the map does not change while a path is searched
+        grid, blocked = m.grid, m.blocked()
+        a = math.radians(self.angle)
+        cos_a, sin_a = math.cos(a), math.sin(a)
+        ox, oy, step_m = self.origin[0], self.origin[1], self.step
+        x0, y0, res, size = m.x0, m.y0, m.res, m.n
+        edges = self.blocked_edges
         openq = [(h(start), 0.0, start)]
         came: dict = {start: None}
         cost = {start: 0.0}
@@ -207,11 +220,14 @@ class Lattice:
                 return path[::-1]
             for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
                 nb = (n[0] + d[0], n[1] + d[1])
-                if (n, nb) in self.blocked_edges or not self.passable(m, nb):
+                if (n, nb) in edges:
                     continue
-                ci, cj = m.cell(*self.world(nb))
-                step = 1.0 if grid[ci, cj] == FREE else 1.5
-                ng = g + step
+                i, j = nb
+                ci = int((ox + step_m * (i * cos_a - j * sin_a) - x0) / res)
+                cj = int((oy + step_m * (i * sin_a + j * cos_a) - y0) / res)
+                if not (0 <= ci < size and 0 <= cj < size) or blocked[ci, cj]:
+                    continue
+                ng = g + (1.0 if grid[ci, cj] == FREE else 1.5)
                 if ng < cost.get(nb, math.inf):
                     cost[nb], came[nb] = ng, n
                     heapq.heappush(openq, (ng + h(nb), ng, nb))

@@ -12,10 +12,13 @@ again; the sample key (run, segment, step, constant, property) is unique, so not
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import shutil
 import sqlite3
+import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +27,66 @@ import numpy as np
 from ..errors import ConfigError
 from ..rundir import RunDir
 
-__all__ = ["Dataset", "Sample", "SCHEMA"]
+__all__ = ["Dataset", "Sample", "SCHEMA", "forget_crops"]
+
+#: the pixels of the crops this process wrote last, by file, at most KEPT_BYTES of them: a crop read
+#: soon after it was written (its features at the next Train action, G's crops at the evaluation)
+#: comes from here instead of a PNG decode, with the same pixels (PNG is lossless). An entry serves
+#: only while its file is the one written (the same inode, size and modification time).
+KEPT_BYTES = 64 << 20
+_KEPT: OrderedDict[str, tuple[np.ndarray, tuple[int, int, int]]] = OrderedDict()
+_KEPT_SIZE = [0]
+_KEPT_LOCK = threading.Lock()
+
+
+def _stamp(st: os.stat_result) -> tuple[int, int, int]:
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _keep(path: str, pixels: np.ndarray) -> None:
+    """Keep the pixels of the crop just written at ``path`` (a copy), the oldest going past KEPT_BYTES."""
+    try:
+        stamp = _stamp(os.stat(path))
+    except OSError:
+        return
+    a = np.array(pixels, copy=True)
+    with _KEPT_LOCK:
+        old = _KEPT.pop(path, None)
+        if old is not None:
+            _KEPT_SIZE[0] -= old[0].nbytes
+        _KEPT[path] = (a, stamp)
+        _KEPT_SIZE[0] += a.nbytes
+        while _KEPT_SIZE[0] > KEPT_BYTES and _KEPT:
+            _KEPT_SIZE[0] -= _KEPT.popitem(last=False)[1][0].nbytes
+
+
+def _kept(path: str) -> np.ndarray | None:
+    """A copy of the kept pixels of the crop at ``path`` while the file is still the one written."""
+    hit = _KEPT.get(path)
+    if hit is None:
+        return None
+    try:
+        same = _stamp(os.stat(path)) == hit[1]
+    except OSError:
+        same = False
+    if not same:
+        forget_crops(path)
+        return None
+    return hit[0].copy()
+
+
+def forget_crops(root: Path | str | None = None) -> int:
+    """Drop the kept pixels of crops at or under ``root`` (every one when None); returns how many went."""
+    with _KEPT_LOCK:
+        if root is None:
+            gone = list(_KEPT)
+        else:
+            r = str(root)
+            gone = [k for k in _KEPT if k == r or k.startswith(r.rstrip(os.sep) + os.sep)]
+        for k in gone:
+            _KEPT_SIZE[0] -= _KEPT.pop(k)[0].nbytes
+    return len(gone)
+
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS samples (
@@ -71,7 +133,9 @@ def _write_png(path: Path, rgb: np.ndarray) -> None:
 
     # renamed into place whole (a kill never leaves half a crop), not synced one by one: a power cut
     # may lose the newest crops, which training skips and counts (readable_crops); the index syncs
-    atomic_write(path, lambda fh: Image.fromarray(rgb).save(fh, format="PNG"), sync=False)
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="PNG")
+    atomic_write(path, buf.getbuffer(), sync=False)
 
 
 def _link_crop(src: Path, path: Path) -> bool:
@@ -109,6 +173,7 @@ class Dataset:
             from .classifiers import forget_features
 
             forget_features(self.root)
+            forget_crops(self.root)
         self.db = sqlite3.connect(self.root / RunDir.DATASET, isolation_level=None)
         try:
             self.db.execute("PRAGMA journal_mode=WAL")
@@ -208,6 +273,7 @@ class Dataset:
             if src is None or not src.is_file() or not _link_crop(src, path):
                 _write_png(path, a)
                 self._by_pixels[h] = path
+            _keep(str(path), a)
         cur = self.db.execute(
             "INSERT INTO samples (run, scene, segment, step, const, type, prop, value, positive, x0, y0, x1, y1,"
             " pose_x, pose_y, pose_yaw, pose_horizon, detector, source, file, truth, created)"
@@ -254,6 +320,7 @@ class Dataset:
             key = (t, p, bool(pos))
             self._counts[key] = self._counts.get(key, 0) - 1
         for f in {r[1] for r in rows}:
+            forget_crops(self.root / f)
             if not self.db.execute("SELECT 1 FROM samples WHERE file=?", (f,)).fetchone():
                 try:
                     self.file_path(f).unlink(missing_ok=True)
@@ -326,6 +393,18 @@ class Dataset:
             "SELECT SUM(positive = truth), COUNT(truth) FROM samples WHERE truth IS NOT NULL"
         ).fetchone()
         return int(r[0] or 0), int(r[1] or 0)
+
+    def read_crop(self, rel: str) -> np.ndarray:
+        """The RGB pixels of a sample's crop (``Sample.file``): those this process kept when it wrote
+        the file (:data:`KEPT_BYTES`), else the PNG read (:meth:`file_path`); OSError where it cannot
+        be read."""
+        hit = _kept(str(self.root / rel))
+        if hit is not None:
+            return hit
+        from PIL import Image
+
+        with Image.open(self.file_path(rel)) as im:
+            return np.asarray(im.convert("RGB"))
 
     def file_path(self, rel: str) -> Path:
         """The crop file of a sample, refused when the index points outside this dataset's images/.

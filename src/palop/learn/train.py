@@ -30,23 +30,19 @@ def model_path(run_dir: Path, pair: Pair) -> Path:
 def readable_crops(ds: Dataset, files: list[str]) -> tuple[list[np.ndarray], list[int]]:
     """The crops that read, and the indices of those that do not (a truncated or missing PNG is
     skipped and counted, never the end of a training)."""
-    from PIL import Image, UnidentifiedImageError
+    from PIL import UnidentifiedImageError
 
     out, bad = [], []
     for i, f in enumerate(files):
         try:
-            with Image.open(ds.file_path(f)) as im:
-                out.append(np.asarray(im.convert("RGB")))
+            out.append(ds.read_crop(f))
         except (OSError, UnidentifiedImageError, SyntaxError):
             bad.append(i)
     return out, bad
 
 
 def _read_crop(ds: Dataset, file: str) -> np.ndarray:
-    from PIL import Image
-
-    with Image.open(ds.file_path(file)) as im:
-        return np.asarray(im.convert("RGB"))
+    return ds.read_crop(file)
 
 
 def lazy_crops(ds: Dataset, files: list[str]) -> list[Callable[[], np.ndarray]]:
@@ -57,9 +53,7 @@ def lazy_crops(ds: Dataset, files: list[str]) -> list[Callable[[], np.ndarray]]:
 
 def load_crops(ds: Dataset, files: list[str]) -> list[np.ndarray]:
     """The crops of a dataset's files as RGB arrays."""
-    from PIL import Image
-
-    return [np.asarray(Image.open(ds.file_path(f)).convert("RGB")) for f in files]
+    return [ds.read_crop(f) for f in files]
 
 
 class TorchTrainer:
