@@ -14,24 +14,16 @@ from palop.errors import ConfigError
 from palop.learn import Dataset
 
 
+# one crop's sample but its step and pixels
+_CROP = dict(run="r", scene="kitchen_25", segment=0, const="cup_0", type="cup", prop="dirty", positive=True,
+             box=(1, 2, 11, 14), pose=(0, 0, 0, 30), detector="gt", source="observe", truth=True)
+
+
 def _add(ds, step, const="cup_0", prop="dirty", positive=True, run="r"):
     crop = np.full((12, 10, 3), step % 255, np.uint8)
-    return ds.add(
-        run=run,
-        scene="kitchen_25",
-        segment=0,
-        step=step,
-        const=const,
-        type="cup",
-        prop=prop,
-        positive=positive,
-        crop=crop,
-        box=(1, 2, 11, 14),
-        pose=(0, 0, 0, 30),
-        detector="gt",
-        source="observe",
-        truth=positive,
-    )
+    return ds.add(run=run, scene="kitchen_25", segment=0, step=step, const=const, type="cup", prop=prop,
+                  positive=positive, crop=crop, box=(1, 2, 11, 14), pose=(0, 0, 0, 30), detector="gt",
+                  source="observe", truth=positive)
 
 
 def test_add_count_unique_export(tmp_path):
@@ -136,9 +128,9 @@ def test_kill_minus_nine_loses_no_reported_sample(tmp_path):
     ds = Dataset.open(root)
     steps = [s.step for s in ds.samples()]
     assert len(steps) == len(set(steps))
-    assert set(reported) <= set(steps)  # nothing reported saved is lost
-    assert len(steps) <= len(reported) + 1  # at most the one in flight got in unreported
-    for s in ds.samples():  # and every row's crop is a whole PNG
+    assert set(reported) <= set(steps)            # nothing reported saved is lost
+    assert len(steps) <= len(reported) + 1       # at most the one in flight got in unreported
+    for s in ds.samples():                        # and every row's crop is a whole PNG
         assert Image.open(ds.root / s.file).size == (40, 40)
     assert not list(ds.images.rglob("*.tmp"))
     ds.close()
@@ -243,20 +235,7 @@ def test_a_crop_with_the_pixels_of_an_earlier_one_is_stored_once(tmp_path):
     stored once; a rollback of one leaves the other whole; other pixels get a file of their own."""
     ds = Dataset.open(tmp_path / "run")
     crop = np.random.default_rng(0).integers(0, 255, (12, 10, 3), dtype=np.uint8)
-    kw = dict(
-        run="r",
-        scene="kitchen_25",
-        segment=0,
-        const="cup_0",
-        type="cup",
-        prop="dirty",
-        positive=True,
-        box=(1, 2, 11, 14),
-        pose=(0, 0, 0, 30),
-        detector="gt",
-        source="observe",
-        truth=True,
-    )
+    kw = dict(_CROP)
     for step in (1, 2):
         ds.add(step=step, crop=crop.copy(), **kw)
     other = crop.copy()
@@ -281,20 +260,7 @@ def test_a_crop_read_soon_after_it_was_written_comes_from_memory_with_the_pixels
     monkeypatch.setattr(D, "KEPT_BYTES", 2 * 12 * 10 * 3)  # two crops' worth
     ds = Dataset.open(tmp_path / "run")
     crops = [np.random.default_rng(i).integers(0, 255, (12, 10, 3), dtype=np.uint8) for i in range(3)]
-    kw = dict(
-        run="r",
-        scene="kitchen_25",
-        segment=0,
-        const="cup_0",
-        type="cup",
-        prop="dirty",
-        positive=True,
-        box=(1, 2, 11, 14),
-        pose=(0, 0, 0, 30),
-        detector="gt",
-        source="observe",
-        truth=True,
-    )
+    kw = dict(_CROP)
     for step, crop in enumerate(crops[:2], 1):
         ds.add(step=step, crop=crop, **kw)
     one, two = (s.file for s in sorted(ds.samples(), key=lambda s: s.step))

@@ -32,19 +32,12 @@ RUNS_BEGIN, RUNS_END = readme_tables.RUNS
 
 
 def _ev(rows):
-    return {
-        "pairs": {k: dict(G=g, G_pos=g // 2, T=t, precision=p, recall=r, f1=f) for k, (g, t, p, r, f) in rows.items()}
-    }
+    return {"pairs": {k: dict(G=g, G_pos=g // 2, T=t, precision=p, recall=r, f1=f) for k, (g, t, p, r, f) in rows.items()}}
 
 
 def test_an_unlearned_pair_counts_zero_on_all_present_pairs():
-    ev = _ev(
-        {
-            "cup:dirty": (100, 80, 0.9, 0.8, 0.85),
-            "mug:dirty": (100, 0, None, None, None),
-            "pan:dirty": (0, 0, None, None, None),
-        }
-    )  # pan: not in the scene's G, not present
+    ev = _ev({"cup:dirty": (100, 80, 0.9, 0.8, 0.85), "mug:dirty": (100, 0, None, None, None),
+              "pan:dirty": (0, 0, None, None, None)})  # pan: not in the scene's G, not present
     s = cell_scores(ev)
     assert s["present"] == 2 and s["learned"] == 1 and s["coverage"] == 0.5
     assert s["f1_learned_pairs"] == pytest.approx(0.85) and s["precision"] == pytest.approx(0.9)
@@ -56,14 +49,8 @@ def test_seeds_average_within_a_scene_and_scenes_give_the_interval(tmp_path):
     for i, sc in enumerate(["kitchen_20", "kitchen_21", "kitchen_22"]):
         for seed in (0, 1, 2):
             f = 0.5 + 0.1 * i + 0.01 * seed
-            cells.append(
-                {
-                    "scene": sc,
-                    "seed": seed,
-                    "variant": "gtd",
-                    "evaluation": _ev({"cup:dirty": (50, 10, f, f, f), "mug:filled": (50, 0, None, None, None)}),
-                }
-            )
+            cells.append({"scene": sc, "seed": seed, "variant": "gtd",
+                          "evaluation": _ev({"cup:dirty": (50, 10, f, f, f), "mug:filled": (50, 0, None, None, None)})})
     out = write_summary(tmp_path, cells)
     g = out["variants"]["gtd"]
     assert (g["scenes"], g["seeds"], g["cells"]) == (3, 3, 9)
@@ -80,32 +67,11 @@ def _cells(agent_f1, offline_f1):
     cells = []
     for i, sc in enumerate(["kitchen_20", "bathroom_20"]):
         for seed in (0, 1):
-            cells.append(
-                {
-                    "scene": sc,
-                    "seed": seed,
-                    "variant": "gtd",
-                    "evaluation": _ev(
-                        {
-                            "cup:dirty": (50, 10, agent_f1[i], agent_f1[i], agent_f1[i]),
-                            "mug:filled": (50, 0, None, None, None),
-                        }
-                    ),
-                }
-            )
-        cells.append(
-            {
-                "scene": sc,
-                "seed": 0,
-                "variant": "offline",
-                "evaluation": _ev(
-                    {
-                        "cup:dirty": (50, 10, offline_f1[i], offline_f1[i], offline_f1[i]),
-                        "mug:filled": (50, 10, offline_f1[i], offline_f1[i], offline_f1[i]),
-                    }
-                ),
-            }
-        )
+            cells.append({"scene": sc, "seed": seed, "variant": "gtd", "evaluation": _ev(
+                {"cup:dirty": (50, 10, agent_f1[i], agent_f1[i], agent_f1[i]), "mug:filled": (50, 0, None, None, None)})})
+        cells.append({"scene": sc, "seed": 0, "variant": "offline", "evaluation": _ev(
+            {"cup:dirty": (50, 10, offline_f1[i], offline_f1[i], offline_f1[i]),
+             "mug:filled": (50, 10, offline_f1[i], offline_f1[i], offline_f1[i])})})
     return cells
 
 
@@ -125,9 +91,7 @@ def test_by_property_and_the_paired_difference_from_the_offline_baseline():
 
 def test_the_results_tables_and_the_readme_block(tmp_path):
     s = write_summary(tmp_path, _cells([0.8, 0.6], [0.9, 0.5]))
-    md = render_results(
-        s, {"weighted": {"dirty": dict(precision_gtd=0.89, recall_gtd=0.74, precision_nd=0.84, recall_nd=0.68)}}
-    )
+    md = render_results(s, {"weighted": {"dirty": dict(precision_gtd=0.89, recall_gtd=0.74, precision_nd=0.84, recall_nd=0.68)}})
     assert "| GTD (ground-truth detector) | 2 x 2 | 0.50 [0.50, 0.50] | 0.35 [0.30, 0.40] |" in md
     assert "| offline baseline | 2 x 1 |" in md and "0.81 / 0.84" in md  # the paper's baseline beside it
     assert "| dirty | 0.70 / 0.70 |" in md and "0.89 / 0.74" in md and "-0.35 [-0.50, -0.20] (0/2)" in md
@@ -152,9 +116,7 @@ def test_the_pair_gap_splits_the_loss_to_the_baseline_by_pair_property_and_learn
     assert r["unlearned"] == pytest.approx(1.0)  # the learned pairs' losses cancel out
     assert (r["rows"][0]["scene"], r["rows"][0]["pair"]) == ("kitchen_20", "mug:filled")
     assert r["rows"][0]["share"] == pytest.approx(45 / 70) and r["rows"][0]["learned"] == 0
-    assert r["by_property"]["filled"]["share"] == pytest.approx(1.0) and r["by_property"]["dirty"][
-        "share"
-    ] == pytest.approx(0.0)
+    assert r["by_property"]["filled"]["share"] == pytest.approx(1.0) and r["by_property"]["dirty"]["share"] == pytest.approx(0.0)
     assert r["by_pair"]["cup:dirty"]["G_share"] == pytest.approx(0.5)
     assert r["by_objects"]["2"]["rows"] == 1 and r["by_objects"]["unknown"]["rows"] == 3
     seed1 = next(c for c in cells if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 1, "gtd"))
@@ -173,14 +135,9 @@ def test_experiment_gap_command_takes_the_baseline_from_another_source(tmp_path)
     r = CliRunner().invoke(app, ["experiment", "gap", str(tmp_path / "agent")])
     assert r.exit_code == 1 and "no scene has both 'gtd' and 'offline'" in r.output
     out = tmp_path / "gap.json"
-    r = CliRunner().invoke(
-        app, ["experiment", "gap", str(tmp_path / "agent"), str(tmp_path / "base"), "--json", str(out)]
-    )
+    r = CliRunner().invoke(app, ["experiment", "gap", str(tmp_path / "agent"), str(tmp_path / "base"), "--json", str(out)])
     assert r.exit_code == 0, r.output
-    assert (
-        "2 scenes, 4 (scene, pair): F1 gap +0.350" in r.output
-        and "100% of it from seeds that did not learn" in r.output
-    )
+    assert "2 scenes, 4 (scene, pair): F1 gap +0.350" in r.output and "100% of it from seeds that did not learn" in r.output
     assert "| kitchen_20 | mug:filled | 50 | 0/2 | 0.000 | 0.900 | - | 0.900 | 0.64 |" in r.output
     assert json.loads(out.read_text())["by_property"]["filled"]["share"] == pytest.approx(1.0)
 
@@ -239,9 +196,7 @@ def test_the_runs_table_puts_protocol_runs_side_by_side_from_their_summaries(tmp
     sa = json.loads((a / "summary.json").read_text())
     r = CliRunner().invoke(app, ["experiment", "runs", str(a / "summary.json"), str(b)])
     assert r.exit_code == 0, r.output
-    text = readme_tables.replace_block(
-        f"before\n{RUNS_BEGIN} x -->\nold\n{RUNS_END}\nafter\n", r.output, RUNS_BEGIN, RUNS_END
-    )
+    text = readme_tables.replace_block(f"before\n{RUNS_BEGIN} x -->\nold\n{RUNS_END}\nafter\n", r.output, RUNS_BEGIN, RUNS_END)
     assert "old" not in text and text.startswith("before\n") and text.endswith(f"{RUNS_END}\nafter\n")
     rows = [ln for ln in text.splitlines() if ln.startswith("| run-")]
     assert [ln.split(" | ")[0] for ln in rows] == ["| run-a", "| run-b"]
@@ -270,12 +225,8 @@ def test_retrain_final_scores_models_trained_on_all_of_t(tmp_path):
 
     from palop.config import GroundTruthConfig, TrainConfig
 
-    cfg = RunConfig(
-        env=EnvConfig("grid", "grid_0"),
-        agent=AgentConfig.short(iterations=400),
-        train=TrainConfig(retrain_final=True),
-        groundtruth=GroundTruthConfig(poses=60),
-    )
+    cfg = RunConfig(env=EnvConfig("grid", "grid_0"), agent=AgentConfig.short(iterations=400),
+                    train=TrainConfig(retrain_final=True), groundtruth=GroundTruthConfig(poses=60))
     r = run_scene(cfg, tmp_path / "cell")
     run = r["run"]
     assert (run / "models-agent").is_dir() and any((run / "models-agent").glob("*.pt"))
@@ -306,33 +257,19 @@ def test_the_table_counts_the_t_the_scored_models_were_trained_on():
 def test_experiment_compare_pairs_cells_by_scene_and_seed(tmp_path):
     _write_folder(tmp_path / "a", _cells([0.8, 0.6], [0.9, 0.5]))
     _write_folder(tmp_path / "b", _cells([0.7, 0.7], [0.9, 0.5]))
-    r = CliRunner().invoke(
-        app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"), "--json", str(tmp_path / "c.json")]
-    )
+    r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"),
+                                 "--json", str(tmp_path / "c.json")])
     assert r.exit_code == 0, r.output
     m = json.loads((tmp_path / "c.json").read_text())["metrics"]["f1_learned_pairs"]
     assert (m["higher"], m["lower"], m["equal"]) == (2, 2, 0) and m["median_diff"] == pytest.approx(0.0)
     assert "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 2 / 2 / 0 |" in r.output
     r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "a"), str(tmp_path / "b"), "--variant", "nd"])
     assert r.exit_code == 1 and "no (scene, seed) of variant 'nd' in common" in r.output
-    renamed = [
-        {**c, "variant": "palop-unsure-gtd" if c["variant"] == "gtd" else c["variant"]}
-        for c in _cells([0.8, 0.6], [0.9, 0.5])
-    ]
+    renamed = [{**c, "variant": "palop-unsure-gtd" if c["variant"] == "gtd" else c["variant"]}
+               for c in _cells([0.8, 0.6], [0.9, 0.5])]
     _write_folder(tmp_path / "u", renamed)  # a method file's variant, against the other's gtd
-    r = CliRunner().invoke(
-        app,
-        [
-            "experiment",
-            "compare",
-            str(tmp_path / "u"),
-            str(tmp_path / "b"),
-            "--variant",
-            "palop-unsure-gtd",
-            "--against",
-            "gtd",
-        ],
-    )
+    r = CliRunner().invoke(app, ["experiment", "compare", str(tmp_path / "u"), str(tmp_path / "b"),
+                                 "--variant", "palop-unsure-gtd", "--against", "gtd"])
     assert r.exit_code == 0, r.output
     assert "palop-unsure-gtd against gtd, 4 (scene, seed) pairs" in r.output
     assert "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 2 / 2 / 0 |" in r.output
@@ -355,9 +292,7 @@ def test_a_shipped_cells_csv_scores_and_compares_as_its_folder_did(tmp_path):
     assert len(load_cells(shipped)) == 6  # a folder with a cells.csv and no runs
     r = CliRunner().invoke(app, ["experiment", "compare", str(root), str(shipped / "side-cells.csv")])
     assert r.exit_code == 0, r.output
-    assert (
-        "4 (scene, seed) pairs" in r.output and "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 0 / 0 / 4 |" in r.output
-    )
+    assert "4 (scene, seed) pairs" in r.output and "| f1_learned_pairs | 0.700 | 0.700 | +0.000 | 0 / 0 / 4 |" in r.output
     r = CliRunner().invoke(app, ["experiment", "summary", str(shipped / "side-cells.csv")])
     assert r.exit_code == 1 and "give the folder it is in" in r.output
     bad = tmp_path / "bad.csv"
@@ -437,12 +372,8 @@ def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     _write_folder(first, _cells([0.8, 0.6], [0.9, 0.5]))
     write_summary(first, load_cells(first))
     later = tmp_path / "later"
-    nd = [
-        {"scene": "kitchen_20", "seed": 0, "variant": "nd", "evaluation": _ev({"cup:dirty": (50, 10, 0.7, 0.7, 0.7)})}
-    ]
-    gtd_again = [
-        {"scene": "kitchen_20", "seed": 0, "variant": "gtd", "evaluation": _ev({"cup:dirty": (50, 10, 0.1, 0.1, 0.1)})}
-    ]
+    nd = [{"scene": "kitchen_20", "seed": 0, "variant": "nd", "evaluation": _ev({"cup:dirty": (50, 10, 0.7, 0.7, 0.7)})}]
+    gtd_again = [{"scene": "kitchen_20", "seed": 0, "variant": "gtd", "evaluation": _ev({"cup:dirty": (50, 10, 0.1, 0.1, 0.1)})}]
     for c in nd + gtd_again:
         key = f"{c['scene']}/{c['variant']}-{c['seed']}"
         (later / key / "run").mkdir(parents=True)
@@ -455,9 +386,7 @@ def test_a_protocol_run_in_parts_is_summarized_with_the_shipped_cells(tmp_path):
     s = json.loads((later / "summary.json").read_text())
     assert {v: s["variants"][v]["cells"] for v in s["variants"]} == {"gtd": 4, "nd": 1, "offline": 2}
     assert "per_cell" not in s  # the per-cell scores are cells.csv's, stored once
-    k0 = [
-        c for c in load_cells(later / "cells.csv") if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 0, "gtd")
-    ]
+    k0 = [c for c in load_cells(later / "cells.csv") if (c["scene"], c["seed"], c["variant"]) == ("kitchen_20", 0, "gtd")]
     assert len(k0) == 1 and cell_scores(k0[0]["evaluation"])["f1_learned_pairs"] == pytest.approx(0.1)
     r = CliRunner().invoke(
         app, ["experiment", "summary", str(later), "--with", str(first / "cells.csv"), "--with-variant", "offline"]
@@ -527,13 +456,8 @@ def test_method_detector_variants_are_titled_ordered_and_set_beside_the_papers_n
             cells.append({"scene": sc, "seed": 0, "variant": v, "evaluation": _ev({"cup:dirty": (50, 10, f, f, f)})})
     out = render_results(write_summary_in_memory(cells))
     rows = [line.split(" | ")[0].lstrip("| ") for line in out.splitlines()[2:7]]
-    assert rows == [
-        "palop, GTD (ground-truth detector)",
-        "paper, GTD (ground-truth detector)",
-        "palop, ND (learned detector)",
-        "paper, ND (learned detector)",
-        "offline baseline",
-    ]
+    assert rows == ["palop, GTD (ground-truth detector)", "paper, GTD (ground-truth detector)",
+                    "palop, ND (learned detector)", "paper, ND (learned detector)", "offline baseline"]
     first = out.splitlines()[4]
     assert first.startswith("| palop, ND") and first.endswith("| 0.81 / 0.71 |")  # the paper's ND overall
     assert "Over the pairs every variant learned" in out and "| paper, ND (learned detector) | 2 | 0.50" in out
@@ -555,16 +479,9 @@ def test_the_protocols_rule_keeps_a_change_only_if_leaving_it_out_lowers_gtd_f1(
 
     cells = []
     for i, sc in enumerate(["kitchen_20", "bedroom_21", "bathroom_22"]):
-        for v, f in (
-            ("palop-gtd", 0.80),
-            ("palop-minus-nearest-gtd", 0.70),
-            ("palop-minus-rebalance-gtd", 0.82),
-            ("paper-gtd", 0.6),
-            ("paper-plus-nearest-gtd", 0.65),
-        ):
-            cells.append(
-                {"scene": sc, "seed": 0, "variant": v, "evaluation": _ev({"cup:dirty": (50, 10, f, f, f + i / 100)})}
-            )
+        for v, f in (("palop-gtd", 0.80), ("palop-minus-nearest-gtd", 0.70), ("palop-minus-rebalance-gtd", 0.82),
+                     ("paper-gtd", 0.6), ("paper-plus-nearest-gtd", 0.65)):
+            cells.append({"scene": sc, "seed": 0, "variant": v, "evaluation": _ev({"cup:dirty": (50, 10, f, f, f + i / 100)})})
     eff = effects(cells)
     d = decisions(eff, scenes=3)
     assert not d["final"] and d["rule"]["metric"] == "f1_all_present_pairs"
@@ -582,12 +499,10 @@ def test_the_candidate_options_table_reads_the_compare_json_and_the_rule():
         m = {"a": a, "b": b, "mean_diff": a - b, "median_diff": a - b, "higher": 3, "lower": 1, "equal": 0}
         return {"variant": "palop-x-gtd against palop-gtd", "pairs": n, "metrics": {"f1_all_present_pairs": m}}
 
-    out = render_options(
-        {
-            "x": {"compare": comp(9, 0.87, 0.86), "metric": "f1_all_present_pairs", "scenes_required": 40},
-            "y": {"compare": comp(40, 0.80, 0.86), "metric": "f1_all_present_pairs", "scenes_required": 40},
-        }
-    )
+    out = render_options({
+        "x": {"compare": comp(9, 0.87, 0.86), "metric": "f1_all_present_pairs", "scenes_required": 40},
+        "y": {"compare": comp(40, 0.80, 0.86), "metric": "f1_all_present_pairs", "scenes_required": 40},
+    })
     assert "| `x` (palop-x-gtd) | palop-gtd | 9 | 0.870 | 0.860 | +0.010 | 3 / 1 | joins (so far) |" in out
     assert out.rstrip().endswith("| stays out |")
 
@@ -606,12 +521,7 @@ def test_the_options_study_pairs_each_option_with_its_reference_by_scene(tmp_pat
         ]
         write_summary(tmp_path / name, cells)
     out = tmp_path / "options.json"
-    args = [
-        "--option",
-        "observe-unsure",
-        f"{tmp_path / 'opt'}:palop-unsure-gtd",
-        f"{tmp_path / 'ref' / 'cells.csv'}:palop-gtd",
-    ]
+    args = ["--option", "observe-unsure", f"{tmp_path / 'opt'}:palop-unsure-gtd", f"{tmp_path / 'ref' / 'cells.csv'}:palop-gtd"]
     assert options.main(args + ["--out", str(out)]) == 0
     got = json.loads(out.read_text())["observe-unsure"]
     assert got["metric"] == "f1_all_present_pairs" and got["scenes_required"] == 40
@@ -621,13 +531,8 @@ def test_the_options_study_pairs_each_option_with_its_reference_by_scene(tmp_pat
     m = got["compare"]["metrics"]["f1_all_present_pairs"]
     assert got["compare"]["pairs"] == 3 and (m["higher"], m["lower"]) == (1, 2)
     assert m["mean_diff"] == pytest.approx((0.7 + 0.9 + 0.6) / 3 - 0.8)
-    assert (
-        options.main(["--option", "x", str(tmp_path / "opt"), f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
-    )
-    assert (
-        options.main(["--option", "x", f"{tmp_path / 'opt'}:nope", f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)])
-        == 2
-    )
+    assert options.main(["--option", "x", str(tmp_path / "opt"), f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
+    assert options.main(["--option", "x", f"{tmp_path / 'opt'}:nope", f"{tmp_path / 'ref'}:palop-gtd", "--out", str(out)]) == 2
 
 
 FINAL_VARIANTS = ("paper-gtd", "paper-nd", "palop-gtd", "palop-nd", "offline")
@@ -644,9 +549,7 @@ def _final_problems(summary: dict, cells: list[dict]) -> list[str]:
             gaps.append(f"{v}: missing")
             continue
         if r.get("split") != "heldout" or (r.get("scenes"), r.get("seeds"), r.get("cells")) != (20, 3, 60):
-            gaps.append(
-                f"{v}: {r.get('split')} {r.get('scenes')} scenes x {r.get('seeds')} seeds, {r.get('cells')} cells"
-            )
+            gaps.append(f"{v}: {r.get('split')} {r.get('scenes')} scenes x {r.get('seeds')} seeds, {r.get('cells')} cells")
         for m in ("coverage", "f1_all_present_pairs", "precision", "recall"):
             if r.get(m) is None or len(r.get(f"{m}_ci95") or ()) != 2:
                 gaps.append(f"{v}: {m} or its interval")
@@ -686,9 +589,7 @@ def _test_run_cells() -> list[dict]:
                     truth = [rng.random() < 0.5 for _ in range(40)]
                     prob = [float(t) if rng.random() < 0.8 else rng.random() for t in truth]
                     pairs[k] = {"G": 40, "G_pos": sum(truth), "T": 50, "T_trained": 50, **pair_metrics(truth, prob)}
-                cells.append(
-                    {"scene": sc, "seed": seed, "variant": v, "evaluation": {"pairs": pairs}, "seconds": 90.0 + seed}
-                )
+                cells.append({"scene": sc, "seed": seed, "variant": v, "evaluation": {"pairs": pairs}, "seconds": 90.0 + seed})
     return cells
 
 
@@ -705,10 +606,7 @@ def test_a_test_run_shaped_experiment_gives_everything_the_protocol_reports(tmp_
     # the baseline's interval redraws its G-train draws within each scene, not the scenes alone
     off = summary["variants"]["offline"]
     assert off["f1_all_present_pairs_ci95"] != off["f1_all_present_pairs_ci95_scenes"]
-    assert _final_problems({**summary, "split": "development"}, back[:-1]) == [
-        "split 'development'",
-        "299 cells, 299 with their seconds",
-    ]
+    assert _final_problems({**summary, "split": "development"}, back[:-1]) == ["split 'development'", "299 cells, 299 with their seconds"]
 
 
 def test_the_shipped_final_run_gives_everything_the_protocol_reports():
@@ -749,21 +647,11 @@ def test_the_targets_study_reads_each_registered_target_from_the_test_run(tmp_pa
             assert t["met"] == (t["value"] >= t["figure"])
             point = t["figure"]
         else:  # by hand: scene means, then palop - 0.95 x offline
-
             def means(v):
-                return np.array(
-                    [
-                        np.mean(
-                            [
-                                cell_scores(c["evaluation"])["f1_all_present_pairs"]
-                                for c in cells
-                                if c["variant"] == v and c["scene"] == sc
-                            ]
-                        )
-                        for sc in sorted({c["scene"] for c in cells})
-                    ]
-                )
-
+                return np.array([
+                    np.mean([cell_scores(c["evaluation"])["f1_all_present_pairs"] for c in cells if c["variant"] == v and c["scene"] == sc])
+                    for sc in sorted({c["scene"] for c in cells})
+                ])
             a, b = means("palop-gtd"), means("offline")
             assert t["margin"] == pytest.approx(a.mean() - 0.95 * b.mean())
             assert t["value"] == pytest.approx(a.mean() / b.mean())
@@ -789,9 +677,7 @@ def test_the_targets_study_reads_each_registered_target_from_the_test_run(tmp_pa
     # the results page's targets block is drawn from that JSON by scripts/tables.py
     (tmp_path / "docs/results/final").mkdir(parents=True)
     (tmp_path / "docs/results/final/targets.json").write_text(out.read_text())
-    page = (
-        f"# r\n{readme_tables.TARGETS[0]} from docs/results/final/targets.json -->\nold\n{readme_tables.TARGETS[1]}\n"
-    )
+    page = f"# r\n{readme_tables.TARGETS[0]} from docs/results/final/targets.json -->\nold\n{readme_tables.TARGETS[1]}\n"
     import unittest.mock
 
     with unittest.mock.patch.object(readme_tables, "ROOT", tmp_path):
@@ -825,37 +711,20 @@ def test_the_levers_study_pairs_each_variant_with_palop_by_scene_and_seed(tmp_pa
     from levers import levers, pooled
 
     def scores(f1, p):
-        return {
-            "coverage": 1.0,
-            "f1_learned_pairs": f1,
-            "f1_all_present_pairs": f1,
-            "recall_all_present_pairs": f1,
-            "precision": p,
-            "recall": f1,
-        }
+        return {"coverage": 1.0, "f1_learned_pairs": f1, "f1_all_present_pairs": f1,
+                "recall_all_present_pairs": f1, "precision": p, "recall": f1}
 
     cells = []
     for sc, (f1, drop) in {"kitchen_20": (0.8, 0.02), "bathroom_20": (0.9, 0.0)}.items():
         for seed, secs in ((0, 100.0), (1, 80.0)):
-            cells.append(
-                {"scene": sc, "seed": seed, "variant": "palop-gtd", "seconds": secs, "scores": scores(f1, 0.9)}
-            )
-            cells.append(
-                {
-                    "scene": sc,
-                    "seed": seed,
-                    "variant": "palop-x-gtd",
-                    "seconds": secs * 0.75,
-                    "scores": scores(f1 - drop, 0.88),
-                }
-            )
+            cells.append({"scene": sc, "seed": seed, "variant": "palop-gtd", "seconds": secs, "scores": scores(f1, 0.9)})
+            cells.append({"scene": sc, "seed": seed, "variant": "palop-x-gtd", "seconds": secs * 0.75,
+                          "scores": scores(f1 - drop, 0.88)})
     cells.append({"scene": "bedroom_20", "seed": 0, "variant": "palop-x-gtd", "seconds": 1.0, "scores": scores(0, 0)})
     r = levers(cells)["palop-x-gtd"]
     assert r["cells"] == 4 and r["scenes"] == 2 and r["seeds"] == [0, 1]  # bedroom has no palop cell: left out
     assert r["time_ratio_median"] == pytest.approx(0.75)
-    assert (
-        r["f1_all_present_pairs"]["diff"] == pytest.approx(-0.01) and r["f1_all_present_pairs"]["at_least_as_good"] == 1
-    )
+    assert r["f1_all_present_pairs"]["diff"] == pytest.approx(-0.01) and r["f1_all_present_pairs"]["at_least_as_good"] == 1
     assert r["precision"]["diff"] == pytest.approx(-0.02)
     a, b = tmp_path / "a", tmp_path / "b"
     _write_folder(a, _cells([0.8, 0.6], [0.9, 0.5]))

@@ -30,9 +30,37 @@ class UnsafePathError(ConfigError):
     """A path palop would write is a link (or its temporary name is taken): refused, nothing written."""
 
 
-def _check_target(path: Path) -> None:
-    if path.is_symlink():
+def _check_target(path: Path | str) -> None:
+    if os.path.islink(path):
         raise UnsafePathError(f"{path} is a symbolic link; palop does not write through links (remove it)")
+
+
+def _open_temporary(path: Path | str) -> tuple[str, int]:
+    """A new temporary file beside ``path`` (its name and descriptor), opened so that nothing planted
+    at the name, a link included, is written through."""
+    head, name = os.path.split(os.fspath(path))
+    tmp = os.path.join(head, f".{name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    try:
+        return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
+    except FileExistsError:
+        raise UnsafePathError(f"{tmp} exists already; refusing to write {path} through it") from None
+
+
+@contextmanager
+def _replacing(path: Path | str) -> Iterator[tuple[str, int]]:
+    """A temporary file beside ``path`` (name, descriptor) that replaces it when the block ends
+    without error (and is removed when it does not); ``path`` must not be a link, before or after."""
+    _check_target(path)
+    tmp, fd = _open_temporary(path)
+    ok = False
+    try:
+        yield tmp, fd
+        _check_target(path)
+        os.replace(tmp, path)
+        ok = True
+    finally:
+        if not ok:
+            Path(tmp).unlink(missing_ok=True)
 
 
 @contextmanager
@@ -42,27 +70,13 @@ def atomic_file(path: Path | str, binary: bool = True, sync: bool = True) -> Ite
     ``sync`` flushes the contents to the disk before the rename (a power cut then leaves the old file
     or the new one); without it a killed process still leaves one or the other, and only a power cut
     may lose the newest contents (what a dataset's crops accept: see ``Dataset.add``)."""
-    path = Path(path)
-    _check_target(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
-    except FileExistsError:
-        raise UnsafePathError(f"{tmp} exists already; refusing to write {path} through it") from None
-    ok = False
-    try:
+    with _replacing(path) as (_, fd):
         handle = os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="")
         with handle as fh:
             yield fh
             fh.flush()
             if sync:
                 os.fsync(fh.fileno())
-        _check_target(path)
-        os.replace(tmp, path)
-        ok = True
-    finally:
-        if not ok:
-            tmp.unlink(missing_ok=True)
 
 
 def atomic_write(
@@ -84,18 +98,9 @@ def atomic_write(
 
 
 def _write_bytes(path: str, data: bytes | bytearray | memoryview, sync: bool) -> None:
-    """:func:`atomic_file`'s steps for bytes, with the os module's calls alone (a dataset writes
-    thousands of small crops: about a tenth of a millisecond less each)."""
-    if os.path.islink(path):
-        raise UnsafePathError(f"{path} is a symbolic link; palop does not write through links (remove it)")
-    head, name = os.path.split(path)
-    tmp = os.path.join(head, f".{name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
-    except FileExistsError:
-        raise UnsafePathError(f"{tmp} exists already; refusing to write {path} through it") from None
-    ok = False
-    try:
+    """:func:`atomic_file` for bytes, written with the os module's calls (no file object: a dataset
+    writes thousands of small crops, about a tenth of a millisecond less each)."""
+    with _replacing(path) as (_, fd):
         try:
             view = memoryview(data)
             while view:
@@ -104,16 +109,6 @@ def _write_bytes(path: str, data: bytes | bytearray | memoryview, sync: bool) ->
                 os.fsync(fd)
         finally:
             os.close(fd)
-        if os.path.islink(path):
-            raise UnsafePathError(f"{path} is a symbolic link; palop does not write through links (remove it)")
-        os.replace(tmp, path)
-        ok = True
-    finally:
-        if not ok:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
 
 
 def open_nofollow(path: Path | str, mode: str = "a+", buffering: int = -1) -> IO[Any]:

@@ -7,6 +7,10 @@ killed at any moment loses no saved sample, and leaves at most a PNG without a r
 agent calls it with each checkpoint; ``synchronous=NORMAL`` between): a power cut, unlike a kill,
 may lose what came after the last sync, which a resumed run takes again from its checkpoint. A run resumes by opening its dataset
 again; the sample key (run, segment, step, constant, property) is unique, so nothing is stored twice.
+
+A crop read back by the process that wrote it (its features at the next Train action, G's crops at
+the evaluation) comes from the pixels kept in memory while its file is unchanged
+(:meth:`Dataset.read_crop`, :data:`KEPT_BYTES`), the same pixels as the PNG.
 """
 
 from __future__ import annotations
